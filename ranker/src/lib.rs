@@ -1,0 +1,11 @@
+//! `rb2-ranker`: the statistical core of RB2 (DESIGN §7).
+//!
+//! Pure and deterministic: no I/O, no clock, no randomness except a seeded RNG passed in by
+//! the caller. Every float reduction runs in a fixed order so two peers that feed the same
+//! records in get bit-identical rankings, and so the same board digest.
+
+pub mod studentized_range;
+pub mod hsd;
+pub mod local;
+pub mod plackett_luce;
+pub mod global;
