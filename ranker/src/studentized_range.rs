@@ -1,1 +1,437 @@
-//! (in progress)
+//! The studentized range distribution: CDF, upper tail and quantile for `k >= 2` means and
+//! `df` error degrees of freedom (finite, including non-integer, or infinite).
+//!
+//! Why our own: Tukey HSD p-values and confidence intervals come from this distribution, and
+//! R's `ptukey`/`qtukey` (AS 190) lose up to 1e-4 at df = 2 and ~3e-7 at k = 50. We need 1e-9
+//! (CDF) and 1e-8 relative (quantile) everywhere, bit-identical on every peer.
+//!
+//! Method: with s = chi_df / sqrt(df) and R_k the range of k standard normals,
+//! `P(Q <= q) = E[P(R_k <= q s)]`. The outer expectation runs over t = ln s, whose density is
+//! `sqrt(df/pi) e^{-c(df/2)} exp(h(t))` with `h(t) = df (t - (e^{2t} - 1) / 2) <= 0` (mode at
+//! t = 0 for every df, width 1/sqrt(2 df)); it is normalised by the same quadrature, so
+//! quadrature error in the normalisation cancels. The inner probability is
+//! `P(R_k <= w) = k ∫_0^∞ [φ(u - w/2) + φ(u + w/2)] D(u)^{k-1} du`,
+//! `D(u) = Φ(u + w/2) - Φ(u - w/2)` (the form symmetric about the midpoint; exact for k = 2:
+//! `erf(w/2)`). Both integrals are composite 16-point Gauss-Legendre rules on panels laid out
+//! from the integrands' scales; regions where `P(R_k <= w)` is provably below 1e-22 or above
+//! 1 - 1e-17 are not integrated. The quantile is a safeguarded Newton iteration inside a
+//! bracket (the density comes out of the same pass). All sums run in a fixed order.
+
+mod gauss_legendre;
+mod normal;
+
+use thiserror::Error;
+
+/// Errors for invalid arguments. Valid arguments never fail.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum StudentizedRangeError {
+    #[error("number of means k must be at least 2, got {0}")]
+    InvalidK(u32),
+    #[error("degrees of freedom must be at least 1 (or infinite), got {0}")]
+    InvalidDf(f64),
+    #[error("q must not be NaN")]
+    InvalidQ,
+    #[error("probability must lie in [0, 1], got {0}")]
+    InvalidProbability(f64),
+}
+
+/// Outer tails beyond `h(t) = -OUTER_LOG_TAIL` carry < e^-46 of the chi mass.
+const OUTER_LOG_TAIL: f64 = 46.0;
+/// Panels spanning the whole chi density (in t = ln s).
+const OUTER_DENSITY_PANELS: usize = 24;
+/// Panel width (in t) around the mode, t in [-4, t_hi].
+const OUTER_MODE_WIDTH: f64 = 0.5;
+/// Panel width (in t) where the inner probability rises from ~1e-2 to 1.
+const OUTER_TRANSITION_WIDTH: f64 = 0.2;
+/// Below ~1e-2 the inner probability is ~ c w^(k-1): panel width 3/(k-1) in t, at most this.
+const OUTER_POWER_WIDTH: f64 = 1.0;
+/// Inner panel width in u.
+const INNER_WIDTH: f64 = 0.5;
+/// `P(R_k <= w)` is treated as 0 below this bound and as 1 when `1 - P` is below `ONE_EPS`.
+const ZERO_EPS: f64 = 1e-22;
+const ONE_EPS: f64 = 1e-17;
+/// Smallest df accepted (R's `ptukey` needs 2; Tukey HSD's residual df is an integer >= 1).
+pub const MIN_DF: f64 = 1.0;
+/// Beyond this df the chi scale has variance < 5e-13 and the normal limit is used.
+const DF_AS_INFINITE: f64 = 1e12;
+
+fn check_k_df(k: u32, df: f64) -> Result<(), StudentizedRangeError> {
+    if k < 2 {
+        return Err(StudentizedRangeError::InvalidK(k));
+    }
+    if df.is_nan() || df < MIN_DF {
+        return Err(StudentizedRangeError::InvalidDf(df));
+    }
+    Ok(())
+}
+
+/// `P(Q <= q)` for the studentized range with `k` means and `df >= 1` degrees of freedom
+/// (any real; `f64::INFINITY` for the normal limit). `q <= 0` gives 0, `q = inf` gives 1.
+pub fn cdf(q: f64, k: u32, df: f64) -> Result<f64, StudentizedRangeError> {
+    check_k_df(k, df)?;
+    if q.is_nan() {
+        return Err(StudentizedRangeError::InvalidQ);
+    }
+    Ok(cdf_and_density(q, k, df).0)
+}
+
+/// `P(Q > q) = 1 - cdf` (absolute accuracy; values below ~1e-15 are rounding noise).
+pub fn sf(q: f64, k: u32, df: f64) -> Result<f64, StudentizedRangeError> {
+    Ok((1.0 - cdf(q, k, df)?).max(0.0))
+}
+
+/// The `p` quantile: the `q` with `cdf(q) = p`. `p = 0` gives 0 and `p = 1` gives infinity.
+pub fn quantile(p: f64, k: u32, df: f64) -> Result<f64, StudentizedRangeError> {
+    check_k_df(k, df)?;
+    if !(0.0..=1.0).contains(&p) {
+        return Err(StudentizedRangeError::InvalidProbability(p));
+    }
+    if p == 0.0 {
+        return Ok(0.0);
+    }
+    if p == 1.0 {
+        return Ok(f64::INFINITY);
+    }
+    // Bracket: cdf(lo) < p <= cdf(hi).
+    let mut lo = 0.0_f64;
+    let mut hi = 4.0_f64;
+    let (mut f_hi, mut d_hi) = cdf_and_density(hi, k, df);
+    while f_hi < p {
+        lo = hi;
+        hi *= 4.0;
+        if !hi.is_finite() {
+            return Ok(f64::INFINITY);
+        }
+        (f_hi, d_hi) = cdf_and_density(hi, k, df);
+    }
+    if f_hi == p {
+        return Ok(hi);
+    }
+    // Safeguarded Newton from the upper end (the CDF is concave there for the p of interest;
+    // any step leaving the bracket is replaced by bisection).
+    let (mut x, mut fx, mut dx) = (hi, f_hi, d_hi);
+    for _ in 0..400 {
+        let newton = if dx > 0.0 { x - (fx - p) / dx } else { f64::NAN };
+        let next = if newton > lo && newton < hi {
+            newton
+        } else if lo > 0.0 && hi > 4.0 * lo {
+            libm::sqrt(lo * hi)
+        } else {
+            0.5 * (lo + hi)
+        };
+        let step = (next - x).abs();
+        x = next;
+        (fx, dx) = cdf_and_density(x, k, df);
+        if fx == p {
+            return Ok(x);
+        }
+        if fx < p {
+            lo = x;
+        } else {
+            hi = x;
+        }
+        if step <= 1e-14 * x || hi - lo <= 4.0 * f64::EPSILON * hi {
+            return Ok(x);
+        }
+    }
+    Ok(x)
+}
+
+/// CDF and density at `q`; arguments already validated (q not NaN).
+fn cdf_and_density(q: f64, k: u32, df: f64) -> (f64, f64) {
+    if q <= 0.0 {
+        return (0.0, 0.0);
+    }
+    if q == f64::INFINITY {
+        return (1.0, 0.0);
+    }
+    let bounds = RangeBounds::new(k);
+    if df >= DF_AS_INFINITE {
+        return range_cdf_and_density(q, k, &bounds);
+    }
+    outer(q, k, df, &bounds)
+}
+
+/// Where `P(R_k <= w)` is negligible (`w <= zero`), where it is ~ c w^(k-1) below 1e-2
+/// (`w <= power`) and where it is within `ONE_EPS` of 1 (`w >= one`).
+struct RangeBounds {
+    zero: f64,
+    power: f64,
+    one: f64,
+}
+
+impl RangeBounds {
+    fn new(k: u32) -> Self {
+        let kf = f64::from(k);
+        let km1 = kf - 1.0;
+        let sqrt_2pi = 2.506_628_274_631_000_7;
+        // P(R_k <= w) <= k (w / sqrt(2 pi))^(k-1).
+        let zero = sqrt_2pi * libm::exp((libm::log(ZERO_EPS) - libm::log(kf)) / km1);
+        let power = sqrt_2pi * libm::exp((libm::log(1e-2) - libm::log(kf)) / km1);
+        // 1 - P(R_k <= w) <= C(k, 2) P(|Z1 - Z2| > w) = k (k - 1) Φc(w / sqrt 2).
+        let tail = |w: f64| kf * km1 * normal::sf(w * std::f64::consts::FRAC_1_SQRT_2);
+        let (mut a, mut b) = (0.0_f64, 1.0_f64);
+        while tail(b) >= ONE_EPS {
+            a = b;
+            b *= 2.0;
+        }
+        for _ in 0..60 {
+            let m = 0.5 * (a + b);
+            if tail(m) >= ONE_EPS {
+                a = m;
+            } else {
+                b = m;
+            }
+        }
+        RangeBounds {
+            zero,
+            power: power.max(zero),
+            one: b,
+        }
+    }
+}
+
+/// `x^n` by binary powering (fixed operation order, so the same bits everywhere).
+fn powu(mut x: f64, mut n: u32) -> f64 {
+    let mut acc = 1.0;
+    while n > 0 {
+        if n & 1 == 1 {
+            acc *= x;
+        }
+        x *= x;
+        n >>= 1;
+    }
+    acc
+}
+
+/// `P(R_k <= w)` and its density, for the range of `k` standard normals.
+fn range_cdf_and_density(w: f64, k: u32, bounds: &RangeBounds) -> (f64, f64) {
+    if w <= bounds.zero {
+        return (0.0, 0.0);
+    }
+    if w >= bounds.one {
+        return (1.0, 0.0);
+    }
+    if k == 2 {
+        // R_2 = |Z1 - Z2| ~ sqrt(2) |Z|.
+        let c = normal::interval(-w * std::f64::consts::FRAC_1_SQRT_2, w * std::f64::consts::FRAC_1_SQRT_2);
+        let d = std::f64::consts::SQRT_2 * normal::pdf(w * std::f64::consts::FRAC_1_SQRT_2);
+        return (c, d);
+    }
+    range_integral(w, k)
+}
+
+/// The inner integral for any k >= 2 (also used to check the k = 2 closed form).
+fn range_integral(w: f64, k: u32) -> (f64, f64) {
+    let kf = f64::from(k);
+    let a = 0.5 * w;
+    // k φ(x) < 1e-22 beyond |x| > span.
+    let span = libm::sqrt(2.0 * (libm::log(kf) - libm::log(ZERO_EPS)));
+    let u_lo = (a - span).max(0.0);
+    let u_hi = a + span;
+    let panels = ((u_hi - u_lo) / INNER_WIDTH).ceil().max(1.0) as usize;
+    let h = (u_hi - u_lo) / panels as f64;
+    let rule = gauss_legendre::rule();
+    let (mut sum, mut dsum) = (0.0, 0.0);
+    for j in 0..panels {
+        let left = u_lo + h * j as f64;
+        let half = 0.5 * h;
+        let mid = left + half;
+        for (x, wt) in rule.nodes.iter().zip(&rule.weights) {
+            let u = mid + half * x;
+            let (d, outside) = normal::interval_and_outside(u - a, u + a);
+            if d <= 0.0 {
+                continue;
+            }
+            let p1 = normal::pdf(u - a);
+            let p2 = normal::pdf(u + a);
+            // D^(k-2), via log1p when D is near 1 to keep relative precision.
+            let dk2 = if d > 0.5 {
+                libm::exp((kf - 2.0) * libm::log1p(-outside))
+            } else {
+                powu(d, k - 2)
+            };
+            let ww = wt * half;
+            sum += ww * (p1 + p2) * dk2 * d;
+            dsum += ww * p1 * p2 * dk2;
+        }
+    }
+    let c = (kf * sum).min(1.0);
+    let dens = 2.0 * kf * (kf - 1.0) * dsum;
+    (c, dens)
+}
+
+/// `h(t) = df (t - (e^{2t} - 1)/2)`, the log of the (unnormalised) density of t = ln s.
+/// Near the mode the bracket cancels to `-(t^2 + 2t^3/3 + ...)`; a series keeps it exact.
+fn log_chi_density(t: f64, df: f64) -> f64 {
+    let g = if t.abs() < 0.25 {
+        // t - (e^{2t} - 1)/2 = -sum_{n>=2} 2^{n-1} t^n / n!
+        let mut term = t * t; // n = 2: 2 t^2 / 2
+        let mut sum = term;
+        for n in 3..=20 {
+            term *= 2.0 * t / f64::from(n);
+            sum += term;
+        }
+        -sum
+    } else {
+        t - 0.5 * libm::expm1(2.0 * t)
+    };
+    df * g
+}
+
+/// The t where `h(t) = -OUTER_LOG_TAIL`, left (`t < 0`) or right (`t > 0`) of the mode.
+fn outer_limit(df: f64, left: bool) -> f64 {
+    // h(t) <= df t + df/2 on the left and <= -df t^2 on the right.
+    let (mut a, mut b) = if left {
+        (-(OUTER_LOG_TAIL / df) - 1.0, 0.0)
+    } else {
+        (0.0, libm::sqrt(OUTER_LOG_TAIL / df))
+    };
+    for _ in 0..80 {
+        let m = 0.5 * (a + b);
+        let inside = log_chi_density(m, df) > -OUTER_LOG_TAIL;
+        match (left, inside) {
+            (true, true) | (false, false) => b = m,
+            (true, false) | (false, true) => a = m,
+        }
+    }
+    if left { a } else { b }
+}
+
+/// Append `n` equal panels' inner breakpoints and ends on [a, b] (if non-empty) to `out`.
+fn push_grid(out: &mut Vec<f64>, a: f64, b: f64, width: f64) {
+    if b <= a {
+        return;
+    }
+    let n = ((b - a) / width).ceil().clamp(1.0, 100_000.0) as usize;
+    let h = (b - a) / n as f64;
+    for j in 0..=n {
+        out.push(if j == n { b } else { a + h * j as f64 });
+    }
+}
+
+/// Breakpoints for the chi density alone: `OUTER_DENSITY_PANELS` over the whole range (the
+/// long exponential left tail of small df) and width `OUTER_MODE_WIDTH` around the mode.
+fn push_density_grid(out: &mut Vec<f64>, t_lo: f64, t_hi: f64) {
+    push_grid(out, t_lo, t_hi, (t_hi - t_lo) / OUTER_DENSITY_PANELS as f64);
+    push_grid(out, t_lo.max(-4.0), t_hi, OUTER_MODE_WIDTH);
+}
+
+/// The outer expectation over t = ln s, for finite df.
+fn outer(q: f64, k: u32, df: f64, bounds: &RangeBounds) -> (f64, f64) {
+    let t_lo = outer_limit(df, true);
+    let t_hi = outer_limit(df, false);
+    let ln_q = libm::log(q);
+    // t where q e^t crosses the inner bounds.
+    let t_zero = libm::log(bounds.zero) - ln_q;
+    let t_power = libm::log(bounds.power) - ln_q;
+    let t_one = libm::log(bounds.one) - ln_q;
+    if t_one <= t_lo {
+        return (1.0, 0.0);
+    }
+    if t_zero >= t_hi {
+        return (0.0, 0.0);
+    }
+    let mut bps = Vec::with_capacity(256);
+    push_density_grid(&mut bps, t_lo, t_hi);
+    let power_width = (3.0 / f64::from(k - 1)).min(OUTER_POWER_WIDTH);
+    push_grid(
+        &mut bps,
+        t_zero.max(t_lo),
+        t_power.min(t_hi),
+        power_width,
+    );
+    push_grid(
+        &mut bps,
+        t_power.max(t_lo),
+        t_one.min(t_hi),
+        OUTER_TRANSITION_WIDTH,
+    );
+    bps.sort_by(f64::total_cmp);
+    let min_gap = 1e-12 * (t_hi - t_lo);
+    bps.dedup_by(|b, a| *b - *a <= min_gap);
+
+    let rule = gauss_legendre::rule();
+    let (mut norm, mut sum, mut dsum) = (0.0, 0.0, 0.0);
+    for pair in bps.windows(2) {
+        let half = 0.5 * (pair[1] - pair[0]);
+        let mid = pair[0] + half;
+        for (x, wt) in rule.nodes.iter().zip(&rule.weights) {
+            let t = mid + half * x;
+            let weight = wt * half * libm::exp(log_chi_density(t, df));
+            norm += weight;
+            let s = libm::exp(t);
+            let (c, d) = range_cdf_and_density(q * s, k, bounds);
+            sum += weight * c;
+            dsum += weight * s * d;
+        }
+    }
+    ((sum / norm).clamp(0.0, 1.0), dsum / norm)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inner_integral_matches_k2_closed_form() {
+        for &w in &[0.01, 0.3, 1.0, 2.5, 4.0, 7.0, 11.0] {
+            let (c, d) = range_integral(w, 2);
+            let exact = libm::erf(0.5 * w);
+            let dexact = std::f64::consts::FRAC_2_SQRT_PI * 0.5 * libm::exp(-0.25 * w * w);
+            assert!((c - exact).abs() < 1e-15, "w={w}: {c} vs {exact}");
+            assert!((d - dexact).abs() < 1e-14, "w={w}: {d} vs {dexact}");
+        }
+    }
+
+    #[test]
+    fn outer_density_normalises_to_the_analytic_constant() {
+        // ∫ exp(h(t)) dt = sqrt(pi / df) e^{lnΓ(df/2) - Stirling(df/2)}.
+        for &df in &[1.0, 1.5, 2.0, 5.0, 30.0, 1000.0] {
+            let t_lo = outer_limit(df, true);
+            let t_hi = outer_limit(df, false);
+            let mut bps = Vec::new();
+            push_density_grid(&mut bps, t_lo, t_hi);
+            bps.sort_by(f64::total_cmp);
+            bps.dedup();
+            let rule = gauss_legendre::rule();
+            let mut norm = 0.0;
+            for pair in bps.windows(2) {
+                let half = 0.5 * (pair[1] - pair[0]);
+                for (x, wt) in rule.nodes.iter().zip(&rule.weights) {
+                    let t = pair[0] + half + half * x;
+                    norm += wt * half * libm::exp(log_chi_density(t, df));
+                }
+            }
+            let x = 0.5 * df;
+            let stirling = (x - 0.5) * libm::log(x) - x + 0.5 * libm::log(2.0 * std::f64::consts::PI);
+            let exact = libm::sqrt(std::f64::consts::PI / df) * libm::exp(libm::lgamma(x) - stirling);
+            assert!((norm / exact - 1.0).abs() < 1e-12, "df={df}: {norm} vs {exact}");
+        }
+    }
+
+    #[test]
+    fn powu_matches_repeated_multiplication() {
+        let mut acc = 1.0;
+        for n in 0..20 {
+            assert!((powu(0.93, n) / acc - 1.0).abs() < 1e-14);
+            acc *= 0.93;
+        }
+    }
+
+    #[test]
+    fn invalid_arguments_are_errors() {
+        assert_eq!(cdf(1.0, 1, 5.0), Err(StudentizedRangeError::InvalidK(1)));
+        assert!(matches!(cdf(1.0, 3, 0.0), Err(StudentizedRangeError::InvalidDf(_))));
+        assert!(matches!(cdf(1.0, 3, f64::NAN), Err(StudentizedRangeError::InvalidDf(_))));
+        assert_eq!(cdf(f64::NAN, 3, 5.0), Err(StudentizedRangeError::InvalidQ));
+        assert!(matches!(
+            quantile(1.5, 3, 5.0),
+            Err(StudentizedRangeError::InvalidProbability(_))
+        ));
+        assert_eq!(cdf(-1.0, 3, 5.0), Ok(0.0));
+        assert_eq!(cdf(f64::INFINITY, 3, 5.0), Ok(1.0));
+        assert_eq!(quantile(0.0, 3, 5.0), Ok(0.0));
+        assert_eq!(quantile(1.0, 3, 5.0), Ok(f64::INFINITY));
+    }
+}
