@@ -1,1 +1,19 @@
 //! `rb2-robot`: the environment every RB2 baseline runs against (DESIGN §8, §9).
+//!
+//! Layers, bottom up: [`franka`] (the Panda as numbers: kinematics, limits, inertials, IK),
+//! [`sim`] (rapier world and the torque-controlled simulated arm), [`scene`] (the seam the
+//! task scenes implement), [`profile`] (a lab's system parameters), [`render`] (deterministic
+//! CPU ray-cast camera), [`interp`] and [`backend`] (the robot-backend seam a real Franka
+//! plugs into), and [`env`] (the environment recipe policies see).
+
+pub mod error;
+pub mod franka;
+pub mod interp;
+pub mod profile;
+pub mod scene;
+pub mod sim;
+
+pub use error::RobotError;
+pub use profile::LabProfile;
+pub use scene::{PrivilegedState, SceneFactory, TaskScene};
+pub use sim::{SimArm, World};

@@ -1,0 +1,11 @@
+//! The rapier3d simulator backend: the physics world and the simulated Franka Panda.
+//!
+//! `world` owns rapier's state and the physical conventions (units, frame, step); `arm` builds
+//! the Panda as a torque-controlled multibody; `convert` is the single f64↔f32 boundary.
+
+pub mod arm;
+pub mod convert;
+pub mod world;
+
+pub use arm::{ArmConfig, SimArm};
+pub use world::{Colour, PHYSICS_HZ, World};
