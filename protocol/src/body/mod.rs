@@ -1,0 +1,207 @@
+//! The record bodies (DESIGN §3): one module per kind, each with its canonical encoding.
+//!
+//! Every body decodes strictly (the `Canonical` trait): values outside their allowed range,
+//! unsorted sets and trailing bytes are typed errors, never a silently different value.
+
+mod attestation;
+mod cert;
+mod equivocation;
+mod eval;
+mod genesis;
+mod method;
+mod witness;
+
+pub use attestation::Attestation;
+pub use cert::{CertError, Cosignature, KeyRotate, LabCert, Revoke, verify_cosignatures};
+pub use equivocation::{Equivocation, EquivocationProof, ProofError};
+pub use eval::{EvalRun, Param, Trial};
+pub use genesis::Genesis;
+pub use method::{MethodDescriptor, MethodRegister};
+pub use witness::{Head, Witness};
+
+use serde::Serialize;
+
+use crate::codec::{DecodeError, Problem, Reader, Writer};
+use crate::ids::Digest;
+use crate::keys::PublicKey;
+
+/// Longest name-like string (method, org, lab, campaign, parameter key): 256 bytes.
+pub const MAX_NAME: usize = 256;
+/// Longest free-text string (robot description, reasons, statements): 16 KiB.
+pub const MAX_TEXT: usize = 16 * 1024;
+/// Most trials in one EvalRun.
+pub const MAX_TRIALS: usize = 65_536;
+/// Most elements in any other sequence.
+pub const MAX_ITEMS: usize = 4_096;
+
+/// A value with exactly one canonical byte string.
+pub trait Canonical: Sized {
+    fn encode(&self, w: &mut Writer);
+    fn decode(r: &mut Reader<'_>) -> Result<Self, DecodeError>;
+
+    fn to_bytes(&self) -> Vec<u8> {
+        let mut w = Writer::new();
+        self.encode(&mut w);
+        w.into_bytes()
+    }
+}
+
+/// The kind byte of an envelope.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
+pub enum Kind {
+    Genesis = 1,
+    LabCert = 2,
+    KeyRotate = 3,
+    Revoke = 4,
+    MethodRegister = 5,
+    EvalRun = 6,
+    Attestation = 7,
+    Witness = 8,
+    EquivocationProof = 9,
+}
+
+impl Kind {
+    pub const ALL: [Kind; 9] = [
+        Kind::Genesis,
+        Kind::LabCert,
+        Kind::KeyRotate,
+        Kind::Revoke,
+        Kind::MethodRegister,
+        Kind::EvalRun,
+        Kind::Attestation,
+        Kind::Witness,
+        Kind::EquivocationProof,
+    ];
+
+    pub fn from_code(code: u8) -> Option<Kind> {
+        Kind::ALL.into_iter().find(|k| *k as u8 == code)
+    }
+}
+
+/// A decoded record body.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[serde(tag = "kind", content = "body")]
+pub enum Body {
+    Genesis(Genesis),
+    LabCert(LabCert),
+    KeyRotate(KeyRotate),
+    Revoke(Revoke),
+    MethodRegister(MethodRegister),
+    EvalRun(EvalRun),
+    Attestation(Attestation),
+    Witness(Witness),
+    EquivocationProof(EquivocationProof),
+}
+
+impl Body {
+    pub fn kind(&self) -> Kind {
+        match self {
+            Body::Genesis(_) => Kind::Genesis,
+            Body::LabCert(_) => Kind::LabCert,
+            Body::KeyRotate(_) => Kind::KeyRotate,
+            Body::Revoke(_) => Kind::Revoke,
+            Body::MethodRegister(_) => Kind::MethodRegister,
+            Body::EvalRun(_) => Kind::EvalRun,
+            Body::Attestation(_) => Kind::Attestation,
+            Body::Witness(_) => Kind::Witness,
+            Body::EquivocationProof(_) => Kind::EquivocationProof,
+        }
+    }
+
+    pub fn encode(&self, w: &mut Writer) {
+        match self {
+            Body::Genesis(b) => b.encode(w),
+            Body::LabCert(b) => b.encode(w),
+            Body::KeyRotate(b) => b.encode(w),
+            Body::Revoke(b) => b.encode(w),
+            Body::MethodRegister(b) => b.encode(w),
+            Body::EvalRun(b) => b.encode(w),
+            Body::Attestation(b) => b.encode(w),
+            Body::Witness(b) => b.encode(w),
+            Body::EquivocationProof(b) => b.encode(w),
+        }
+    }
+
+    /// Decodes a body of `kind` that must fill `r` exactly.
+    pub fn decode(kind: Kind, r: &mut Reader<'_>) -> Result<Body, DecodeError> {
+        let body = match kind {
+            Kind::Genesis => Body::Genesis(Genesis::decode(r)?),
+            Kind::LabCert => Body::LabCert(LabCert::decode(r)?),
+            Kind::KeyRotate => Body::KeyRotate(KeyRotate::decode(r)?),
+            Kind::Revoke => Body::Revoke(Revoke::decode(r)?),
+            Kind::MethodRegister => Body::MethodRegister(MethodRegister::decode(r)?),
+            Kind::EvalRun => Body::EvalRun(EvalRun::decode(r)?),
+            Kind::Attestation => Body::Attestation(Attestation::decode(r)?),
+            Kind::Witness => Body::Witness(Witness::decode(r)?),
+            Kind::EquivocationProof => Body::EquivocationProof(EquivocationProof::decode(r)?),
+        };
+        r.finish("the end of the record body")?;
+        Ok(body)
+    }
+}
+
+pub(crate) fn put_key(w: &mut Writer, key: &PublicKey) {
+    w.raw(key.as_bytes());
+}
+
+pub(crate) fn get_key(
+    r: &mut Reader<'_>,
+    expected: &'static str,
+) -> Result<PublicKey, DecodeError> {
+    let at = r.offset();
+    let bytes = r.array::<32>(expected)?;
+    PublicKey::from_bytes(&bytes)
+        .map_err(|e| r.error_at(at, expected, Problem::Invalid(e.to_string())))
+}
+
+pub(crate) fn get_digest(
+    r: &mut Reader<'_>,
+    expected: &'static str,
+) -> Result<Digest, DecodeError> {
+    Ok(Digest(r.array::<32>(expected)?))
+}
+
+pub(crate) fn put_sig(w: &mut Writer, sig: &ed25519_dalek::Signature) {
+    w.raw(&sig.to_bytes());
+}
+
+pub(crate) fn get_sig(
+    r: &mut Reader<'_>,
+    expected: &'static str,
+) -> Result<ed25519_dalek::Signature, DecodeError> {
+    Ok(ed25519_dalek::Signature::from_bytes(
+        &r.array::<64>(expected)?,
+    ))
+}
+
+/// A name-like string: non-empty, at most `MAX_NAME` bytes, no control characters.
+pub(crate) fn get_name(r: &mut Reader<'_>, expected: &'static str) -> Result<String, DecodeError> {
+    let at = r.offset();
+    let s = r.string(MAX_NAME, expected)?;
+    if let Err(why) = check_name(&s) {
+        return Err(r.error_at(at, expected, Problem::Invalid(why)));
+    }
+    Ok(s)
+}
+
+/// The rule for name-like strings, shared by the decoder and by builders that validate
+/// user input before signing.
+pub fn check_name(s: &str) -> Result<(), String> {
+    if s.is_empty() {
+        return Err("an empty name".into());
+    }
+    if s.len() > MAX_NAME {
+        return Err(format!("a name of {} bytes (at most {MAX_NAME})", s.len()));
+    }
+    if s.chars().any(char::is_control) {
+        return Err(format!("a name with control characters: {s:?}"));
+    }
+    Ok(())
+}
+
+pub(crate) mod hex_bytes {
+    use serde::Serializer;
+    pub fn serialize<S: Serializer>(b: &[u8], s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(&hex::encode(b))
+    }
+}

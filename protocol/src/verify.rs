@@ -1,0 +1,88 @@
+//! Signature verification of many records: a batch fast path with a strict fallback.
+//!
+//! `verify_strict` is the acceptance rule. Batch verification (one random linear
+//! combination of all equations) is ~2× cheaper per signature; when a chunk's batch equation
+//! fails, every record of that chunk is re-checked strictly to find the bad ones.
+//!
+//! Where batch and strict could disagree, and what closes the gap:
+//! - weak or torsioned public keys: refused when a key is admitted (`PublicKey::from_bytes`);
+//! - a non-canonical encoding of `R`: checked here before the batch;
+//! - an `R` with a small-order component: the one case left. Only the key holder can make
+//!   such a signature, batch accepts it with probability about 1/8, and strict never does;
+//!   `strict_only` (used by `rb2 reproduce` and `rb2 store check`) exposes such a lab.
+
+use crate::keys::{PublicKey, SignatureInvalid};
+use crate::record::SignedRecord;
+
+/// Records per batch equation. Larger chunks amortise better but cost more on a failure.
+pub const CHUNK: usize = 256;
+
+/// Verifies each `(record, key)` pair; the result has one entry per pair, in order.
+pub fn verify_records(items: &[(&SignedRecord, &PublicKey)]) -> Vec<Result<(), SignatureInvalid>> {
+    let mut out = Vec::with_capacity(items.len());
+    for chunk in items.chunks(CHUNK) {
+        if batch_ok(chunk) {
+            out.extend(std::iter::repeat_n(Ok(()), chunk.len()));
+        } else {
+            out.extend(chunk.iter().map(|(r, k)| r.verify_strict(k)));
+        }
+    }
+    out
+}
+
+/// Strict verification of every pair, no batching.
+pub fn strict_only(items: &[(&SignedRecord, &PublicKey)]) -> Vec<Result<(), SignatureInvalid>> {
+    items.iter().map(|(r, k)| r.verify_strict(k)).collect()
+}
+
+fn batch_ok(chunk: &[(&SignedRecord, &PublicKey)]) -> bool {
+    if !chunk
+        .iter()
+        .all(|(r, _)| r_is_canonical(&r.signature().r_bytes()[..]))
+    {
+        return false;
+    }
+    let messages: Vec<&[u8]> = chunk.iter().map(|(r, _)| r.signed_bytes()).collect();
+    let signatures: Vec<ed25519_dalek::Signature> =
+        chunk.iter().map(|(r, _)| *r.signature()).collect();
+    let keys: Vec<ed25519_dalek::VerifyingKey> =
+        chunk.iter().map(|(_, k)| *k.verifying_key()).collect();
+    ed25519_dalek::verify_batch(&messages, &signatures, &keys).is_ok()
+}
+
+/// True when a compressed Edwards point encodes its y coordinate below p = 2^255 - 19 and
+/// is not the non-canonical "negative zero" x (strict verification compares `R` byte for
+/// byte with the canonical encoding, so anything else fails it).
+fn r_is_canonical(r: &[u8]) -> bool {
+    let mut y = [0u8; 32];
+    y.copy_from_slice(r);
+    let sign = y[31] >> 7;
+    y[31] &= 0x7f;
+    // y >= p  <=>  y is one of 2^255-19 .. 2^255-1: low byte >= 0xed, middle bytes 0xff, top 0x7f.
+    let ge_p = y[0] >= 0xed && y[1..31].iter().all(|&b| b == 0xff) && y[31] == 0x7f;
+    // x = 0 happens for y = 1 and y = p - 1; there the sign bit must be 0.
+    let y_is_one = y[0] == 1 && y[1..].iter().all(|&b| b == 0);
+    let y_is_minus_one = y[0] == 0xec && y[1..31].iter().all(|&b| b == 0xff) && y[31] == 0x7f;
+    !ge_p && !(sign == 1 && (y_is_one || y_is_minus_one))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::r_is_canonical;
+
+    #[test]
+    fn canonical_r_check() {
+        let mut p = [0xffu8; 32];
+        p[0] = 0xed;
+        p[31] = 0x7f;
+        assert!(!r_is_canonical(&p), "y = p is non-canonical");
+        let mut one = [0u8; 32];
+        one[0] = 1;
+        assert!(r_is_canonical(&one));
+        one[31] = 0x80;
+        assert!(!r_is_canonical(&one), "negative zero x");
+        let mut below = p;
+        below[0] = 0xec;
+        assert!(r_is_canonical(&below));
+    }
+}
