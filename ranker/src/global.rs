@@ -1,1 +1,436 @@
-//! (in progress)
+//! Global rankings (DESIGN §7): per task and over all tasks, from the labs' local rankings.
+//!
+//! Each local ranking becomes one Plackett-Luce ranking (methods with equal local rank form a
+//! tie group, best group first). The PL fit gives log-worths with a data-only covariance; a
+//! method's global rank is 1 + the number of methods significantly better than it (pairwise
+//! Wald tests on log-worth differences with the full covariance, Holm-adjusted at alpha), the
+//! same rule as the local ranking, so ties are reported as in the RB2 paper's table. Rank
+//! uncertainty comes from a lab-cluster bootstrap: labs are resampled with replacement (a lab
+//! drawn twice counts twice) with the caller's seeded RNG, and each method's rank is
+//! recomputed by the same rule; the interval is the percentile interval at the same alpha.
+//!
+//! Pseudo-rankings: RB2 networks are never strongly connected (a method that never wins has an
+//! infinite MLE), so by default (`Npseudo::Auto`) a fit uses plain maximum likelihood when the
+//! win/loss network is strongly connected and `npseudo = 0.5` otherwise (R PlackettLuce's
+//! usual choice and the one of the `pl_rb2_*` reference fits): half a win and half a loss
+//! against a hypothetical average method, a weak shrinkage that keeps every log-worth finite.
+
+use crate::local::LocalRanking;
+use crate::plackett_luce::{PlError, PlFit, PlOptions, Rankings, fit};
+use rand::Rng;
+pub use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, BTreeSet};
+use thiserror::Error;
+
+/// The pseudo-ranking weight used when the network needs it.
+pub const DEFAULT_NPSEUDO: f64 = 0.5;
+
+/// How many pseudo-rankings to add.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Npseudo {
+    /// 0 when the win/loss network is strongly connected, `DEFAULT_NPSEUDO` otherwise.
+    Auto,
+    Fixed(f64),
+}
+
+/// Settings of the global ranking.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GlobalOptions {
+    /// Family-wise level of the Holm-adjusted Wald tests and of the bootstrap interval.
+    pub alpha: f64,
+    pub npseudo: Npseudo,
+    /// Number of lab-cluster bootstrap replicates (0 = none).
+    pub bootstrap: usize,
+}
+
+impl Default for GlobalOptions {
+    fn default() -> Self {
+        GlobalOptions {
+            alpha: 0.05,
+            npseudo: Npseudo::Auto,
+            bootstrap: 200,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum GlobalError {
+    #[error("no local rankings given")]
+    NoLocalRankings,
+    #[error("alpha must be in (0, 1), got {0}")]
+    BadAlpha(f64),
+    #[error("{scope}: {source}")]
+    Fit { scope: String, source: PlError },
+}
+
+/// One method's line of a global ranking.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GlobalEntry {
+    pub method: String,
+    /// 1 + the number of methods significantly better.
+    pub rank: u32,
+    pub n_significantly_better: u32,
+    /// Centred log-worth (mean over methods 0).
+    pub log_worth: f64,
+    pub log_worth_se: Option<f64>,
+    pub quasi_se: Option<f64>,
+    /// Share of worth (sums to 1 over the methods).
+    pub worth: f64,
+    /// Number of local rankings this method appears in.
+    pub n_local_rankings: usize,
+    /// Bootstrap percentile interval of the rank (None without bootstrap replicates).
+    pub rank_lower: Option<u32>,
+    pub rank_upper: Option<u32>,
+    /// Replicates in which the method was present and the fit succeeded.
+    pub bootstrap_n: usize,
+}
+
+/// A global ranking over one scope (a task, or all tasks).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GlobalRanking {
+    /// Task name, or "all" for the ranking over all tasks.
+    pub scope: String,
+    pub n_local_rankings: usize,
+    pub labs: Vec<String>,
+    pub npseudo: f64,
+    pub tie_orders: Vec<usize>,
+    pub loglik: f64,
+    /// False when the data-only information is singular: no SEs, every method ranked 1.
+    pub standard_errors: bool,
+    /// Sorted by rank, then by decreasing worth, then by name.
+    pub entries: Vec<GlobalEntry>,
+    pub bootstrap_replicates: usize,
+    pub bootstrap_failed: usize,
+}
+
+/// Global rankings per task (sorted by task name) and over all tasks.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GlobalReport {
+    pub alpha: f64,
+    pub tasks: Vec<GlobalRanking>,
+    pub overall: GlobalRanking,
+}
+
+/// The PL ranking of one local ranking: methods grouped by equal local rank, best first.
+pub fn local_to_groups(local: &LocalRanking) -> Vec<Vec<String>> {
+    let mut entries: Vec<(u32, &str)> = local
+        .entries
+        .iter()
+        .map(|e| (e.rank, e.method.as_str()))
+        .collect();
+    entries.sort();
+    let mut groups: Vec<Vec<String>> = Vec::new();
+    let mut last = None;
+    for (rank, m) in entries {
+        if last == Some(rank) {
+            if let Some(g) = groups.last_mut() {
+                g.push(m.to_string());
+            }
+        } else {
+            groups.push(vec![m.to_string()]);
+            last = Some(rank);
+        }
+    }
+    groups
+}
+
+/// Global ranks from a PL fit: 1 + #methods significantly better (Holm-adjusted pairwise Wald
+/// tests at `alpha`), in the fit's item order. Without a covariance every method is ranked 1.
+pub fn significance_ranks(fit: &PlFit, alpha: f64) -> Vec<u32> {
+    let n = fit.items.len();
+    let theta: Vec<f64> = fit.log_worth_ref_first.values().collect();
+    let mut better = vec![0u32; n];
+    if fit.vcov_ref_first.is_none() || n < 2 {
+        return vec![1; n];
+    }
+    let mut tests: Vec<(f64, usize, usize)> = Vec::with_capacity(n * (n - 1) / 2);
+    for a in 0..n {
+        for b in a + 1..n {
+            let var = fit.diff_variance(a, b).unwrap_or(f64::NAN);
+            let p = if var > 0.0 && var.is_finite() {
+                let z = (theta[a] - theta[b]).abs() / var.sqrt();
+                libm::erfc(z / std::f64::consts::SQRT_2)
+            } else {
+                1.0
+            };
+            tests.push((p, a, b));
+        }
+    }
+    let m = tests.len();
+    let mut order: Vec<usize> = (0..m).collect();
+    order.sort_by(|&x, &y| tests[x].0.total_cmp(&tests[y].0).then(x.cmp(&y)));
+    let mut running = 0.0f64;
+    for (j, &t) in order.iter().enumerate() {
+        let (p, a, b) = tests[t];
+        running = running.max(((m - j) as f64 * p).min(1.0));
+        if running < alpha {
+            if theta[a] > theta[b] {
+                better[b] += 1;
+            } else if theta[b] > theta[a] {
+                better[a] += 1;
+            }
+        }
+    }
+    better.iter().map(|&k| k + 1).collect()
+}
+
+fn make_scope<'a>(name: String, ls: Vec<&'a LocalRanking>) -> Scope<'a> {
+    let methods: BTreeSet<String> = ls
+        .iter()
+        .flat_map(|l| l.entries.iter().map(|e| e.method.clone()))
+        .collect();
+    let labs: BTreeSet<String> = ls.iter().map(|l| l.lab.clone()).collect();
+    Scope {
+        name,
+        locals: ls,
+        methods: methods.into_iter().collect(),
+        labs: labs.into_iter().collect(),
+    }
+}
+
+struct Scope<'a> {
+    name: String,
+    locals: Vec<&'a LocalRanking>,
+    methods: Vec<String>,
+    labs: Vec<String>,
+}
+
+/// The PL rankings of a scope with each lab's local rankings weighted by `lab_weight`
+/// (bootstrap multiplicity), over the methods that occur with positive weight; also returns
+/// the scope-method index of each PL item.
+fn scope_rankings(
+    scope: &Scope,
+    lab_weight: &dyn Fn(&str) -> f64,
+) -> Result<(Rankings, Vec<usize>), PlError> {
+    let mut present = vec![false; scope.methods.len()];
+    let scope_index: BTreeMap<&str, usize> = scope
+        .methods
+        .iter()
+        .enumerate()
+        .map(|(i, m)| (m.as_str(), i))
+        .collect();
+    for local in &scope.locals {
+        if lab_weight(&local.lab) > 0.0 {
+            for e in &local.entries {
+                present[scope_index[e.method.as_str()]] = true;
+            }
+        }
+    }
+    let members: Vec<usize> = (0..scope.methods.len()).filter(|&i| present[i]).collect();
+    let names: Vec<String> = members.iter().map(|&i| scope.methods[i].clone()).collect();
+    let index: BTreeMap<&str, usize> = names
+        .iter()
+        .enumerate()
+        .map(|(i, m)| (m.as_str(), i))
+        .collect();
+    let mut set = Rankings::new(names.clone())?;
+    for local in &scope.locals {
+        let w = lab_weight(&local.lab);
+        if w == 0.0 {
+            continue;
+        }
+        let groups: Vec<Vec<usize>> = local_to_groups(local)
+            .iter()
+            .map(|g| g.iter().map(|m| index[m.as_str()]).collect())
+            .collect();
+        set.push(&groups, w)?;
+    }
+    Ok((set, members))
+}
+
+fn fit_scope(set: &Rankings, npseudo: Npseudo, quasi: bool) -> Result<PlFit, PlError> {
+    let base = PlOptions {
+        quasi,
+        ..PlOptions::default()
+    };
+    match npseudo {
+        Npseudo::Fixed(x) => fit(set, &PlOptions { npseudo: x, ..base }),
+        Npseudo::Auto => match fit(
+            set,
+            &PlOptions {
+                npseudo: 0.0,
+                ..base
+            },
+        ) {
+            Err(PlError::NotStronglyConnected { .. }) => fit(
+                set,
+                &PlOptions {
+                    npseudo: DEFAULT_NPSEUDO,
+                    ..base
+                },
+            ),
+            other => other,
+        },
+    }
+}
+
+/// Global rankings per task and over all tasks, with a lab-cluster bootstrap drawn from `rng`.
+pub fn global_rankings<R: Rng + ?Sized>(
+    locals: &[LocalRanking],
+    opts: &GlobalOptions,
+    rng: &mut R,
+) -> Result<GlobalReport, GlobalError> {
+    if locals.is_empty() {
+        return Err(GlobalError::NoLocalRankings);
+    }
+    if !(opts.alpha > 0.0 && opts.alpha < 1.0) {
+        return Err(GlobalError::BadAlpha(opts.alpha));
+    }
+    // Canonical order of the input, so the caller's listing order does not matter.
+    let mut sorted: Vec<&LocalRanking> = locals.iter().collect();
+    sorted.sort_by(|a, b| {
+        (a.task.as_str(), a.lab.as_str(), a.campaign.as_str())
+            .cmp(&(b.task.as_str(), b.lab.as_str(), b.campaign.as_str()))
+            .then_with(|| local_to_groups(a).cmp(&local_to_groups(b)))
+    });
+    let tasks: BTreeSet<&str> = sorted.iter().map(|l| l.task.as_str()).collect();
+    let mut scopes: Vec<Scope> = tasks
+        .iter()
+        .map(|t| {
+            make_scope(
+                t.to_string(),
+                sorted.iter().copied().filter(|l| l.task == *t).collect(),
+            )
+        })
+        .collect();
+    scopes.push(make_scope("all".to_string(), sorted.clone()));
+
+    let mut results = Vec::with_capacity(scopes.len());
+    for scope in &scopes {
+        let (set, _) = scope_rankings(scope, &|_| 1.0).map_err(|source| GlobalError::Fit {
+            scope: scope.name.clone(),
+            source,
+        })?;
+        let f = fit_scope(&set, opts.npseudo, true).map_err(|source| GlobalError::Fit {
+            scope: scope.name.clone(),
+            source,
+        })?;
+        let ranks = significance_ranks(&f, opts.alpha);
+        results.push((
+            f,
+            ranks,
+            vec![Vec::<u32>::new(); scope.methods.len()],
+            0usize,
+        ));
+    }
+
+    // Lab-cluster bootstrap over all labs; every scope is refitted on the same draw.
+    let all_labs = &scopes.last().map(|s| s.labs.clone()).unwrap_or_default();
+    for _ in 0..opts.bootstrap {
+        let mut count: BTreeMap<&str, f64> = BTreeMap::new();
+        for _ in 0..all_labs.len() {
+            let k = rng.gen_range(0..all_labs.len());
+            *count.entry(all_labs[k].as_str()).or_insert(0.0) += 1.0;
+        }
+        for (scope, res) in scopes.iter().zip(results.iter_mut()) {
+            let weight = |lab: &str| count.get(lab).copied().unwrap_or(0.0);
+            let replicate = scope_rankings(scope, &weight)
+                .ok()
+                .and_then(|(set, members)| {
+                    fit_scope(&set, opts.npseudo, false)
+                        .ok()
+                        .map(|f| (f, members))
+                });
+            let Some((f, members)) = replicate else {
+                res.3 += 1;
+                continue;
+            };
+            // Ranks among the methods present in this replicate.
+            let ranks = significance_ranks(&f, opts.alpha);
+            for (k, r) in ranks.iter().enumerate() {
+                res.2[members[k]].push(*r);
+            }
+        }
+    }
+
+    let mut rankings: Vec<GlobalRanking> = scopes
+        .iter()
+        .zip(results)
+        .map(|(scope, (f, ranks, boot, failed))| build(scope, &f, &ranks, boot, failed, opts))
+        .collect();
+    let overall = rankings.pop().ok_or(GlobalError::NoLocalRankings)?;
+    Ok(GlobalReport {
+        alpha: opts.alpha,
+        tasks: rankings,
+        overall,
+    })
+}
+
+fn build(
+    scope: &Scope,
+    f: &PlFit,
+    ranks: &[u32],
+    mut boot: Vec<Vec<u32>>,
+    failed: usize,
+    opts: &GlobalOptions,
+) -> GlobalRanking {
+    let n_local: Vec<usize> = scope
+        .methods
+        .iter()
+        .map(|m| {
+            scope
+                .locals
+                .iter()
+                .filter(|l| l.entries.iter().any(|e| &e.method == m))
+                .count()
+        })
+        .collect();
+    let mut entries: Vec<GlobalEntry> = scope
+        .methods
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            let samples = &mut boot[i];
+            samples.sort_unstable();
+            let (lo, hi) = percentile_interval(samples, opts.alpha);
+            GlobalEntry {
+                method: m.clone(),
+                rank: ranks[i],
+                n_significantly_better: ranks[i] - 1,
+                log_worth: f.log_worth_centred.0[i].1,
+                log_worth_se: f.log_worth_centred_se.as_ref().map(|s| s.0[i].1),
+                quasi_se: f.quasi.as_ref().map(|q| q.quasi_se.0[i].1),
+                worth: f.worth.0[i].1,
+                n_local_rankings: n_local[i],
+                rank_lower: lo,
+                rank_upper: hi,
+                bootstrap_n: samples.len(),
+            }
+        })
+        .collect();
+    entries.sort_by(|a, b| {
+        a.rank
+            .cmp(&b.rank)
+            .then(b.worth.total_cmp(&a.worth))
+            .then(a.method.cmp(&b.method))
+    });
+    GlobalRanking {
+        scope: scope.name.clone(),
+        n_local_rankings: scope.locals.len(),
+        labs: scope.labs.clone(),
+        npseudo: f.npseudo,
+        tie_orders: f.tie_orders.clone(),
+        loglik: f.loglik,
+        standard_errors: f.vcov_ref_first.is_some(),
+        entries,
+        bootstrap_replicates: opts.bootstrap,
+        bootstrap_failed: failed,
+    }
+}
+
+/// Percentile interval of sorted integer samples (inverse empirical CDF at alpha/2, 1 − alpha/2).
+fn percentile_interval(sorted: &[u32], alpha: f64) -> (Option<u32>, Option<u32>) {
+    let n = sorted.len();
+    if n == 0 {
+        return (None, None);
+    }
+    let idx = |p: f64| -> usize {
+        let k = (p * n as f64).ceil() as usize;
+        k.clamp(1, n) - 1
+    };
+    (
+        Some(sorted[idx(alpha / 2.0)]),
+        Some(sorted[idx(1.0 - alpha / 2.0)]),
+    )
+}

@@ -1,6 +1,9 @@
 //! Every Plackett-Luce fixture case (R PlackettLuce 0.4.5 / qvcalc 1.0.2) at its stated
 //! tolerance.
 
+// `!(err <= tol)` on purpose: a NaN must fail the check.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use rb2_ranker::plackett_luce::{NamedValues, PlError, PlFit, PlInput, PlOptions, fit_input};
 use serde_json::Value;
 

@@ -208,7 +208,10 @@ fn single_item_and_pseudo_only_items() {
     );
 }
 
-fn arb_ranking(n: usize) -> impl Strategy<Value = (Vec<Vec<usize>>, f64)> {
+/// One ranking: ordered groups of item indices and a weight.
+type Weighted = (Vec<Vec<usize>>, f64);
+
+fn arb_ranking(n: usize) -> impl Strategy<Value = Weighted> {
     (
         Just((0..n).collect::<Vec<_>>()).prop_shuffle(),
         1..=n,
@@ -228,7 +231,7 @@ fn arb_ranking(n: usize) -> impl Strategy<Value = (Vec<Vec<usize>>, f64)> {
         })
 }
 
-fn arb_data() -> impl Strategy<Value = (usize, Vec<(Vec<Vec<usize>>, f64)>, f64)> {
+fn arb_data() -> impl Strategy<Value = (usize, Vec<Weighted>, f64)> {
     (1usize..7).prop_flat_map(|n| {
         (
             Just(n),

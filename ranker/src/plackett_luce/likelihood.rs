@@ -150,6 +150,8 @@ impl Evaluator {
         acc
     }
 
+    // Index loops over parallel per-member arrays read more clearly than zipped iterators here.
+    #[allow(clippy::needless_range_loop)]
     fn event(&mut self, members: &[u32], chosen: usize, w: f64, mode: Mode, acc: &mut Accum) {
         let m = members.len();
         let n = self.n_items;

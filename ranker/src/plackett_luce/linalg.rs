@@ -120,6 +120,7 @@ pub(crate) fn cholesky_inverse(l: &Mat) -> Mat {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
 

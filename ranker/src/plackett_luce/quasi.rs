@@ -48,7 +48,7 @@ pub(crate) fn quasi_variances(v: &Mat) -> Option<QuasiFit> {
         let mut s = 0.0;
         for &(i, j, y, _) in &pairs {
             let eta = q[i] + q[j];
-            if !(eta > 0.0) {
+            if eta.is_nan() || eta <= 0.0 {
                 return None;
             }
             let r = y - libm::log(eta);
