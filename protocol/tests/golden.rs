@@ -1,0 +1,114 @@
+//! Golden test vectors: records made from fixed seeds must encode to exactly the bytes in
+//! `tests/golden/*.hex`, which SPEC.md also lists. A change to any byte of the encoding
+//! fails here; re-bless with `RB2_BLESS=1 cargo test -p rb2-protocol --test golden` only for
+//! a deliberate, versioned format change (and update SPEC.md).
+
+use rb2_protocol::body::{Body, EvalRun, Param, Trial};
+use rb2_protocol::ids::Digest;
+use rb2_protocol::keys::PublicKey;
+use rb2_protocol::record::SignedRecord;
+use rb2_protocol::sample::{SampleFederation, T0, method};
+use rb2_protocol::task::{Split, Task};
+
+fn vectors() -> Vec<(&'static str, SignedRecord, PublicKey)> {
+    let fed = SampleFederation::new();
+    let (mut lab, cert) = fed.lab(10, "University A");
+    let reg = lab
+        .append(Body::MethodRegister(method("DiffusionPolicy")), T0 + 2000)
+        .unwrap();
+    let run = EvalRun {
+        task: Task::Insertion,
+        protocol_version: 1,
+        method: method("DiffusionPolicy").method.id(),
+        campaign: "c1".into(),
+        setup_hash: Digest([0xab; 32]),
+        params: vec![Param {
+            key: "profile".into(),
+            value: "lab-a".into(),
+        }],
+        seed: 7,
+        trials: vec![
+            Trial {
+                object: 9,
+                position: 0,
+                split: Split::Test,
+                metric_ppm: 1_000_000,
+                success: true,
+            },
+            Trial {
+                object: 9,
+                position: 1,
+                split: Split::Test,
+                metric_ppm: 0,
+                success: false,
+            },
+            Trial {
+                object: 0,
+                position: 2,
+                split: Split::Test,
+                metric_ppm: 1_000_000,
+                success: true,
+            },
+            Trial {
+                object: 3,
+                position: 4,
+                split: Split::Train,
+                metric_ppm: 1_000_000,
+                success: true,
+            },
+        ],
+    };
+    let eval = lab.append(Body::EvalRun(run), T0 + 3000).unwrap();
+    let root = PublicKey::from(&fed.roots[0]);
+    let labkey = lab.public_key();
+    vec![
+        ("genesis", fed.genesis_record, root),
+        ("lab_cert", cert, labkey),
+        ("method_register", reg, labkey),
+        ("eval_run", eval, labkey),
+    ]
+}
+
+fn path(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/golden")
+        .join(format!("{name}.hex"))
+}
+
+#[test]
+fn records_from_fixed_seeds_match_the_golden_bytes() {
+    let bless = std::env::var_os("RB2_BLESS").is_some();
+    for (name, rec, key) in vectors() {
+        let hex = hex::encode(rec.bytes());
+        if bless {
+            std::fs::write(path(name), format!("{hex}\n")).unwrap();
+        }
+        let golden = std::fs::read_to_string(path(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(
+            hex,
+            golden.trim(),
+            "{name} encodes differently from its golden vector"
+        );
+        let decoded = SignedRecord::decode(&hex::decode(golden.trim()).unwrap()).unwrap();
+        assert_eq!(decoded.id(), rec.id());
+        decoded.verify_strict(&key).unwrap();
+    }
+}
+
+#[test]
+fn spec_lists_every_golden_vector() {
+    let spec =
+        std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("SPEC.md"))
+            .unwrap();
+    let flat: String = spec.chars().filter(|c| !c.is_whitespace()).collect();
+    for (name, rec, _) in vectors() {
+        assert!(
+            flat.contains(&hex::encode(rec.bytes())),
+            "SPEC.md lacks the {name} vector"
+        );
+        assert!(
+            flat.contains(&rec.id().to_hex()),
+            "SPEC.md lacks the {name} record id"
+        );
+    }
+}
