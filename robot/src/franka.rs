@@ -105,17 +105,9 @@ pub const HOME: [f64; DOF] = [
     std::f64::consts::FRAC_PI_4,
 ];
 
-/// A lower "pre-task" home with the TCP about 0.4 m in front of the base and 0.35 m up, still
-/// short of the task workspaces (x ≥ 0.45 m); experts may start from here to save time.
-pub const HOME_LOW: [f64; DOF] = [
-    0.0,
-    -0.2,
-    0.0,
-    -2.35,
-    0.0,
-    2.15,
-    std::f64::consts::FRAC_PI_4,
-];
+/// A lower "pre-task" home, TCP pointing down 0.447 m in front of the base and 0.326 m above
+/// the table, just short of the task workspaces (x ≥ 0.45 m); experts may start here.
+pub const HOME_LOW: [f64; DOF] = [0.0, -0.3, 0.0, -2.4, 0.0, 2.1, std::f64::consts::FRAC_PI_4];
 
 /// Mass, centre of mass and inertia tensor (about the COM) of one rigid link, in its frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -441,7 +433,11 @@ pub fn ik_with_offset(
             }
         }
         let e = Vector6::new(dp.x, dp.y, dp.z, w * dr.x, w * dr.y, w * dr.z);
-        let jjt = j * j.transpose() + Matrix6::identity() * opts.damping.powi(2);
+        // Damping fades out near the target so the last millimetres converge quickly; the
+        // step cap below keeps the undamped steps bounded near singularities.
+        let err = (dp.norm() + w * dr.norm()).min(0.05) / 0.05;
+        let lambda2 = opts.damping.powi(2) * err.max(1e-4);
+        let jjt = j * j.transpose() + Matrix6::identity() * lambda2;
         let Some(inv) = jjt.try_inverse() else {
             break;
         };
@@ -450,7 +446,14 @@ pub fn ik_with_offset(
         // Null-space pull towards the seed keeps the solution near the expert's posture.
         let null = SMatrix::<f64, DOF, DOF>::identity() - pinv * j;
         let pull = SMatrix::<f64, DOF, 1>::from_fn(|i, _| rest[i] - q[i]);
-        let dq = dq_task + null * pull * opts.null_space_gain;
+        // Null-space pull only while far away: the damped pseudo-inverse leaks it into the
+        // task space, which would stall the final convergence.
+        let ns_gain = if err >= 0.2 {
+            opts.null_space_gain
+        } else {
+            0.0
+        };
+        let dq = dq_task + null * pull * ns_gain;
         let norm = dq.amax();
         let scale = if norm > opts.max_step {
             opts.max_step / norm

@@ -68,8 +68,9 @@ pub struct SimArm {
 
 /// Capsules approximating each link's shape, as segment end points in the link's DH frame and
 /// a radius. Link 0 is the base.
-const BASE_CAPSULE: ([f64; 3], [f64; 3], f64) = ([0.0, 0.0, 0.06], [0.0, 0.0, 0.14], 0.07);
-const LINK_CAPSULES: [&[([f64; 3], [f64; 3], f64)]; DOF] = [
+type Capsule = ([f64; 3], [f64; 3], f64);
+const BASE_CAPSULE: Capsule = ([0.0, 0.0, 0.06], [0.0, 0.0, 0.14], 0.07);
+const LINK_CAPSULES: [&[Capsule]; DOF] = [
     &[([0.0, 0.0, -0.19], [0.0, 0.0, -0.02], 0.06)],
     &[([0.0, 0.0, -0.05], [0.0, -0.18, 0.0], 0.06)],
     &[
@@ -235,6 +236,12 @@ impl SimArm {
         }
         for &c in &arm.fingers {
             world.paint(c, Colour::DARK);
+        }
+        for &b in arm.links.iter().chain(std::iter::once(&arm.hand)) {
+            let physics = &mut world.physics;
+            if let Some(rb) = physics.bodies.get_mut(b) {
+                rb.recompute_mass_properties_from_colliders(&physics.colliders);
+            }
         }
         arm.teleport(world, q0)?;
         if let Some((mb, _)) = world.physics.multibody_joints.get_mut(arm.joints[0]) {
@@ -435,10 +442,10 @@ impl SimArm {
                 rb.reset_torques(false);
             }
         }
-        for i in 0..DOF {
+        for (i, &t) in tau.iter().enumerate() {
             let axis =
                 vec_from_rapier(physics.bodies[self.links[i]].position().rotation * Vector::Z);
-            let torque = vec_to_rapier(&(axis * tau[i]));
+            let torque = vec_to_rapier(&(axis * t));
             physics.bodies[self.links[i]].add_torque(torque, true);
             if i > 0 {
                 physics.bodies[self.links[i - 1]].add_torque(-torque, true);
