@@ -2,7 +2,10 @@
 //!
 //! Each subcommand lives in its own module under `cmd/`; this file only parses and dispatches.
 
+mod clock;
 mod cmd;
+mod fsutil;
+mod keyfile;
 
 use clap::Parser;
 

@@ -2,8 +2,20 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod federation;
+pub mod keygen;
+pub mod rank;
+pub mod rank_global;
+pub mod record;
+pub mod stats;
+pub mod stats_pl;
+
 #[derive(Debug, Parser)]
-#[command(name = "rb2", version, about = "RB2 federation: signed, gossiped, re-derivable robot-learning rankings")]
+#[command(
+    name = "rb2",
+    version,
+    about = "RB2 federation: signed, gossiped, re-derivable robot-learning rankings"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -11,9 +23,28 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Generate an ed25519 key file.
+    Keygen(keygen::KeygenArgs),
+    /// Federation root operations.
+    #[command(subcommand)]
+    Federation(federation::FederationCommand),
+    /// Record files.
+    #[command(subcommand)]
+    Record(record::RecordCommand),
+    /// Statistics (JSON in, JSON out): Plackett-Luce, Tukey HSD, studentized range.
+    #[command(subcommand)]
+    Stats(stats::StatsCommand),
+    /// RB2 rankings for your own data: local (Tukey HSD) and global (Plackett-Luce).
+    #[command(subcommand)]
+    Rank(rank::RankCommand),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Command::Keygen(args) => keygen::run(args),
+        Command::Federation(cmd) => federation::run(cmd),
+        Command::Record(cmd) => record::run(cmd),
+        Command::Stats(cmd) => stats::run(cmd),
+        Command::Rank(cmd) => rank::run(cmd),
     }
 }
