@@ -1,1 +1,246 @@
-//! (in progress)
+//! Tukey-Kramer honestly-significant-difference (HSD) comparisons of group means, as R's
+//! `TukeyHSD(aov(y ~ g))` computes them, with the p-values and critical values taken from
+//! our own studentized range (R's is off by up to 1e-4 at small df).
+//!
+//! Why here: a local ranking is decided by which pairs of methods differ significantly, so
+//! this is where rankings are made. Inputs are validated into typed errors; the degenerate
+//! cases that still have a sensible answer get one (a group of one sample contributes no
+//! residual df; zero pooled variance makes every unequal pair significant with p = 0 and a
+//! zero-width interval, and every equal pair p = 1). Values inside a group are summed in
+//! sorted order, so the result does not depend on trial order (bit for bit).
+
+use serde::Serialize;
+use thiserror::Error;
+
+use crate::studentized_range::{self, StudentizedRangeError};
+
+/// One group's samples (e.g. one method's per-trial test metrics).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Group {
+    pub name: String,
+    pub values: Vec<f64>,
+}
+
+impl Group {
+    pub fn new(name: impl Into<String>, values: Vec<f64>) -> Self {
+        Group {
+            name: name.into(),
+            values,
+        }
+    }
+}
+
+/// Why an HSD could not be computed.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum HsdError {
+    #[error("at least two groups are needed, got {0}")]
+    TooFewGroups(usize),
+    #[error("too many groups ({0})")]
+    TooManyGroups(usize),
+    #[error("group {0:?} has no values")]
+    EmptyGroup(String),
+    #[error("group name {0:?} appears more than once")]
+    DuplicateGroup(String),
+    #[error("group {group:?} value #{index} is not finite ({value})")]
+    NonFiniteValue {
+        group: String,
+        index: usize,
+        value: f64,
+    },
+    #[error("no residual degrees of freedom (every group has a single value)")]
+    NoResidualDf,
+    #[error("a mean or the pooled variance overflowed (values too large)")]
+    NonFiniteStatistic,
+    #[error("alpha must lie strictly between 0 and 1, got {0}")]
+    InvalidAlpha(f64),
+    #[error(transparent)]
+    Distribution(#[from] StudentizedRangeError),
+}
+
+/// Size and mean of one group.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GroupSummary {
+    pub name: String,
+    pub n: usize,
+    pub mean: f64,
+}
+
+/// Means, sizes and the pooled within-group variance (the one-way ANOVA residual).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Pooled {
+    /// In input order.
+    pub groups: Vec<GroupSummary>,
+    /// Pooled residual variance, SS_within / df_residual.
+    pub mse: f64,
+    /// Total size minus the number of groups.
+    pub df_residual: usize,
+}
+
+/// One pairwise comparison, oriented like R: `diff = mean(second) - mean(first)` with `first`
+/// before `second` in the input order.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct HsdPair {
+    /// Index of the earlier group.
+    pub first: usize,
+    /// Index of the later group.
+    pub second: usize,
+    pub diff: f64,
+    /// Simultaneous confidence interval at `1 - alpha`.
+    pub lwr: f64,
+    pub upr: f64,
+    /// Family-wise adjusted p-value, `P(Q > q)`.
+    pub p_adj: f64,
+    /// Tukey-Kramer statistic `|diff| / sqrt(mse/2 (1/n_first + 1/n_second))`.
+    pub q: f64,
+}
+
+/// A full Tukey-Kramer HSD analysis.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Hsd {
+    pub pooled: Pooled,
+    pub alpha: f64,
+    /// `q_{1-alpha}(k, df_residual)`, the critical studentized range.
+    pub q_crit: f64,
+    /// All pairs (i, j), i < j, in the order (0,1), (0,2), ..., (1,2), ... (R's row order).
+    pub pairs: Vec<HsdPair>,
+}
+
+impl Hsd {
+    /// Number of groups.
+    pub fn k(&self) -> usize {
+        self.pooled.groups.len()
+    }
+
+    /// The comparison of groups `i` and `j` (either order), if both exist and differ.
+    pub fn pair(&self, i: usize, j: usize) -> Option<&HsdPair> {
+        let (a, b) = if i < j { (i, j) } else { (j, i) };
+        let k = self.k();
+        if a == b || b >= k {
+            return None;
+        }
+        // Pairs before row a: sum_{r < a} (k - 1 - r).
+        let index = a * (2 * k - a - 1) / 2 + (b - a - 1);
+        self.pairs.get(index)
+    }
+
+    /// Whether groups `i` and `j` differ at level `alpha` (`p_adj < alpha`).
+    pub fn significant(&self, i: usize, j: usize) -> bool {
+        self.pair(i, j).is_some_and(|p| p.p_adj < self.alpha)
+    }
+}
+
+fn check_alpha(alpha: f64) -> Result<(), HsdError> {
+    if alpha > 0.0 && alpha < 1.0 {
+        Ok(())
+    } else {
+        Err(HsdError::InvalidAlpha(alpha))
+    }
+}
+
+/// Sizes, means and pooled variance of one or more groups (validating the input).
+pub fn pooled(groups: &[Group]) -> Result<Pooled, HsdError> {
+    let mut summaries = Vec::with_capacity(groups.len());
+    let mut ss = 0.0;
+    let mut total = 0usize;
+    for (gi, g) in groups.iter().enumerate() {
+        if groups[..gi].iter().any(|h| h.name == g.name) {
+            return Err(HsdError::DuplicateGroup(g.name.clone()));
+        }
+        if g.values.is_empty() {
+            return Err(HsdError::EmptyGroup(g.name.clone()));
+        }
+        if let Some((index, &value)) = g.values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(HsdError::NonFiniteValue {
+                group: g.name.clone(),
+                index,
+                value,
+            });
+        }
+        let mut sorted = g.values.clone();
+        sorted.sort_by(f64::total_cmp);
+        let n = sorted.len();
+        let mean = sorted.iter().sum::<f64>() / n as f64;
+        ss += sorted.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>();
+        if !mean.is_finite() || !ss.is_finite() {
+            return Err(HsdError::NonFiniteStatistic);
+        }
+        total += n;
+        summaries.push(GroupSummary {
+            name: g.name.clone(),
+            n,
+            mean,
+        });
+    }
+    let df_residual = total - groups.len();
+    if df_residual == 0 {
+        return Err(HsdError::NoResidualDf);
+    }
+    Ok(Pooled {
+        groups: summaries,
+        mse: ss / df_residual as f64,
+        df_residual,
+    })
+}
+
+/// Tukey-Kramer HSD of `groups` (at least two, unequal sizes allowed) at level `alpha`.
+pub fn tukey_hsd(groups: &[Group], alpha: f64) -> Result<Hsd, HsdError> {
+    check_alpha(alpha)?;
+    if groups.len() < 2 {
+        return Err(HsdError::TooFewGroups(groups.len()));
+    }
+    let k = u32::try_from(groups.len()).map_err(|_| HsdError::TooManyGroups(groups.len()))?;
+    let pooled = pooled(groups)?;
+    let df = pooled.df_residual as f64;
+    let q_crit = studentized_range::quantile(1.0 - alpha, k, df)?;
+    let g = &pooled.groups;
+    let mut pairs = Vec::with_capacity(g.len() * (g.len() - 1) / 2);
+    for i in 0..g.len() {
+        for j in i + 1..g.len() {
+            let diff = g[j].mean - g[i].mean;
+            let se = libm::sqrt(0.5 * pooled.mse * (1.0 / g[i].n as f64 + 1.0 / g[j].n as f64));
+            let (q, p_adj) = if se > 0.0 {
+                let q = diff.abs() / se;
+                (q, studentized_range::sf(q, k, df)?)
+            } else if diff == 0.0 {
+                (0.0, 1.0)
+            } else {
+                (f64::INFINITY, 0.0)
+            };
+            let half = q_crit * se;
+            pairs.push(HsdPair {
+                first: i,
+                second: j,
+                diff,
+                lwr: diff - half,
+                upr: diff + half,
+                p_adj,
+                q,
+            });
+        }
+    }
+    Ok(Hsd {
+        pooled,
+        alpha,
+        q_crit,
+        pairs,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pair_index_matches_enumeration_order() {
+        let groups: Vec<Group> = (0..6)
+            .map(|i| Group::new(format!("g{i}"), vec![f64::from(i), f64::from(i) + 1.0]))
+            .collect();
+        let hsd = tukey_hsd(&groups, 0.05).unwrap();
+        for p in &hsd.pairs {
+            assert_eq!(hsd.pair(p.first, p.second), Some(p));
+            assert_eq!(hsd.pair(p.second, p.first), Some(p));
+        }
+        assert_eq!(hsd.pair(2, 2), None);
+        assert_eq!(hsd.pair(0, 6), None);
+    }
+}

@@ -111,7 +111,11 @@ pub fn quantile(p: f64, k: u32, df: f64) -> Result<f64, StudentizedRangeError> {
     // any step leaving the bracket is replaced by bisection).
     let (mut x, mut fx, mut dx) = (hi, f_hi, d_hi);
     for _ in 0..400 {
-        let newton = if dx > 0.0 { x - (fx - p) / dx } else { f64::NAN };
+        let newton = if dx > 0.0 {
+            x - (fx - p) / dx
+        } else {
+            f64::NAN
+        };
         let next = if newton > lo && newton < hi {
             newton
         } else if lo > 0.0 && hi > 4.0 * lo {
@@ -214,7 +218,10 @@ fn range_cdf_and_density(w: f64, k: u32, bounds: &RangeBounds) -> (f64, f64) {
     }
     if k == 2 {
         // R_2 = |Z1 - Z2| ~ sqrt(2) |Z|.
-        let c = normal::interval(-w * std::f64::consts::FRAC_1_SQRT_2, w * std::f64::consts::FRAC_1_SQRT_2);
+        let c = normal::interval(
+            -w * std::f64::consts::FRAC_1_SQRT_2,
+            w * std::f64::consts::FRAC_1_SQRT_2,
+        );
         let d = std::f64::consts::SQRT_2 * normal::pdf(w * std::f64::consts::FRAC_1_SQRT_2);
         return (c, d);
     }
@@ -335,12 +342,7 @@ fn outer(q: f64, k: u32, df: f64, bounds: &RangeBounds) -> (f64, f64) {
     let mut bps = Vec::with_capacity(256);
     push_density_grid(&mut bps, t_lo, t_hi);
     let power_width = (3.0 / f64::from(k - 1)).min(OUTER_POWER_WIDTH);
-    push_grid(
-        &mut bps,
-        t_zero.max(t_lo),
-        t_power.min(t_hi),
-        power_width,
-    );
+    push_grid(&mut bps, t_zero.max(t_lo), t_power.min(t_hi), power_width);
     push_grid(
         &mut bps,
         t_power.max(t_lo),
@@ -404,9 +406,14 @@ mod tests {
                 }
             }
             let x = 0.5 * df;
-            let stirling = (x - 0.5) * libm::log(x) - x + 0.5 * libm::log(2.0 * std::f64::consts::PI);
-            let exact = libm::sqrt(std::f64::consts::PI / df) * libm::exp(libm::lgamma(x) - stirling);
-            assert!((norm / exact - 1.0).abs() < 1e-12, "df={df}: {norm} vs {exact}");
+            let stirling =
+                (x - 0.5) * libm::log(x) - x + 0.5 * libm::log(2.0 * std::f64::consts::PI);
+            let exact =
+                libm::sqrt(std::f64::consts::PI / df) * libm::exp(libm::lgamma(x) - stirling);
+            assert!(
+                (norm / exact - 1.0).abs() < 1e-12,
+                "df={df}: {norm} vs {exact}"
+            );
         }
     }
 
@@ -422,8 +429,14 @@ mod tests {
     #[test]
     fn invalid_arguments_are_errors() {
         assert_eq!(cdf(1.0, 1, 5.0), Err(StudentizedRangeError::InvalidK(1)));
-        assert!(matches!(cdf(1.0, 3, 0.0), Err(StudentizedRangeError::InvalidDf(_))));
-        assert!(matches!(cdf(1.0, 3, f64::NAN), Err(StudentizedRangeError::InvalidDf(_))));
+        assert!(matches!(
+            cdf(1.0, 3, 0.0),
+            Err(StudentizedRangeError::InvalidDf(_))
+        ));
+        assert!(matches!(
+            cdf(1.0, 3, f64::NAN),
+            Err(StudentizedRangeError::InvalidDf(_))
+        ));
         assert_eq!(cdf(f64::NAN, 3, 5.0), Err(StudentizedRangeError::InvalidQ));
         assert!(matches!(
             quantile(1.5, 3, 5.0),

@@ -40,7 +40,10 @@ fn cdf_matches_every_reference_point() {
         let got = cdf(q, k, df).unwrap();
         let err = (got - want).abs();
         worst = worst.max(err);
-        assert!(err <= tol, "k={k} df={df} q={q}: {got} vs {want} (err {err:e})");
+        assert!(
+            err <= tol,
+            "k={k} df={df} q={q}: {got} vs {want} (err {err:e})"
+        );
         let upper = sf(q, k, df).unwrap();
         assert!((upper - p["sf"].as_f64().unwrap()).abs() <= tol);
     }
@@ -75,7 +78,10 @@ fn quantile_matches_every_reference_point() {
         let got = quantile(prob, k, df).unwrap();
         let rel = (got / want - 1.0).abs();
         worst = worst.max(rel);
-        assert!(rel <= tol, "k={k} df={df} p={prob}: {got} vs {want} (rel {rel:e})");
+        assert!(
+            rel <= tol,
+            "k={k} df={df} p={prob}: {got} vs {want} (rel {rel:e})"
+        );
     }
     eprintln!("worst quantile relative error over the public grid: {worst:e}");
 }
