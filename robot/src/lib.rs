@@ -10,6 +10,7 @@ pub mod error;
 pub mod franka;
 pub mod interp;
 pub mod profile;
+pub mod render;
 pub mod scene;
 pub mod sim;
 

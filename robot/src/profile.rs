@@ -75,10 +75,10 @@ impl LabProfile {
         LabProfile {
             name: "lab-a".into(),
             camera: CameraSpec {
-                eye: [1.25, -0.55, 0.75],
-                target: [0.55, 0.0, 0.08],
+                eye: [1.3, -0.6, 0.8],
+                target: [0.5, 0.0, 0.12],
                 up: [0.0, 0.0, 1.0],
-                fov_y_deg: 45.0,
+                fov_y_deg: 55.0,
             },
             lighting: Lighting {
                 direction: [-0.3, 0.2, -1.0],
@@ -105,10 +105,10 @@ impl LabProfile {
         LabProfile {
             name: "lab-b".into(),
             camera: CameraSpec {
-                eye: [1.2, 0.6, 0.6],
-                target: [0.5, 0.0, 0.1],
+                eye: [1.25, 0.65, 0.65],
+                target: [0.5, 0.0, 0.15],
                 up: [0.0, 0.0, 1.0],
-                fov_y_deg: 50.0,
+                fov_y_deg: 58.0,
             },
             lighting: Lighting {
                 direction: [0.4, -0.5, -0.8],
