@@ -61,10 +61,7 @@ pub struct SignedRecord {
 }
 
 fn encode_unsigned(header: &Header, body: &Body) -> Vec<u8> {
-    let mut body_bytes = Writer::new();
-    body.encode(&mut body_bytes);
-    let body_bytes = body_bytes.into_bytes();
-    let mut w = Writer::with_capacity(HEADER_LEN + body_bytes.len() + SIGNATURE_LEN);
+    let mut w = Writer::with_capacity(HEADER_LEN + 2048 + SIGNATURE_LEN);
     w.raw(domain::RECORD_MAGIC);
     w.u16(VERSION);
     w.raw(header.federation.as_bytes());
@@ -73,9 +70,12 @@ fn encode_unsigned(header: &Header, body: &Body) -> Vec<u8> {
     w.raw(header.prev.as_bytes());
     w.u64(header.time_ms);
     w.u8(body.kind() as u8);
-    w.len_prefix(body_bytes.len());
-    w.raw(&body_bytes);
-    w.into_bytes()
+    w.u32(0); // body_len, patched below once the body is written
+    body.encode(&mut w);
+    let mut bytes = w.into_bytes();
+    let body_len = u32::try_from(bytes.len() - HEADER_LEN).unwrap_or(u32::MAX);
+    bytes[HEADER_LEN - 4..HEADER_LEN].copy_from_slice(&body_len.to_le_bytes());
+    bytes
 }
 
 /// Why a record could not be made.
