@@ -13,6 +13,10 @@ pub mod profile;
 pub mod render;
 pub mod scene;
 pub mod sim;
+pub mod tasks;
+pub mod expert;
+pub mod episode;
+pub mod results;
 
 pub use error::RobotError;
 pub use profile::LabProfile;
