@@ -189,7 +189,7 @@ pub fn fit(set: &Rankings, opts: &PlOptions) -> Result<PlFit, PlError> {
     }
     let eval = Evaluator::new(n, orders.clone());
     let n_params = eval.n_params();
-    let sol = Problem::new(&canon, eval, opts.npseudo).solve(&opts.solver)?;
+    let sol = Problem::new(&canon, eval, opts.npseudo).solve(&opts.solver, opts.vcov)?;
 
     let items = set.items();
     let tie_names: Vec<String> = orders[1..].iter().map(|k| format!("tie{k}")).collect();

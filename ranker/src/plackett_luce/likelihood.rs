@@ -20,6 +20,8 @@ pub(crate) const HYPOTHETICAL: u32 = u32::MAX;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Mode {
     Loglik,
+    /// Log-likelihood and gradient (no information matrix).
+    Grad,
     Full,
 }
 
@@ -36,6 +38,7 @@ impl Accum {
     fn new(p: usize, mode: Mode) -> Self {
         let (g, m) = match mode {
             Mode::Loglik => (0, 0),
+            Mode::Grad => (p, 0),
             Mode::Full => (p, p),
         };
         Accum {
@@ -71,6 +74,9 @@ pub(crate) struct Evaluator {
     suf: Vec<f64>,
     mid: Vec<f64>,
     hp: Vec<f64>,
+    pre3: Vec<f64>,
+    suf3: Vec<f64>,
+    q2: Vec<f64>,
     pidx: Vec<usize>,
 }
 
@@ -100,6 +106,9 @@ impl Evaluator {
             suf: Vec::new(),
             mid: Vec::new(),
             hp: Vec::new(),
+            pre3: Vec::new(),
+            suf3: Vec::new(),
+            q2: Vec::new(),
             pidx: Vec::new(),
         }
     }
@@ -214,34 +223,115 @@ impl Evaluator {
             acc.loglik += w * (ld_c + sum_c / chosen as f64 - shift - libm::log(d));
             return;
         }
-        // Full: E_k, a_l (one removed), q, g; Hessian pair terms.
+        // Full: E_k and q_{k,l} = δ_k x_l e_{k-1}(A∖l) / (k D) per order, g_l = Σ_k q_{k,l}.
+        // Orders 1-3 use closed forms on running prefix / suffix sums; higher orders use the
+        // generic ESP tables.
         self.q.resize(t_all * m, 0.0);
         self.g.clear();
         self.g.resize(m, 0.0);
-        let want_pairs = t > 1;
-        if want_pairs {
+        self.pre3.resize(m, 0.0);
+        self.suf3.resize(m, 0.0);
+        let full = mode == Mode::Full;
+        let generic = t > 0 && self.orders[t - 1] >= 4;
+        if generic {
             self.hp.clear();
             self.hp.resize(m * m, 0.0);
         }
         let mut d = 0.0;
         for o in 0..t {
             let k = self.orders[o];
-            let xs = &self.x[o * m..o * m + m];
-            if k == 1 {
-                self.e[o] = xs.iter().sum::<f64>();
-                for l in 0..m {
-                    self.q[o * m + l] = xs[l]; // a_l = 1; scaled later
-                }
-            } else {
-                build_tables(xs, k, &mut self.pre, &mut self.suf);
-                let w1 = k + 1;
-                self.e[o] = self.pre[m * w1 + k];
-                for l in 0..m {
-                    let mut a = 0.0;
-                    for s in 0..k {
-                        a += self.pre[l * w1 + s] * self.suf[(l + 1) * w1 + (k - 1 - s)];
+            let base = o * m;
+            match k {
+                1 => {
+                    let mut s = 0.0;
+                    for l in 0..m {
+                        let x = self.x[base + l];
+                        s += x;
+                        self.q[base + l] = x;
                     }
-                    self.q[o * m + l] = xs[l] * a / k as f64;
+                    self.e[o] = s;
+                }
+                2 => {
+                    // a_l = Σ_{t≠l} x_t as prefix + suffix sums (no cancellation).
+                    let mut suf = 0.0;
+                    for l in (0..m).rev() {
+                        self.suf3[l] = suf; // scratch reuse: overwritten below for k = 3
+                        suf += self.x[base + l];
+                    }
+                    let (mut pre, mut e2) = (0.0, 0.0);
+                    for l in 0..m {
+                        let x = self.x[base + l];
+                        e2 += x * pre;
+                        self.q[base + l] = x * (pre + self.suf3[l]) * 0.5;
+                        pre += x;
+                    }
+                    self.e[o] = e2;
+                }
+                3 => {
+                    // a_l = e_2(A∖l) = P2 + P1·Q1 + Q2 (prefix P, suffix Q); the pair terms
+                    // need P1 and Q1 again, kept in pre3 / suf3.
+                    let (mut s1, mut s2) = (0.0, 0.0);
+                    for l in (0..m).rev() {
+                        self.suf3[l] = s1;
+                        self.hp_q2(l, s2);
+                        let x = self.x[base + l];
+                        s2 += x * s1;
+                        s1 += x;
+                    }
+                    let (mut p1, mut p2, mut e3) = (0.0, 0.0, 0.0);
+                    for l in 0..m {
+                        let x = self.x[base + l];
+                        self.pre3[l] = p1;
+                        e3 += x * p2;
+                        let a = p2 + p1 * self.suf3[l] + self.q2[l];
+                        self.q[base + l] = x * a * (1.0 / 3.0);
+                        p2 += x * p1;
+                        p1 += x;
+                    }
+                    self.e[o] = e3;
+                }
+                _ => {
+                    let xs = &self.x[base..base + m];
+                    build_tables(xs, k, &mut self.pre, &mut self.suf);
+                    let w1 = k + 1;
+                    self.e[o] = self.pre[m * w1 + k];
+                    for l in 0..m {
+                        let mut a = 0.0;
+                        for s in 0..k {
+                            a += self.pre[l * w1 + s] * self.suf[(l + 1) * w1 + (k - 1 - s)];
+                        }
+                        self.q[base + l] = xs[l] * a / k as f64;
+                    }
+                    if full {
+                        // Pair terms δ_k x_l x_j e_{k-2}(A∖{l,j}) / k² (scaled by 1/D below).
+                        let f = self.delta[o] / (k * k) as f64;
+                        let r = k - 2;
+                        self.mid.resize(r + 1, 0.0);
+                        for l in 0..m {
+                            for v in self.mid.iter_mut() {
+                                *v = 0.0;
+                            }
+                            self.mid[0] = 1.0;
+                            for j in l + 1..m {
+                                let mut b = 0.0;
+                                for s in 0..=r {
+                                    let ps = self.pre[l * w1 + s];
+                                    if ps == 0.0 {
+                                        continue;
+                                    }
+                                    for tt in 0..=(r - s) {
+                                        b += ps
+                                            * self.mid[tt]
+                                            * self.suf[(j + 1) * w1 + (r - s - tt)];
+                                    }
+                                }
+                                self.hp[l * m + j] += f * xs[l] * xs[j] * b;
+                                for rr in (1..=r).rev() {
+                                    self.mid[rr] += xs[j] * self.mid[rr - 1];
+                                }
+                            }
+                        }
+                    }
                 }
             }
             d += self.delta[o] * self.e[o];
@@ -257,50 +347,13 @@ impl Evaluator {
             }
         }
         acc.loglik += w * (ld_c + sum_c / chosen as f64 - shift - libm::log(d));
-        // Pair terms of ∇²D / D for tie orders k ≥ 2: δ_k x_l x_j e_{k-2}(A∖{l,j}) / (k² D).
-        if want_pairs {
-            for o in 1..t {
-                let k = self.orders[o];
-                let xs = &self.x[o * m..o * m + m];
-                let f = self.delta[o] * inv_d / (k * k) as f64;
-                let w1 = k + 1;
-                if k == 2 {
-                    for l in 0..m {
-                        for j in l + 1..m {
-                            self.hp[l * m + j] += f * xs[l] * xs[j];
-                        }
-                    }
-                    continue;
-                }
-                // Tables are rebuilt per order (cheap: O(m k)).
-                build_tables(xs, k, &mut self.pre, &mut self.suf);
-                let r = k - 2;
-                self.mid.resize(r + 1, 0.0);
-                for l in 0..m {
-                    for v in self.mid.iter_mut() {
-                        *v = 0.0;
-                    }
-                    self.mid[0] = 1.0;
-                    for j in l + 1..m {
-                        let mut b = 0.0;
-                        for s in 0..=r {
-                            let ps = self.pre[l * w1 + s];
-                            if ps == 0.0 {
-                                continue;
-                            }
-                            for tt in 0..=(r - s) {
-                                b += ps * self.mid[tt] * self.suf[(j + 1) * w1 + (r - s - tt)];
-                            }
-                        }
-                        self.hp[l * m + j] += f * xs[l] * xs[j] * b;
-                        // Add item j to the middle segment.
-                        for rr in (1..=r).rev() {
-                            self.mid[rr] += xs[j] * self.mid[rr - 1];
-                        }
-                    }
-                }
-            }
-        }
+        // Pair terms of ∇²D / D: order 2 has e_0 = 1, order 3 has e_1(A∖{l,j}) =
+        // P1_l + (sum strictly between) + Q1_j.
+        let o2 = self.order_index.get(2).copied().filter(|&o| o < t);
+        let o3 = self.order_index.get(3).copied().filter(|&o| o < t);
+        let f2 = o2.map_or(0.0, |o| self.delta[o] * inv_d * 0.25);
+        let f3 = o3.map_or(0.0, |o| self.delta[o] * inv_d * (1.0 / 9.0));
+        let (b2, b3) = (o2.unwrap_or(0) * m, o3.unwrap_or(0) * m);
         // Scatter.
         self.pidx.clear();
         for &i in members {
@@ -318,6 +371,9 @@ impl Evaluator {
             }
             let ind = if l < chosen { inv_c } else { 0.0 };
             acc.grad[pl] += w * (ind - self.g[l]);
+            if !full {
+                continue;
+            }
             // Diagonal: Σ_o q_{o,l} / k_o − g_l².
             let mut dd = 0.0;
             for o in 0..t {
@@ -325,12 +381,25 @@ impl Evaluator {
             }
             let gl = self.g[l];
             add_lower(&mut acc.info, pl, pl, w * (dd - gl * gl));
+            let mut mid3 = 0.0;
             for j in l + 1..m {
+                let mut pair = 0.0;
+                if o2.is_some() {
+                    pair += f2 * self.x[b2 + l] * self.x[b2 + j];
+                }
+                if o3.is_some() {
+                    let x3l = self.x[b3 + l];
+                    let x3j = self.x[b3 + j];
+                    pair += f3 * x3l * x3j * (self.pre3[l] + mid3 + self.suf3[j]);
+                    mid3 += x3j;
+                }
+                if generic {
+                    pair += self.hp[l * m + j] * inv_d;
+                }
                 let pj = self.pidx[j];
                 if pj == usize::MAX {
                     continue;
                 }
-                let pair = if want_pairs { self.hp[l * m + j] } else { 0.0 };
                 add_lower(&mut acc.info, pl, pj, w * (pair - gl * self.g[j]));
             }
         }
@@ -338,6 +407,9 @@ impl Evaluator {
             let po = n + o - 1;
             let ind = if o == c_o { 1.0 } else { 0.0 };
             acc.grad[po] += w * (ind - self.p[o]);
+            if !full {
+                continue;
+            }
             for l in 0..m {
                 let pl = self.pidx[l];
                 if pl == usize::MAX {
@@ -356,6 +428,14 @@ impl Evaluator {
                 add_lower(&mut acc.info, po, p2, w * (diag - self.p[o] * self.p[o2]));
             }
         }
+    }
+
+    #[inline]
+    fn hp_q2(&mut self, l: usize, v: f64) {
+        if self.q2.len() <= l {
+            self.q2.resize(l + 1, 0.0);
+        }
+        self.q2[l] = v;
     }
 }
 

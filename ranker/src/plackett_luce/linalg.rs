@@ -25,6 +25,15 @@ impl Mat {
     pub fn set(&mut self, i: usize, j: usize, v: f64) {
         self.a[i * self.n + j] = v;
     }
+    /// Copy the lower triangle onto the upper one.
+    pub fn symmetrize_from_lower(&mut self) {
+        let n = self.n;
+        for i in 0..n {
+            for j in 0..i {
+                self.a[j * n + i] = self.a[i * n + j];
+            }
+        }
+    }
 }
 
 /// Dot product with four accumulators in a fixed pattern (deterministic, pipelines well).
@@ -119,6 +128,55 @@ pub(crate) fn cholesky_inverse(l: &Mat) -> Mat {
     v
 }
 
+/// Jacobi-preconditioned conjugate gradients for a full symmetric positive definite `h`:
+/// O(n²) per iteration instead of the O(n³) of a factorisation, and few iterations for the
+/// well-conditioned (diagonally dominant, Laplacian-like) PL information. Returns None on
+/// non-positive curvature or when `max_iter` iterations do not reach `||r|| <= tol ||b||`.
+pub(crate) fn pcg_solve(h: &Mat, b: &[f64], tol: f64, max_iter: usize) -> Option<Vec<f64>> {
+    let n = h.n;
+    let diag: Vec<f64> = (0..n).map(|i| h.get(i, i)).collect();
+    if diag.iter().any(|&d| !(d.is_finite() && d > 0.0)) {
+        return None;
+    }
+    let mut x = vec![0.0; n];
+    let mut r = b.to_vec();
+    let bnorm = dot(b, b).sqrt();
+    if bnorm == 0.0 {
+        return Some(x);
+    }
+    let mut z: Vec<f64> = r.iter().zip(&diag).map(|(a, d)| a / d).collect();
+    let mut p = z.clone();
+    let mut rz = dot(&r, &z);
+    let mut hp = vec![0.0; n];
+    for _ in 0..max_iter {
+        for (i, v) in hp.iter_mut().enumerate() {
+            *v = dot(&h.a[i * n..(i + 1) * n], &p);
+        }
+        let php = dot(&p, &hp);
+        if !(php.is_finite() && php > 0.0) {
+            return None;
+        }
+        let alpha = rz / php;
+        for i in 0..n {
+            x[i] += alpha * p[i];
+            r[i] -= alpha * hp[i];
+        }
+        if dot(&r, &r).sqrt() <= tol * bnorm {
+            return Some(x);
+        }
+        for i in 0..n {
+            z[i] = r[i] / diag[i];
+        }
+        let rz_new = dot(&r, &z);
+        let beta = rz_new / rz;
+        rz = rz_new;
+        for i in 0..n {
+            p[i] = z[i] + beta * p[i];
+        }
+    }
+    None
+}
+
 #[cfg(test)]
 #[allow(clippy::needless_range_loop)]
 mod tests {
@@ -145,7 +203,13 @@ mod tests {
                 assert!((s - want).abs() < 1e-14, "{i} {j} {s}");
             }
         }
+        let mut full = a.clone();
+        full.symmetrize_from_lower();
+        let y = pcg_solve(&full, &[1.0, 2.0, 3.0], 1e-15, 50).unwrap();
         let x = cholesky_solve(&l, &[1.0, 2.0, 3.0]);
+        for i in 0..3 {
+            assert!((x[i] - y[i]).abs() < 1e-13);
+        }
         for i in 0..3 {
             let s: f64 = (0..3).map(|k| vals[i][k] * x[k]).sum();
             assert!((s - [1.0, 2.0, 3.0][i]).abs() < 1e-14);

@@ -9,7 +9,7 @@
 use super::data::Canonical;
 use super::error::PlError;
 use super::likelihood::{Accum, Evaluator, HYPOTHETICAL, Mode};
-use super::linalg::{Mat, cholesky, cholesky_solve};
+use super::linalg::{Mat, cholesky, cholesky_solve, pcg_solve};
 
 /// Solver settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -88,11 +88,38 @@ impl<'a> Problem<'a> {
         Some(acc)
     }
 
-    /// Objective (data + pseudo) at a point, full accumulations.
-    fn full(&mut self, theta: &[f64], ld: &[f64]) -> (Accum, Option<Accum>) {
+    /// Starting log-worths: the log ratio of (smoothed) choices to non-choices, a cheap,
+    /// deterministic guess that saves the first Newton iterations on far-out items.
+    fn start(&self) -> Vec<f64> {
+        let n = self.eval.n_items;
+        let mut won = vec![0.5; n];
+        let mut lost = vec![0.5; n];
+        let canon = self.canon;
+        for e in &canon.events {
+            let ms = &canon.members[e.start as usize..e.end as usize];
+            let c = e.chosen as usize;
+            for &i in &ms[..c] {
+                won[i as usize] += e.weight;
+            }
+            for &i in &ms[c..] {
+                lost[i as usize] += e.weight;
+            }
+        }
+        let mut theta: Vec<f64> = (0..n).map(|i| libm::log(won[i] / lost[i])).collect();
+        if self.npseudo == 0.0 && n > 0 {
+            let t0 = theta[0];
+            for v in theta.iter_mut() {
+                *v -= t0;
+            }
+        }
+        theta
+    }
+
+    /// Data and pseudo accumulations at a point.
+    fn at(&mut self, theta: &[f64], ld: &[f64], mode: Mode) -> (Accum, Option<Accum>) {
         self.eval.set_point(theta, ld);
-        let d = self.data_pass(Mode::Full);
-        let p = self.pseudo_pass(Mode::Full);
+        let d = self.data_pass(mode);
+        let p = self.pseudo_pass(mode);
         (d, p)
     }
 
@@ -111,18 +138,29 @@ impl<'a> Problem<'a> {
         (0..p).filter(|&i| !(skip_first && i == 0)).collect()
     }
 
-    pub fn solve(mut self, opts: &SolverOptions) -> Result<Solution, PlError> {
+    /// Maximise. With `need_info` the returned data accumulation carries the information
+    /// matrix at the solution.
+    ///
+    /// Large problems (many free parameters) switch to chord steps near the optimum: the last
+    /// information matrix is reused and only the gradient is recomputed, which avoids the
+    /// scattered writes of the dense information (the costly part of a pass) while keeping a
+    /// fast linear convergence; a full Newton step is taken again if it slows down.
+    pub fn solve(mut self, opts: &SolverOptions, need_info: bool) -> Result<Solution, PlError> {
         let n = self.eval.n_items;
         let t = self.eval.orders.len() - 1;
-        let mut theta = vec![0.0; n];
+        let mut theta = self.start();
         let mut ld = vec![0.0; t];
         let free = self.free();
-        let (mut data, mut pseudo) = self.full(&theta, &ld);
+        let chord_allowed = free.len() >= CHORD_MIN_PARAMS;
+        let (mut data, mut pseudo) = self.at(&theta, &ld, Mode::Full);
+        let mut fresh = true; // `data` carries the information at `theta`
+        let mut h: Option<Mat> = None;
         let mut f = total(&data, &pseudo);
         if !f.is_finite() {
             return Err(PlError::NonFinite);
         }
         let mut iterations = 0;
+        let mut prev_step = f64::INFINITY;
         loop {
             if free.is_empty() {
                 break;
@@ -131,8 +169,12 @@ impl<'a> Problem<'a> {
                 return Err(PlError::NotConverged { iterations });
             }
             iterations += 1;
-            let (h, g) = reduced_system(&data, pseudo.as_ref(), &free);
-            let dir = newton_direction(&h, &g).ok_or(PlError::NonFinite)?;
+            let g = reduced_gradient(&data, pseudo.as_ref(), &free);
+            if fresh || h.is_none() {
+                h = Some(reduced_system(&data, pseudo.as_ref(), &free).0);
+            }
+            let hm = h.as_ref().ok_or(PlError::NonFinite)?;
+            let dir = newton_direction(hm, &g).ok_or(PlError::NonFinite)?;
             let dec: f64 = g.iter().zip(&dir).map(|(a, b)| a * b).sum();
             let max_step = dir.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
             if !max_step.is_finite() {
@@ -141,6 +183,11 @@ impl<'a> Problem<'a> {
             if max_step <= opts.step_tol || dec <= 0.0 {
                 break;
             }
+            // Chord step next (gradient-only pass) when close and converging well.
+            let chord =
+                chord_allowed && max_step < CHORD_SWITCH && (fresh || max_step < 0.25 * prev_step);
+            prev_step = max_step;
+            let mode = if chord { Mode::Grad } else { Mode::Full };
             let trial = |step: f64, theta: &[f64], ld: &[f64]| {
                 let mut th = theta.to_vec();
                 let mut l = ld.to_vec();
@@ -155,14 +202,23 @@ impl<'a> Problem<'a> {
             };
             // Full step first (one pass gives everything), then backtrack on the objective.
             let (th1, l1) = trial(1.0, &theta, &ld);
-            let (d1, p1) = self.full(&th1, &l1);
+            let (d1, p1) = self.at(&th1, &l1, mode);
             let f1 = total(&d1, &p1);
-            if f1.is_finite() && f1 >= f + 1e-4 * dec {
+            // Once the predicted gain is below what f can resolve, the line search would only
+            // see rounding noise: in this (quadratic) regime the full Newton step is taken.
+            let tiny = dec <= 1e-11 * (1.0 + f.abs());
+            let ok = if tiny {
+                f1.is_finite() && f1 >= f - 1e-9 * (1.0 + f.abs())
+            } else {
+                f1.is_finite() && f1 >= f + 1e-4 * dec
+            };
+            if ok {
                 theta = th1;
                 ld = l1;
                 data = d1;
                 pseudo = p1;
                 f = f1;
+                fresh = !chord;
                 continue;
             }
             let mut step = 0.5;
@@ -179,12 +235,13 @@ impl<'a> Problem<'a> {
             };
             match accepted {
                 Some((th, l)) => {
-                    let (d, p) = self.full(&th, &l);
+                    let (d, p) = self.at(&th, &l, Mode::Full);
                     f = total(&d, &p);
                     theta = th;
                     ld = l;
                     data = d;
                     pseudo = p;
+                    fresh = true;
                 }
                 None => {
                     // No ascent possible within floating-point resolution: at the optimum.
@@ -195,6 +252,10 @@ impl<'a> Problem<'a> {
                 }
             }
         }
+        if need_info && !fresh {
+            self.eval.set_point(&theta, &ld);
+            data = self.data_pass(Mode::Full);
+        }
         Ok(Solution {
             theta,
             log_delta: ld,
@@ -202,6 +263,17 @@ impl<'a> Problem<'a> {
             iterations,
         })
     }
+}
+
+/// Free parameters from which chord steps pay off.
+const CHORD_MIN_PARAMS: usize = 128;
+/// Largest Newton step component below which chord steps are used.
+const CHORD_SWITCH: f64 = 1e-2;
+
+fn reduced_gradient(data: &Accum, pseudo: Option<&Accum>, free: &[usize]) -> Vec<f64> {
+    free.iter()
+        .map(|&p| data.grad[p] + pseudo.map_or(0.0, |a| a.grad[p]))
+        .collect()
 }
 
 fn total(d: &Accum, p: &Option<Accum>) -> f64 {
@@ -227,8 +299,19 @@ pub(crate) fn reduced_system(
     (h, g)
 }
 
-/// Solve H d = g; if H is numerically not positive definite, add a growing ridge.
+/// Above this many free parameters the Newton system is solved by conjugate gradients.
+const PCG_MIN_PARAMS: usize = 128;
+
+/// Solve H d = g (lower triangle of H given); if H is numerically not positive definite, add
+/// a growing ridge.
 fn newton_direction(h: &Mat, g: &[f64]) -> Option<Vec<f64>> {
+    if h.n >= PCG_MIN_PARAMS {
+        let mut full = h.clone();
+        full.symmetrize_from_lower();
+        if let Some(d) = pcg_solve(&full, g, 1e-13, 1000) {
+            return Some(d);
+        }
+    }
     if let Ok(l) = cholesky(h, 0.0) {
         return Some(cholesky_solve(&l, g));
     }
