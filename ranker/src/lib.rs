@@ -9,3 +9,4 @@ pub mod hsd;
 pub mod local;
 pub mod plackett_luce;
 pub mod global;
+pub mod board;

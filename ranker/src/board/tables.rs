@@ -1,0 +1,137 @@
+//! The statistics of the board: local rankings per (lab, task, campaign) and the global
+//! Plackett-Luce fits per task and overall, computed with `local` and `global` and keyed by
+//! method and lab ids (hex) so equal names of different methods never collide.
+//!
+//! A failing fit never sinks the board: the fits are tried all at once (one bootstrap draw
+//! shared by every scope) and, if any scope fails, one scope at a time, so every scope that
+//! can be fitted is, and the others carry their error.
+
+use std::collections::BTreeMap;
+
+use rand::SeedableRng;
+use rb2_protocol::ids::{LabId, MethodId};
+use rb2_protocol::task::Task;
+
+use super::facts::Ledger;
+use crate::global::{ChaCha8Rng, GlobalOptions, GlobalRanking, Npseudo, global_rankings};
+use crate::local::{LocalRanking, MethodTrials, local_ranking};
+
+/// Lab-cluster bootstrap replicates of the ranked board (part of the algorithm version).
+pub const BOOTSTRAP_REPLICATES: usize = 200;
+
+/// Scope name of the ranking over all tasks (as in `global`).
+pub const OVERALL: &str = "all";
+
+/// One (lab, task, campaign) group: the local ranking or why there is none.
+pub(crate) struct LocalResult {
+    pub task: Task,
+    pub lab: LabId,
+    pub campaign: String,
+    pub ranking: Result<LocalRanking, String>,
+}
+
+/// Local rankings of every (task, lab, campaign) group of counted runs, in that order.
+pub(crate) fn local_results(ledger: &Ledger, alpha: f64) -> Vec<LocalResult> {
+    let mut groups: BTreeMap<(Task, LabId, &str), BTreeMap<MethodId, Vec<f64>>> = BTreeMap::new();
+    for r in &ledger.runs {
+        groups
+            .entry((r.task, r.lab, r.campaign.as_str()))
+            .or_default()
+            .entry(r.method)
+            .or_default()
+            .extend_from_slice(&r.test_values);
+    }
+    groups
+        .into_iter()
+        .map(|((task, lab, campaign), methods)| {
+            let trials: Vec<MethodTrials> = methods
+                .into_iter()
+                .map(|(m, v)| MethodTrials::new(m.to_hex(), v))
+                .collect();
+            let ranking = local_ranking(&lab.to_hex(), task.name(), campaign, &trials, alpha)
+                .map_err(|e| e.to_string());
+            LocalResult {
+                task,
+                lab,
+                campaign: campaign.to_string(),
+                ranking,
+            }
+        })
+        .collect()
+}
+
+/// The local ranking restricted to the methods `keep` accepts (their local ranks, hence their
+/// tie groups, unchanged): the partial ranking the global fit sees.
+pub(crate) fn restrict(local: &LocalRanking, keep: impl Fn(&MethodId) -> bool) -> LocalRanking {
+    let mut out = local.clone();
+    out.entries
+        .retain(|e| e.method.parse::<MethodId>().is_ok_and(|m| keep(&m)));
+    out
+}
+
+fn rng_for(seed: &[u8; 32], label: &str) -> ChaCha8Rng {
+    let mut h = blake3::Hasher::new();
+    h.update(b"RB2BOARD-RNG\0");
+    h.update(seed);
+    h.update(label.as_bytes());
+    ChaCha8Rng::from_seed(*h.finalize().as_bytes())
+}
+
+/// Global rankings by scope (task name or `OVERALL`). Local rankings with fewer than two
+/// methods carry no comparison and are left out; a scope with none is absent.
+pub(crate) fn global_fits(
+    locals: &[LocalRanking],
+    alpha: f64,
+    bootstrap: usize,
+    seed: &[u8; 32],
+) -> BTreeMap<String, Result<GlobalRanking, String>> {
+    let locals: Vec<LocalRanking> = locals
+        .iter()
+        .filter(|l| l.entries.len() >= 2)
+        .cloned()
+        .collect();
+    let mut out = BTreeMap::new();
+    if locals.is_empty() {
+        return out;
+    }
+    let opts = GlobalOptions {
+        alpha,
+        npseudo: Npseudo::Auto,
+        bootstrap,
+    };
+    if let Ok(rep) = global_rankings(&locals, &opts, &mut rng_for(seed, "all scopes")) {
+        for t in rep.tasks {
+            out.insert(t.scope.clone(), Ok(t));
+        }
+        out.insert(OVERALL.to_string(), Ok(rep.overall));
+        return out;
+    }
+    let mut tasks: Vec<&str> = locals.iter().map(|l| l.task.as_str()).collect();
+    tasks.sort_unstable();
+    tasks.dedup();
+    for task in tasks {
+        let ls: Vec<LocalRanking> = locals.iter().filter(|l| l.task == task).cloned().collect();
+        let r = global_rankings(&ls, &opts, &mut rng_for(seed, task))
+            .map_err(|e| e.to_string())
+            .and_then(|rep| {
+                rep.tasks
+                    .into_iter()
+                    .next()
+                    .ok_or_else(|| "no ranking".to_string())
+            });
+        out.insert(task.to_string(), r);
+    }
+    // The overall scope alone: every local ranking relabelled into one pseudo-task.
+    let relabelled: Vec<LocalRanking> = locals
+        .iter()
+        .map(|l| LocalRanking {
+            task: OVERALL.to_string(),
+            ..l.clone()
+        })
+        .collect();
+    let r = global_rankings(&relabelled, &opts, &mut rng_for(seed, OVERALL))
+        .map(|rep| rep.overall)
+        .map_err(|e| e.to_string());
+    out.insert(OVERALL.to_string(), r);
+    out
+}

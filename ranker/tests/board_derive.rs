@@ -1,0 +1,200 @@
+//! Board derivation: determinism (same records in any order give the same bytes), the cut,
+//! the JSON round trip, and defined results for degenerate and bad input.
+
+mod board_support;
+
+use board_support::{Fed, baseline, baseline_means, eval_body};
+use rb2_protocol::body::{Body, Head};
+use rb2_protocol::ids::FederationId;
+use rb2_protocol::sample::SampleFederation;
+use rb2_protocol::task::Task;
+use rb2_ranker::board::{Board, BoardDocument, BoardError, MethodState, derive};
+
+/// Three labs of three orgs: baselines on pouring and zipping, and a proposed method.
+fn federation() -> Fed {
+    let mut fed = Fed::new();
+    let mut a = fed.lab(10, "org-a");
+    let mut b = fed.lab(11, "org-b");
+    let mut c = fed.lab(12, "org-c");
+    let m = fed.register(&mut a, "NewNet");
+    let base = baseline_means(fed.genesis());
+    for (i, lab) in [&mut a, &mut b, &mut c].into_iter().enumerate() {
+        for (d, mean) in &base {
+            fed.run(lab, d, Task::Pouring, 60, mean + 10_000 * i as u32);
+            fed.run(lab, d, Task::Zipping, 25, *mean);
+        }
+        fed.run(lab, &m, Task::Pouring, 60, 450_000);
+    }
+    fed
+}
+
+/// A permutation from a seed (Fisher-Yates with a fixed LCG; no RNG crate needed).
+fn shuffled<T: Clone>(v: &[T], seed: u64) -> Vec<T> {
+    let mut out = v.to_vec();
+    let mut s = seed;
+    for i in (1..out.len()).rev() {
+        s = s
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        let j = (s >> 33) as usize % (i + 1);
+        out.swap(i, j);
+    }
+    out
+}
+
+#[test]
+fn the_same_records_in_any_order_give_the_same_bytes() {
+    let fed = federation();
+    let board = fed.board();
+    let bytes = board.canonical_bytes();
+    assert!(!bytes.is_empty());
+    for seed in [1, 2, 3] {
+        let mut input = fed.input();
+        input.records = shuffled(&input.records, seed);
+        // Duplicates of a record count once.
+        let dup = input.records[0].clone();
+        input.records.push(dup);
+        let again = derive(&input).unwrap();
+        assert_eq!(again.canonical_bytes(), bytes, "order seed {seed}");
+        assert_eq!(again.digest(), board.digest());
+    }
+    assert_eq!(board.digest().len(), 64);
+    assert_eq!(
+        board.digest(),
+        blake3::hash(&bytes).to_hex().to_string(),
+        "the digest is BLAKE3 of the canonical bytes"
+    );
+}
+
+#[test]
+fn the_board_has_rankings_intervals_and_local_tables() {
+    let board = federation().board();
+    assert_eq!(board.algorithm_version, 1);
+    assert_eq!(board.labs.len(), 3);
+    let pouring = board.task(Task::Pouring).unwrap();
+    assert_eq!(pouring.local.len(), 3, "one local ranking per lab");
+    assert!(pouring.local.iter().all(|l| l.entries.len() == 6));
+    let ranking = pouring.board.ranking.as_ref().unwrap();
+    // NewNet is verified by two other orgs, so all six are ranked.
+    assert_eq!(ranking.entries.len(), 6);
+    assert_eq!(ranking.entries[0].label, "MOReL");
+    assert!(ranking.entries.iter().all(|e| e.rank_lower.is_some()));
+    assert_eq!(ranking.bootstrap_replicates, 200);
+    let overall = board.overall.ranking.as_ref().unwrap();
+    assert_eq!(overall.entries.len(), 6);
+    assert_eq!(board.overall.suggested.len(), 3);
+    let zipping = board.task(Task::Zipping).unwrap();
+    assert_eq!(zipping.min_test_trials, 23);
+    assert!(board.counts.excluded.is_empty(), "{:?}", board.counts.excluded);
+    assert_eq!(board.counts.eval_runs, 33);
+}
+
+#[test]
+fn the_board_survives_a_json_round_trip_byte_for_byte() {
+    let board = federation().board();
+    let bytes = board.canonical_bytes();
+    let back: Board = serde_json::from_slice(&bytes).unwrap();
+    assert_eq!(back.canonical_bytes(), bytes);
+    let doc: BoardDocument = serde_json::from_slice(&board.document_bytes()).unwrap();
+    assert_eq!(doc.digest, board.digest());
+    assert_eq!(doc.board.digest(), board.digest());
+}
+
+#[test]
+fn the_cut_leaves_out_later_records_and_seeds_the_bootstrap() {
+    let mut fed = federation();
+    let before = fed.board();
+    let heads: Vec<Head> = before
+        .cut
+        .heads
+        .iter()
+        .map(|h| Head {
+            lab: h.lab,
+            seq: h.seq,
+            id: h.id,
+        })
+        .collect();
+    // A new lab and more results after the cut.
+    let mut d = fed.lab(13, "org-d");
+    let m = baseline(fed.genesis(), "MOReL");
+    fed.run(&mut d, &m, Task::Pouring, 60, 100_000);
+    let after = fed.board();
+    assert_ne!(after.digest(), before.digest());
+    assert_ne!(after.cut.digest, before.cut.digest);
+    let mut input = fed.input();
+    input.cut = heads;
+    let at_cut = derive(&input).unwrap();
+    assert_eq!(at_cut.cut, before.cut);
+    assert_eq!(at_cut.counts.excluded.get("beyond the cut"), Some(&2));
+    assert_eq!(at_cut.tasks, before.tasks);
+}
+
+#[test]
+fn degenerate_inputs_give_defined_boards() {
+    // No records at all.
+    let fed = Fed::new();
+    let empty = fed.board();
+    assert!(empty.tasks.is_empty());
+    assert!(empty.overall.ranking.is_none());
+    assert_eq!(empty.methods.len(), 5, "the five baselines");
+    assert!(empty.methods.iter().all(|m| m.state == MethodState::Baseline));
+
+    // One lab, one method, one trial; an unregistered method; a run without test trials.
+    let mut fed = Fed::new();
+    let mut a = fed.lab(10, "org-a");
+    let morel = baseline(fed.genesis(), "MOReL");
+    fed.run(&mut a, &morel, Task::Insertion, 1, 500_000);
+    let ghost = rb2_protocol::sample::method("ghost").method;
+    fed.run(&mut a, &ghost, Task::Insertion, 30, 500_000);
+    let mut no_test = eval_body(&morel, Task::Zipping, "c", 0, 0);
+    no_test.trials.truncate(2);
+    fed.append(&mut a, Body::EvalRun(no_test));
+    let board = fed.board();
+    assert_eq!(
+        board.counts.excluded.get("EvalRun of an unregistered method"),
+        Some(&1)
+    );
+    assert_eq!(
+        board.counts.excluded.get("EvalRun without test trials"),
+        Some(&1)
+    );
+    let insertion = board.task(Task::Insertion).unwrap();
+    assert!(insertion.board.ranking.is_none());
+    assert_eq!(insertion.local.len() + insertion.local_failures.len(), 1);
+
+    // One lab, two methods: a ranking with one local ranking.
+    let mut fed = Fed::new();
+    let mut a = fed.lab(10, "org-a");
+    let base = baseline_means(fed.genesis());
+    fed.run(&mut a, &base[0].0, Task::Pouring, 60, 200_000);
+    fed.run(&mut a, &base[4].0, Task::Pouring, 60, 700_000);
+    let board = fed.board();
+    let r = board.task(Task::Pouring).unwrap().board.ranking.as_ref().unwrap();
+    assert_eq!(r.entries.len(), 2);
+    assert_eq!(r.entries[0].label, "MOReL");
+}
+
+#[test]
+fn bad_input_is_a_typed_error() {
+    let fed = federation();
+    let mut input = fed.input();
+    input.genesis.ranking_version = 2;
+    assert_eq!(
+        derive(&input),
+        Err(BoardError::UnsupportedVersion {
+            genesis: 2,
+            supported: 1
+        })
+    );
+    let mut input = fed.input();
+    input.federation = FederationId([3; 32]);
+    assert!(matches!(
+        derive(&input),
+        Err(BoardError::ForeignRecord { .. })
+    ));
+    // The genesis record itself among the records.
+    let other = SampleFederation::new();
+    let mut input = fed.input();
+    input.records.push(other.genesis_record.clone());
+    assert!(derive(&input).is_ok(), "a genesis record is ignored");
+}
