@@ -6,18 +6,21 @@
 //! CPU ray-cast camera), [`interp`] and [`backend`] (the robot-backend seam a real Franka
 //! plugs into), and [`env`] (the environment recipe policies see).
 
+pub mod backend;
+pub mod env;
+pub mod episode;
 pub mod error;
+pub mod expert;
 pub mod franka;
 pub mod interp;
 pub mod profile;
 pub mod render;
+pub mod results;
 pub mod scene;
 pub mod sim;
 pub mod tasks;
-pub mod expert;
-pub mod episode;
-pub mod results;
 
+pub use env::{Action, Env, EnvConfig, Observation, SimEnv, StepOutcome};
 pub use error::RobotError;
 pub use profile::LabProfile;
 pub use scene::{PrivilegedState, SceneFactory, TaskScene};

@@ -193,7 +193,7 @@ impl Renderer {
         let n = self.camera.dirs.len();
         let mut rgb = Vec::with_capacity(3 * n);
         let filter = QueryFilter::default().exclude_sensors();
-        let qp = world.physics.query_pipeline_with_filter(filter);
+        let qp = world.query_pipeline(filter);
         let to_light = -self.light_dir;
         for dir in &self.camera.dirs {
             let ray = Ray::new(self.camera.eye, *dir);
@@ -208,8 +208,8 @@ impl Renderer {
                 }
                 None => self.background,
             };
-            for ch in 0..3 {
-                rgb.push(encode(linear[ch] * self.tint[ch]));
+            for (l, t) in linear.iter().zip(self.tint) {
+                rgb.push(encode(l * t));
             }
         }
         Image {

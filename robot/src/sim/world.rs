@@ -44,6 +44,15 @@ pub struct World {
     pub physics: PhysicsWorld,
     colours: HashMap<ColliderHandle, Colour>,
     steps: u64,
+    snapshot: Option<Box<QuerySnapshot>>,
+}
+
+/// Copies of the sets a query needs, refreshed outside the physics step.
+struct QuerySnapshot {
+    broad_phase: BroadPhaseBvh,
+    narrow_phase: NarrowPhase,
+    bodies: RigidBodySet,
+    colliders: ColliderSet,
 }
 
 impl Default for World {
@@ -69,6 +78,7 @@ impl World {
             physics,
             colours: HashMap::new(),
             steps: 0,
+            snapshot: None,
         }
     }
 
@@ -90,6 +100,7 @@ impl World {
     /// Advances the physics by one step. Fails if rapier had to quarantine a body whose state
     /// became non-finite, i.e. the simulation exploded.
     pub fn step(&mut self) -> Result<(), RobotError> {
+        self.snapshot = None;
         self.physics.step();
         self.steps += 1;
         let q = self.physics.quarantine();
@@ -104,9 +115,45 @@ impl World {
         Ok(())
     }
 
-    /// Refreshes the broad phase (and so ray casts) after bodies were placed without a step.
+    /// Makes scene queries (ray casts, the renderer) see bodies placed since the last physics
+    /// step, e.g. right after a scene was built.
+    ///
+    /// rapier's broad phase is only updated by a step, and running its collision pipeline on
+    /// the live world would consume the change tracking the next physics step relies on
+    /// (rapier then trips over bodies missing from its islands). So this runs the collision
+    /// pipeline on a copy of the sets and answers queries from that copy until the next step.
     pub fn refresh_queries(&mut self) {
-        self.physics.detect_collisions(&(), &());
+        let p = &self.physics;
+        let mut snap = QuerySnapshot {
+            broad_phase: p.broad_phase.clone(),
+            narrow_phase: p.narrow_phase.clone(),
+            bodies: p.bodies.clone(),
+            colliders: p.colliders.clone(),
+        };
+        CollisionPipeline::new().step(
+            p.integration_parameters.prediction_distance(),
+            &mut IslandManager::new(),
+            &mut snap.broad_phase,
+            &mut snap.narrow_phase,
+            &mut snap.bodies,
+            &mut snap.colliders,
+            &(),
+            &(),
+        );
+        self.snapshot = Some(Box::new(snap));
+    }
+
+    /// A query pipeline over the current state (see [`Self::refresh_queries`]).
+    pub fn query_pipeline<'a>(&'a self, filter: QueryFilter<'a>) -> QueryPipeline<'a> {
+        match &self.snapshot {
+            Some(s) => s.broad_phase.as_query_pipeline(
+                s.narrow_phase.query_dispatcher(),
+                &s.bodies,
+                &s.colliders,
+                filter,
+            ),
+            None => self.physics.query_pipeline_with_filter(filter),
+        }
     }
 
     /// Sets the colour the renderer draws `collider` with.
@@ -158,6 +205,28 @@ mod tests {
         assert!((z - 0.02).abs() < 2e-3, "{z}");
         assert_eq!(world.steps(), 480);
         assert!((world.time() - 2.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn queries_see_new_bodies_before_the_first_step_and_stepping_still_works() {
+        let mut world = World::new();
+        world.add_table(&LabProfile::lab_a());
+        let mut arm =
+            crate::sim::SimArm::build(&mut world, &crate::franka::HOME, &Default::default())
+                .unwrap();
+        let ray = Ray::new(Vector::new(0.5, 0.0, 1.0), Vector::new(0.0, 0.0, -1.0));
+        let hit = |w: &World| {
+            w.query_pipeline(QueryFilter::default())
+                .cast_ray(&ray, 2.0, true)
+                .map(|(_, t)| t)
+        };
+        assert_eq!(hit(&world), None);
+        world.refresh_queries();
+        assert!((hit(&world).unwrap() - 1.0).abs() < 1e-4);
+        for _ in 0..10 {
+            arm.step(&mut world).unwrap();
+        }
+        assert!((hit(&world).unwrap() - 1.0).abs() < 1e-4);
     }
 
     #[test]
