@@ -1,0 +1,204 @@
+//! CLI conformance: `rb2 stats plackett-luce` against the R fixtures, and `rb2 rank global`.
+
+use serde_json::{Value, json};
+use std::process::Command;
+
+fn fixture_path(name: &str) -> String {
+    format!(
+        "{}/../ranker/tests/fixtures/{name}.json",
+        env!("CARGO_MANIFEST_DIR")
+    )
+}
+
+fn load(name: &str) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(fixture_path(name)).unwrap()).unwrap()
+}
+
+fn rb2(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_rb2"))
+        .args(args)
+        .output()
+        .expect("run rb2");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn close(got: &Value, want: &Value, rel: f64, abs: f64, what: &str) {
+    let (g, w) = (got.as_f64().unwrap_or(f64::NAN), want.as_f64().unwrap());
+    assert!(
+        (g - w).abs() <= rel * w.abs() + abs,
+        "{what}: got {g}, want {w}"
+    );
+}
+
+fn close_map(got: &Value, want: &Value, rel: f64, abs: f64, what: &str) {
+    let w = want.as_object().unwrap();
+    assert_eq!(got.as_object().map(|o| o.len()), Some(w.len()), "{what}");
+    for (k, v) in w {
+        close(&got[k], v, rel, abs, &format!("{what}[{k}]"));
+    }
+}
+
+#[test]
+fn stats_plackett_luce_matches_fixture_fits() {
+    for case in [
+        "pl_fruit_example",
+        "pl_pudding",
+        "pl_rb2_all_tasks",
+        "pl_preflib_qualities",
+    ] {
+        let v = load(case);
+        let path = fixture_path(case);
+        for want in v["fits"].as_array().unwrap() {
+            if !want["settings"]["normal_prior"].is_null() {
+                continue;
+            }
+            let np = want["npseudo"].as_f64().unwrap().to_string();
+            let (ok, out, err) =
+                rb2(&["stats", "plackett-luce", "--input", &path, "--npseudo", &np]);
+            assert!(ok, "{case} {np}: {err}");
+            let got: Value = serde_json::from_str(&out).unwrap();
+            let label = format!("{case}/{np}");
+            assert_eq!(got["tie_orders"], want["tie_orders"], "{label}");
+            for key in ["rank", "df_null", "df_residual"] {
+                assert_eq!(got[key].as_f64(), want[key].as_f64(), "{label} {key}");
+            }
+            assert_eq!(got["order_by_worth"], want["order_by_worth"], "{label}");
+            close_map(
+                &got["log_worth_ref_first"],
+                &want["log_worth_ref_first"],
+                0.0,
+                1e-6,
+                &label,
+            );
+            close_map(
+                &got["log_worth_centred"],
+                &want["log_worth_centred"],
+                0.0,
+                1e-6,
+                &label,
+            );
+            close_map(&got["worth"], &want["worth"], 1e-6, 1e-9, &label);
+            close_map(&got["log_delta"], &want["log_delta"], 0.0, 1e-6, &label);
+            close(&got["loglik"], &want["loglik"], 1e-9, 0.0, &label);
+            close(
+                &got["null_loglik"],
+                &want["null_loglik"],
+                1e-12,
+                0.0,
+                &label,
+            );
+            for key in ["log_worth_ref_first_se", "log_worth_centred_se"] {
+                if want[key].is_null() {
+                    assert!(got[key].is_null(), "{label} {key} should be null");
+                } else {
+                    close_map(
+                        &got[key],
+                        &want[key],
+                        1e-5,
+                        1e-13,
+                        &format!("{label} {key}"),
+                    );
+                }
+            }
+            match want.get("quasi") {
+                Some(q) => close_map(&got["quasi"]["quasiSE"], &q["quasiSE"], 1e-4, 0.0, &label),
+                None => assert!(got["quasi"].is_null(), "{label}: no quasi expected"),
+            }
+        }
+    }
+}
+
+#[test]
+fn stats_plackett_luce_refuses_npseudo0_when_not_connected() {
+    let (ok, _, err) = rb2(&[
+        "stats",
+        "plackett-luce",
+        "--input",
+        &fixture_path("pl_rb2_pouring"),
+    ]);
+    assert!(!ok);
+    assert!(err.contains("not strongly connected"), "{err}");
+}
+
+/// The RB2 table's local rankings in the `rb2 rank local --json` shape.
+fn local_rankings_json(v: &Value) -> Value {
+    let items = v["items"].as_array().unwrap();
+    let mut out = Vec::new();
+    for label in v["ranking_labels"].as_array().unwrap() {
+        let label = label.as_str().unwrap();
+        let (task, lab) = label.split_once('/').unwrap();
+        let ranks = v["local_rank_numbers"][label].as_array().unwrap();
+        let mut entries: Vec<Value> = items
+            .iter()
+            .zip(ranks)
+            .map(|(m, r)| {
+                json!({"method": m, "n": 10, "mean": 0.5, "ci_lower": 0.4, "ci_upper": 0.6,
+                       "rank": r, "letters": "a"})
+            })
+            .collect();
+        entries.sort_by_key(|e| e["rank"].as_u64());
+        out.push(
+            json!({"lab": lab, "task": task, "campaign": "c1", "alpha": 0.05, "entries": entries}),
+        );
+    }
+    json!({ "local_rankings": out })
+}
+
+#[test]
+fn rank_global_json_and_table() {
+    let v = load("pl_rb2_all_tasks");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("local.json");
+    std::fs::write(
+        &path,
+        serde_json::to_string(&local_rankings_json(&v)).unwrap(),
+    )
+    .unwrap();
+    let p = path.to_str().unwrap();
+    let args = [
+        "rank",
+        "global",
+        "--local",
+        p,
+        "--json",
+        "--seed",
+        "3",
+        "--bootstrap",
+        "20",
+    ];
+    let (ok, out, err) = rb2(&args);
+    assert!(ok, "{err}");
+    let (ok2, out2, _) = rb2(&args);
+    assert!(ok2);
+    assert_eq!(out, out2, "same seed, same bytes");
+    let rep: Value = serde_json::from_str(&out).unwrap();
+    let fit = &v["fits"][0];
+    let entries = rep["overall"]["entries"].as_array().unwrap();
+    assert_eq!(entries.len(), 5);
+    for e in entries {
+        let m = e["method"].as_str().unwrap();
+        close(&e["log_worth"], &fit["log_worth_centred"][m], 0.0, 1e-6, m);
+        close(
+            &e["log_worth_se"],
+            &fit["log_worth_centred_se"][m],
+            1e-5,
+            0.0,
+            m,
+        );
+        assert!(e["rank_lower"].as_u64().unwrap() <= e["rank_upper"].as_u64().unwrap());
+    }
+    assert_eq!(entries[0]["method"], "BC-Open");
+    assert_eq!(rep["tasks"].as_array().unwrap().len(), 4);
+
+    let (ok, table, err) = rb2(&["rank", "global", "--local", p, "--bootstrap", "10"]);
+    assert!(ok, "{err}");
+    assert!(
+        table.contains("All tasks") && table.contains("Task pouring"),
+        "{table}"
+    );
+    assert!(table.contains("BC-Open") && table.contains("MOReL"));
+}
