@@ -12,7 +12,7 @@
 use serde::Serialize;
 use thiserror::Error;
 
-use crate::studentized_range::{self, StudentizedRangeError};
+use crate::studentized_range::{StudentizedRange, StudentizedRangeError};
 
 /// One group's samples (e.g. one method's per-trial test metrics).
 #[derive(Debug, Clone, PartialEq)]
@@ -191,7 +191,8 @@ pub fn tukey_hsd(groups: &[Group], alpha: f64) -> Result<Hsd, HsdError> {
     let k = u32::try_from(groups.len()).map_err(|_| HsdError::TooManyGroups(groups.len()))?;
     let pooled = pooled(groups)?;
     let df = pooled.df_residual as f64;
-    let q_crit = studentized_range::quantile(1.0 - alpha, k, df)?;
+    let dist = StudentizedRange::new(k, df)?;
+    let q_crit = dist.quantile(1.0 - alpha)?;
     let g = &pooled.groups;
     let mut pairs = Vec::with_capacity(g.len() * (g.len() - 1) / 2);
     for i in 0..g.len() {
@@ -200,7 +201,7 @@ pub fn tukey_hsd(groups: &[Group], alpha: f64) -> Result<Hsd, HsdError> {
             let se = libm::sqrt(0.5 * pooled.mse * (1.0 / g[i].n as f64 + 1.0 / g[j].n as f64));
             let (q, p_adj) = if se > 0.0 {
                 let q = diff.abs() / se;
-                (q, studentized_range::sf(q, k, df)?)
+                (q, dist.sf(q)?)
             } else if diff == 0.0 {
                 (0.0, 1.0)
             } else {

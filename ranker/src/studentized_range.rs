@@ -17,6 +17,7 @@
 //! 1 - 1e-17 are not integrated. The quantile is a safeguarded Newton iteration inside a
 //! bracket (the density comes out of the same pass). All sums run in a fixed order.
 
+mod chebyshev;
 mod gauss_legendre;
 mod normal;
 
@@ -67,97 +68,204 @@ fn check_k_df(k: u32, df: f64) -> Result<(), StudentizedRangeError> {
 
 /// `P(Q <= q)` for the studentized range with `k` means and `df >= 1` degrees of freedom
 /// (any real; `f64::INFINITY` for the normal limit). `q <= 0` gives 0, `q = inf` gives 1.
+/// For many evaluations with the same (k, df), build a [`StudentizedRange`] once.
 pub fn cdf(q: f64, k: u32, df: f64) -> Result<f64, StudentizedRangeError> {
-    check_k_df(k, df)?;
-    if q.is_nan() {
-        return Err(StudentizedRangeError::InvalidQ);
-    }
-    Ok(cdf_and_density(q, k, df).0)
+    StudentizedRange::new(k, df)?.cdf(q)
 }
 
 /// `P(Q > q) = 1 - cdf` (absolute accuracy; values below ~1e-15 are rounding noise).
 pub fn sf(q: f64, k: u32, df: f64) -> Result<f64, StudentizedRangeError> {
-    Ok((1.0 - cdf(q, k, df)?).max(0.0))
+    StudentizedRange::new(k, df)?.sf(q)
 }
 
 /// The `p` quantile: the `q` with `cdf(q) = p`. `p = 0` gives 0 and `p = 1` gives infinity.
 pub fn quantile(p: f64, k: u32, df: f64) -> Result<f64, StudentizedRangeError> {
-    check_k_df(k, df)?;
-    if !(0.0..=1.0).contains(&p) {
-        return Err(StudentizedRangeError::InvalidProbability(p));
-    }
-    if p == 0.0 {
-        return Ok(0.0);
-    }
-    if p == 1.0 {
-        return Ok(f64::INFINITY);
-    }
-    // Bracket: cdf(lo) < p <= cdf(hi).
-    let mut lo = 0.0_f64;
-    let mut hi = 4.0_f64;
-    let (mut f_hi, mut d_hi) = cdf_and_density(hi, k, df);
-    while f_hi < p {
-        lo = hi;
-        hi *= 4.0;
-        if !hi.is_finite() {
-            return Ok(f64::INFINITY);
-        }
-        (f_hi, d_hi) = cdf_and_density(hi, k, df);
-    }
-    if f_hi == p {
-        return Ok(hi);
-    }
-    // Safeguarded Newton from the upper end (the CDF is concave there for the p of interest;
-    // any step leaving the bracket is replaced by bisection).
-    let (mut x, mut fx, mut dx) = (hi, f_hi, d_hi);
-    for _ in 0..400 {
-        let newton = if dx > 0.0 {
-            x - (fx - p) / dx
-        } else {
-            f64::NAN
-        };
-        let next = if newton > lo && newton < hi {
-            newton
-        } else if lo > 0.0 && hi > 4.0 * lo {
-            libm::sqrt(lo * hi)
-        } else {
-            0.5 * (lo + hi)
-        };
-        let step = (next - x).abs();
-        x = next;
-        (fx, dx) = cdf_and_density(x, k, df);
-        if fx == p {
-            return Ok(x);
-        }
-        if fx < p {
-            lo = x;
-        } else {
-            hi = x;
-        }
-        if step <= 1e-14 * x || hi - lo <= 4.0 * f64::EPSILON * hi {
-            return Ok(x);
-        }
-    }
-    Ok(x)
+    StudentizedRange::new(k, df)?.quantile(p)
 }
 
-/// CDF and density at `q`; arguments already validated (q not NaN).
-fn cdf_and_density(q: f64, k: u32, df: f64) -> (f64, f64) {
-    if q <= 0.0 {
-        return (0.0, 0.0);
+/// The distribution for one (k, df), with the inner range probability tabulated once
+/// (piecewise Chebyshev, ~1e-16) so that repeated CDF/quantile calls are cheap.
+#[derive(Debug, Clone)]
+pub struct StudentizedRange {
+    k: u32,
+    df: f64,
+    bounds: RangeBounds,
+    inner: Inner,
+}
+
+/// How `P(R_k <= w)` and its density are evaluated.
+#[derive(Debug, Clone)]
+enum Inner {
+    /// k = 2: `erf(w / 2)`.
+    Closed,
+    /// The inner integral itself (df = infinity: one evaluation per call).
+    Direct,
+    /// Tabulated on [bounds.zero, bounds.one] (finite df: hundreds of evaluations per call).
+    Table(chebyshev::Piecewise<2>),
+}
+
+/// Width (in w) of the pieces of the tabulated range probability.
+const TABLE_WIDTH: f64 = 0.5;
+
+impl StudentizedRange {
+    /// Validate (k >= 2, df >= 1 or infinite) and prepare the distribution.
+    pub fn new(k: u32, df: f64) -> Result<Self, StudentizedRangeError> {
+        check_k_df(k, df)?;
+        let bounds = RangeBounds::new(k);
+        let df = if df >= DF_AS_INFINITE {
+            f64::INFINITY
+        } else {
+            df
+        };
+        let inner = if k == 2 {
+            Inner::Closed
+        } else if df == f64::INFINITY {
+            Inner::Direct
+        } else {
+            Inner::Table(chebyshev::Piecewise::new(
+                bounds.zero,
+                bounds.one,
+                TABLE_WIDTH,
+                |w| {
+                    let (c, d) = range_integral(w, k);
+                    [c, d]
+                },
+            ))
+        };
+        Ok(StudentizedRange {
+            k,
+            df,
+            bounds,
+            inner,
+        })
     }
-    if q == f64::INFINITY {
-        return (1.0, 0.0);
+
+    /// Number of means.
+    pub fn k(&self) -> u32 {
+        self.k
     }
-    let bounds = RangeBounds::new(k);
-    if df >= DF_AS_INFINITE {
-        return range_cdf_and_density(q, k, &bounds);
+
+    /// Degrees of freedom (infinite beyond 1e12, where the difference is below 1e-12).
+    pub fn df(&self) -> f64 {
+        self.df
     }
-    outer(q, k, df, &bounds)
+
+    /// `P(Q <= q)`.
+    pub fn cdf(&self, q: f64) -> Result<f64, StudentizedRangeError> {
+        if q.is_nan() {
+            return Err(StudentizedRangeError::InvalidQ);
+        }
+        Ok(self.cdf_and_density(q).0)
+    }
+
+    /// `P(Q > q) = 1 - cdf`.
+    pub fn sf(&self, q: f64) -> Result<f64, StudentizedRangeError> {
+        Ok((1.0 - self.cdf(q)?).max(0.0))
+    }
+
+    /// The `p` quantile (`p = 0` gives 0, `p = 1` infinity).
+    pub fn quantile(&self, p: f64) -> Result<f64, StudentizedRangeError> {
+        if !(0.0..=1.0).contains(&p) {
+            return Err(StudentizedRangeError::InvalidProbability(p));
+        }
+        if p == 0.0 {
+            return Ok(0.0);
+        }
+        if p == 1.0 {
+            return Ok(f64::INFINITY);
+        }
+        // Bracket: cdf(lo) < p <= cdf(hi).
+        let mut lo = 0.0_f64;
+        let mut hi = 4.0_f64;
+        let (mut f_hi, mut d_hi) = self.cdf_and_density(hi);
+        while f_hi < p {
+            lo = hi;
+            hi *= 4.0;
+            if !hi.is_finite() {
+                return Ok(f64::INFINITY);
+            }
+            (f_hi, d_hi) = self.cdf_and_density(hi);
+        }
+        if f_hi == p {
+            return Ok(hi);
+        }
+        // Safeguarded Newton from the upper end; any step leaving the bracket is replaced by
+        // bisection (geometric while the bracket spans orders of magnitude).
+        let (mut x, mut fx, mut dx) = (hi, f_hi, d_hi);
+        for _ in 0..400 {
+            let newton = if dx > 0.0 {
+                x - (fx - p) / dx
+            } else {
+                f64::NAN
+            };
+            let next = if newton > lo && newton < hi {
+                newton
+            } else if lo > 0.0 && hi > 4.0 * lo {
+                libm::sqrt(lo * hi)
+            } else {
+                0.5 * (lo + hi)
+            };
+            let step = (next - x).abs();
+            x = next;
+            (fx, dx) = self.cdf_and_density(x);
+            if fx == p {
+                return Ok(x);
+            }
+            if fx < p {
+                lo = x;
+            } else {
+                hi = x;
+            }
+            if step <= 1e-14 * x || hi - lo <= 4.0 * f64::EPSILON * hi {
+                return Ok(x);
+            }
+        }
+        Ok(x)
+    }
+
+    /// CDF and density at `q` (not NaN).
+    fn cdf_and_density(&self, q: f64) -> (f64, f64) {
+        if q <= 0.0 {
+            return (0.0, 0.0);
+        }
+        if q == f64::INFINITY {
+            return (1.0, 0.0);
+        }
+        if self.df == f64::INFINITY {
+            return self.range_cdf_and_density(q);
+        }
+        outer(q, self)
+    }
+
+    /// `P(R_k <= w)` and its density, for the range of `k` standard normals.
+    fn range_cdf_and_density(&self, w: f64) -> (f64, f64) {
+        if w <= self.bounds.zero {
+            return (0.0, 0.0);
+        }
+        if w >= self.bounds.one {
+            return (1.0, 0.0);
+        }
+        match &self.inner {
+            Inner::Closed => {
+                // R_2 = |Z1 - Z2| ~ sqrt(2) |Z|.
+                let x = w * std::f64::consts::FRAC_1_SQRT_2;
+                (
+                    normal::interval(-x, x),
+                    std::f64::consts::SQRT_2 * normal::pdf(x),
+                )
+            }
+            Inner::Direct => range_integral(w, self.k),
+            Inner::Table(t) => {
+                let [c, d] = t.eval(w);
+                (c.clamp(0.0, 1.0), d.max(0.0))
+            }
+        }
+    }
 }
 
 /// Where `P(R_k <= w)` is negligible (`w <= zero`), where it is ~ c w^(k-1) below 1e-2
 /// (`w <= power`) and where it is within `ONE_EPS` of 1 (`w >= one`).
+#[derive(Debug, Clone)]
 struct RangeBounds {
     zero: f64,
     power: f64,
@@ -206,26 +314,6 @@ fn powu(mut x: f64, mut n: u32) -> f64 {
         n >>= 1;
     }
     acc
-}
-
-/// `P(R_k <= w)` and its density, for the range of `k` standard normals.
-fn range_cdf_and_density(w: f64, k: u32, bounds: &RangeBounds) -> (f64, f64) {
-    if w <= bounds.zero {
-        return (0.0, 0.0);
-    }
-    if w >= bounds.one {
-        return (1.0, 0.0);
-    }
-    if k == 2 {
-        // R_2 = |Z1 - Z2| ~ sqrt(2) |Z|.
-        let c = normal::interval(
-            -w * std::f64::consts::FRAC_1_SQRT_2,
-            w * std::f64::consts::FRAC_1_SQRT_2,
-        );
-        let d = std::f64::consts::SQRT_2 * normal::pdf(w * std::f64::consts::FRAC_1_SQRT_2);
-        return (c, d);
-    }
-    range_integral(w, k)
 }
 
 /// The inner integral for any k >= 2 (also used to check the k = 2 closed form).
@@ -325,7 +413,8 @@ fn push_density_grid(out: &mut Vec<f64>, t_lo: f64, t_hi: f64) {
 }
 
 /// The outer expectation over t = ln s, for finite df.
-fn outer(q: f64, k: u32, df: f64, bounds: &RangeBounds) -> (f64, f64) {
+fn outer(q: f64, dist: &StudentizedRange) -> (f64, f64) {
+    let (k, df, bounds) = (dist.k, dist.df, &dist.bounds);
     let t_lo = outer_limit(df, true);
     let t_hi = outer_limit(df, false);
     let ln_q = libm::log(q);
@@ -363,7 +452,7 @@ fn outer(q: f64, k: u32, df: f64, bounds: &RangeBounds) -> (f64, f64) {
             let weight = wt * half * libm::exp(log_chi_density(t, df));
             norm += weight;
             let s = libm::exp(t);
-            let (c, d) = range_cdf_and_density(q * s, k, bounds);
+            let (c, d) = dist.range_cdf_and_density(q * s);
             sum += weight * c;
             dsum += weight * s * d;
         }
@@ -414,6 +503,29 @@ mod tests {
                 (norm / exact - 1.0).abs() < 1e-12,
                 "df={df}: {norm} vs {exact}"
             );
+        }
+    }
+
+    #[test]
+    fn table_matches_the_direct_integral() {
+        for &k in &[3u32, 4, 5, 10, 20, 50, 100, 1000] {
+            let dist = StudentizedRange::new(k, 10.0).unwrap();
+            let (mut worst_c, mut worst_d) = (0.0_f64, 0.0_f64);
+            for i in 0..=400 {
+                let w = dist.bounds.zero
+                    + (dist.bounds.one - dist.bounds.zero) * f64::from(i) / 400.0
+                    + 1e-3;
+                let (c, d) = dist.range_cdf_and_density(w);
+                let (c0, d0) = if w < dist.bounds.one {
+                    range_integral(w, k)
+                } else {
+                    (1.0, 0.0)
+                };
+                worst_c = worst_c.max((c - c0).abs());
+                worst_d = worst_d.max((d - d0).abs());
+            }
+            assert!(worst_c < 1e-14, "k={k}: cdf {worst_c:e}");
+            assert!(worst_d < 1e-12, "k={k}: density {worst_d:e}");
         }
     }
 

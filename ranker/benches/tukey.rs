@@ -1,0 +1,51 @@
+//! Tukey side benchmarks: one studentized range CDF and quantile evaluation (finite and
+//! infinite df), and a full RB2 local ranking (5 methods x 10 trials, as in the paper).
+//!
+//! Run: `cargo bench -p rb2-ranker --bench tukey`.
+
+use rb2_ranker::local::{MethodTrials, local_ranking};
+use rb2_ranker::studentized_range::{cdf, quantile};
+
+fn main() {
+    divan::main();
+}
+
+#[divan::bench(args = [(5, 45.0), (50, 2.0), (5, f64::INFINITY)])]
+fn studentized_range_cdf(args: (u32, f64)) -> f64 {
+    cdf(divan::black_box(3.5), args.0, args.1).unwrap()
+}
+
+#[divan::bench(args = [(5, 45.0), (50, 2.0), (5, f64::INFINITY)])]
+fn studentized_range_quantile_95(args: (u32, f64)) -> f64 {
+    quantile(divan::black_box(0.95), args.0, args.1).unwrap()
+}
+
+/// Five methods x 10 trials of a success fraction, deterministic pseudo-data.
+fn paper_sized() -> Vec<MethodTrials> {
+    let names = ["BC-Open", "NDP", "BC-Closed", "BC-LSTM", "MOReL"];
+    let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
+    names
+        .iter()
+        .enumerate()
+        .map(|(m, name)| {
+            let values = (0..10)
+                .map(|_| {
+                    state = state
+                        .wrapping_mul(6_364_136_223_846_793_005)
+                        .wrapping_add(1);
+                    let u = (state >> 11) as f64 / (1u64 << 53) as f64;
+                    (0.9 - 0.2 * m as f64 + 0.2 * (u - 0.5)).clamp(0.0, 1.0)
+                })
+                .collect();
+            MethodTrials::new(*name, values)
+        })
+        .collect()
+}
+
+#[divan::bench]
+fn local_ranking_5x10(bencher: divan::Bencher) {
+    let methods = paper_sized();
+    bencher.bench(|| {
+        local_ranking("lab1", "pouring", "c1", divan::black_box(&methods), 0.05).unwrap()
+    });
+}
