@@ -7,6 +7,7 @@ pub mod keygen;
 pub mod rank;
 pub mod rank_global;
 pub mod record;
+pub mod sim;
 pub mod stats;
 pub mod stats_pl;
 
@@ -37,6 +38,9 @@ pub enum Command {
     /// RB2 rankings for your own data: local (Tukey HSD) and global (Plackett-Luce).
     #[command(subcommand)]
     Rank(rank::RankCommand),
+    /// The bundled simulator: render task scenes.
+    #[command(subcommand)]
+    Sim(sim::SimCommand),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -46,5 +50,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Record(cmd) => record::run(cmd),
         Command::Stats(cmd) => stats::run(cmd),
         Command::Rank(cmd) => rank::run(cmd),
+        Command::Sim(cmd) => sim::run(cmd),
     }
 }
