@@ -302,6 +302,24 @@ mod tests {
     }
 
     #[test]
+    fn every_task_scene_runs_in_the_environment() {
+        for task in Task::ALL {
+            let inst = task.protocol().instances(Split::Test, 0)[0].clone();
+            let mut env = RecipeEnv::sim(LabProfile::lab_a(), tiny(2)).unwrap();
+            let obs = env.reset(&inst, 0).unwrap();
+            assert_eq!(obs.image.rgb.len(), 16 * 12 * 3);
+            assert!(env.privileged().is_some());
+            let a = Action {
+                joint_targets: obs.joint_positions,
+            };
+            env.step(&a).unwrap();
+            assert!(env.step(&a).unwrap().done);
+            let m = env.metric();
+            assert!((0.0..=1.0).contains(&m), "{task}: {m}");
+        }
+    }
+
+    #[test]
     fn bad_actions_and_configs_are_errors() {
         let mut env = table_env(tiny(5));
         env.reset(&instance(), 0).unwrap();

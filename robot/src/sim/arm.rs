@@ -558,6 +558,61 @@ mod tests {
     }
 
     #[test]
+    fn compensates_a_held_payload_fixed_to_the_hand() {
+        let (mut world, mut arm) = arm_at(&franka::HOME_LOW);
+        // A 0.6 kg cup held 10 cm beyond the TCP.
+        let hand = arm.hand_pose(&world);
+        let held = hand * Isometry3::translation(0.0, 0.0, franka::TCP_D + 0.1);
+        let body = world.physics.insert_body(
+            RigidBodyBuilder::dynamic()
+                .pose(pose_to_rapier(&held))
+                .additional_mass_properties(MassProperties::new(
+                    Vector::ZERO,
+                    0.6,
+                    Vector::splat(1e-3),
+                )),
+        );
+        let joint = FixedJointBuilder::new()
+            .local_frame1(pose_to_rapier(&hand.inv_mul(&held)))
+            .contacts_enabled(false);
+        world
+            .physics
+            .impulse_joints
+            .insert(arm.hand(), body, joint, true);
+        for _ in 0..480 {
+            arm.step(&mut world).unwrap();
+        }
+        let e = max_err(&arm.joint_positions(&world), &franka::HOME_LOW);
+        assert!(e < 0.01, "steady-state error with payload {e}");
+        // The compensation includes the payload: 0.6 kg at ~0.5 m loads the shoulder.
+        let with = arm.gravity_compensation(&world)[1];
+        let model =
+            franka::gravity_torques(&arm.joint_positions(&world), Vector3::new(0.0, 0.0, -9.81))[1];
+        assert!((with - model).abs() > 1.5, "{with} vs {model}");
+    }
+
+    #[test]
+    fn softer_gains_track_worse() {
+        let lag = |gain_scale: f64| {
+            let mut world = World::new();
+            let config = ArmConfig {
+                gain_scale,
+                ..ArmConfig::default()
+            };
+            let mut arm = SimArm::build(&mut world, &franka::HOME, &config).unwrap();
+            let mut target = franka::HOME;
+            target[1] += 0.3;
+            arm.set_joint_targets(target).unwrap();
+            for _ in 0..36 {
+                arm.step(&mut world).unwrap();
+            }
+            (arm.joint_positions(&world)[1] - target[1]).abs()
+        };
+        let (soft, stiff) = (lag(0.6), lag(1.4));
+        assert!(soft > stiff * 1.2, "soft {soft} stiff {stiff}");
+    }
+
+    #[test]
     fn bad_targets_are_rejected_or_clamped() {
         let (_, mut arm) = arm_at(&franka::HOME);
         let mut nan = franka::HOME;
