@@ -2,14 +2,22 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod dev_federation;
+pub mod export;
 pub mod federation;
 pub mod keygen;
+pub mod leaderboard;
+pub mod node;
 pub mod rank;
 pub mod rank_global;
+pub mod rank_local;
 pub mod record;
 pub mod sim;
 pub mod stats;
 pub mod stats_pl;
+pub mod stats_tukey;
+pub mod store;
+pub mod submit;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -32,6 +40,23 @@ pub enum Command {
     /// Record files.
     #[command(subcommand)]
     Record(record::RecordCommand),
+    /// Run the lab node daemon.
+    Node(node::NodeArgs),
+    /// Create a whole local federation (root + N labs on 127.0.0.1) for development.
+    DevFederation(dev_federation::DevFederationArgs),
+    /// Sign a results file into the lab's feed.
+    Submit(submit::SubmitArgs),
+    /// Ask several peers for the leaderboard and check that they agree.
+    Leaderboard(leaderboard::LeaderboardArgs),
+    /// Export the lab's signed log (for offline reproduction or seeding a node).
+    Export(export::ExportArgs),
+    /// Seed a lab's store from an export file.
+    Import(export::ImportArgs),
+    /// Verify an export and rebuild its board offline; prints the digest.
+    Reproduce(export::ReproduceArgs),
+    /// Store maintenance.
+    #[command(subcommand)]
+    Store(store::StoreCommand),
     /// Statistics (JSON in, JSON out): Plackett-Luce, Tukey HSD, studentized range.
     #[command(subcommand)]
     Stats(stats::StatsCommand),
@@ -48,6 +73,14 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Keygen(args) => keygen::run(args),
         Command::Federation(cmd) => federation::run(cmd),
         Command::Record(cmd) => record::run(cmd),
+        Command::Node(args) => node::run(args),
+        Command::DevFederation(args) => dev_federation::run(args),
+        Command::Submit(args) => submit::run(args),
+        Command::Leaderboard(args) => leaderboard::run(args),
+        Command::Export(args) => export::export(args),
+        Command::Import(args) => export::import(args),
+        Command::Reproduce(args) => export::reproduce_cmd(args),
+        Command::Store(cmd) => store::run(cmd),
         Command::Stats(cmd) => stats::run(cmd),
         Command::Rank(cmd) => rank::run(cmd),
         Command::Sim(cmd) => sim::run(cmd),

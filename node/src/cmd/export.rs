@@ -1,0 +1,146 @@
+//! `rb2 export`, `rb2 import`, `rb2 reproduce`: the signed log as a file, and the board
+//! re-derived from it with no network.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use clap::Args;
+
+use crate::config::LabDir;
+use crate::export::{Export, reproduce};
+use crate::ledger::Ledger;
+use crate::store::Store;
+
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    #[arg(long)]
+    pub dir: PathBuf,
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ImportArgs {
+    /// The lab directory of the node to seed (its node must not be running).
+    #[arg(long)]
+    pub dir: PathBuf,
+    /// An export file.
+    pub file: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct ReproduceArgs {
+    /// An export file.
+    pub file: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn open_store(dir: &LabDir) -> anyhow::Result<(Store, Ledger)> {
+    let store = Store::open(&dir.store())
+        .with_context(|| format!("opening {} (is the node running?)", dir.store().display()))?;
+    let genesis = store
+        .genesis()?
+        .context("the store has no genesis yet: start the node once or import")?;
+    let ledger = Ledger::load(&store, &genesis)?;
+    Ok((store, ledger))
+}
+
+pub fn export(args: ExportArgs) -> anyhow::Result<()> {
+    let (store, ledger) = open_store(&LabDir(args.dir))?;
+    let records = store.all_records()?;
+    let board = crate::boards::derive_from(&ledger, records.clone());
+    let genesis = ledger.genesis_record().clone();
+    let ex = Export {
+        genesis,
+        records,
+        proofs: store.proofs()?,
+        digest: board.digest.clone(),
+    };
+    crate::fsutil::write_atomic(&args.out, &ex.to_bytes())?;
+    let summary = serde_json::json!({"out": args.out, "records": ex.records.len(), "proofs": ex.proofs.len(), "digest": ex.digest});
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        println!(
+            "exported {} records ({} proofs) to {}",
+            ex.records.len(),
+            ex.proofs.len(),
+            args.out.display()
+        );
+        println!("board digest {}", ex.digest);
+    }
+    Ok(())
+}
+
+pub fn reproduce_cmd(args: ReproduceArgs) -> anyhow::Result<()> {
+    let bytes =
+        std::fs::read(&args.file).with_context(|| format!("reading {}", args.file.display()))?;
+    let ex = Export::from_bytes(&bytes)
+        .with_context(|| format!("{} is not a valid export", args.file.display()))?;
+    let (_, board) = reproduce(&ex)?;
+    let matches = board.digest == ex.digest;
+    if args.json {
+        let v = serde_json::json!({
+            "digest": board.digest,
+            "export_digest": ex.digest,
+            "matches": matches,
+            "records": ex.records.len(),
+            "board": board.board.as_deref(),
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        if let Some(b) = &board.board {
+            println!("{}", serde_json::to_string_pretty(&**b)?);
+        }
+        println!(
+            "verified {} records; board digest {}",
+            ex.records.len(),
+            board.digest
+        );
+        println!(
+            "{}",
+            if matches {
+                "matches the digest recorded at export"
+            } else {
+                "DIFFERS from the digest recorded at export"
+            }
+        );
+    }
+    if !matches {
+        bail!(
+            "reproduced digest {} differs from the export's {}",
+            board.digest,
+            ex.digest
+        );
+    }
+    Ok(())
+}
+
+pub fn import(args: ImportArgs) -> anyhow::Result<()> {
+    let bytes =
+        std::fs::read(&args.file).with_context(|| format!("reading {}", args.file.display()))?;
+    let ex = Export::from_bytes(&bytes)?;
+    let dir = LabDir(args.dir);
+    let store = Store::open(&dir.store())
+        .with_context(|| format!("opening {} (is the node running?)", dir.store().display()))?;
+    store.init_genesis(&ex.genesis)?;
+    let mut ledger = Ledger::load(&store, &ex.genesis)?;
+    let mut appended = 0;
+    let mut rejected = 0;
+    for chunk in ex.records.chunks(1024) {
+        let r = ledger.ingest(&store, chunk.iter().map(|r| r.bytes().to_vec()).collect())?;
+        appended += r.appended.len();
+        rejected += r.rejected.len();
+    }
+    for p in &ex.proofs {
+        ledger.ingest(&store, vec![p.first.clone(), p.second.clone()])?;
+    }
+    println!(
+        "imported {appended} records into {} ({rejected} rejected)",
+        dir.store().display()
+    );
+    Ok(())
+}

@@ -1,0 +1,94 @@
+//! `rb2 submit --dir LABDIR RESULTS.json`: sign a results file into the lab's feed.
+//!
+//! With the lab's node running, the file goes to its HTTP API (the daemon owns the store);
+//! otherwise the records are appended to the store directly and reach peers when the node
+//! next starts. Either way the file is validated first, and nothing is half-written: both
+//! records of a submission commit in one transaction.
+
+use std::io::{Read, Write};
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use clap::Args;
+
+use crate::config::LabDir;
+use crate::daemon::{State, open_lab};
+
+#[derive(Debug, Args)]
+pub struct SubmitArgs {
+    /// The lab directory.
+    #[arg(long)]
+    pub dir: PathBuf,
+    /// The results file (`rb2 sim eval` writes one).
+    pub results: PathBuf,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: SubmitArgs) -> anyhow::Result<()> {
+    let bytes = std::fs::read(&args.results)
+        .with_context(|| format!("reading {}", args.results.display()))?;
+    let results = crate::submit::parse(&bytes)
+        .with_context(|| format!("{} is not a valid results file", args.results.display()))?;
+    let dir = LabDir(args.dir);
+    let cfg = dir.load_config()?;
+    let answer = match cfg
+        .http
+        .listen
+        .as_deref()
+        .and_then(|a| post_json(a, "/api/submit", &bytes).ok())
+    {
+        Some(resp) => resp,
+        None => {
+            let (store, ledger, key) =
+                open_lab(&dir).context("the node is not running and its store cannot be opened")?;
+            let mut state = State::new(ledger, key);
+            let bodies = crate::submit::bodies_for(&results, &state.ledger);
+            let recs = state.author(&store, bodies)?;
+            serde_json::json!({
+                "records": recs.iter().map(|r| serde_json::json!({"id": r.id(), "seq": r.header().seq, "kind": r.kind()})).collect::<Vec<_>>(),
+                "offline": true,
+            })
+        }
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&answer)?);
+    } else {
+        for r in answer["records"].as_array().into_iter().flatten() {
+            println!(
+                "signed {} seq {} id {}",
+                r["kind"].as_str().unwrap_or("?"),
+                r["seq"],
+                r["id"].as_str().unwrap_or("?")
+            );
+        }
+        if answer["offline"] == true {
+            println!(
+                "(the node is not running: the records are stored and will sync when it starts)"
+            );
+        }
+    }
+    Ok(())
+}
+
+/// A minimal HTTP/1.1 POST to the lab's own node on loopback.
+pub fn post_json(addr: &str, path: &str, body: &[u8]) -> anyhow::Result<serde_json::Value> {
+    let mut s = std::net::TcpStream::connect(addr)?;
+    s.set_read_timeout(Some(std::time::Duration::from_secs(30)))?;
+    write!(
+        s,
+        "POST {path} HTTP/1.1\r\nHost: {addr}\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
+        body.len()
+    )?;
+    s.write_all(body)?;
+    let mut resp = Vec::new();
+    s.read_to_end(&mut resp)?;
+    let text = String::from_utf8_lossy(&resp);
+    let (head, body) = text.split_once("\r\n\r\n").unwrap_or((&text, ""));
+    let status = head.split_whitespace().nth(1).unwrap_or("");
+    if status != "200" {
+        bail!("node answered {status}: {}", body.trim());
+    }
+    Ok(serde_json::from_str(body.trim())?)
+}

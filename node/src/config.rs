@@ -1,0 +1,124 @@
+//! A lab directory and its `rb2.toml`.
+//!
+//! ```text
+//! LABDIR/rb2.toml     node configuration (below)
+//! LABDIR/lab.key      the lab's secret key (rb2 keygen format)
+//! LABDIR/genesis.rec  the federation's genesis record
+//! LABDIR/cert.rec     the lab's root-approved certificate, as record 0 of its feed
+//! LABDIR/store.redb   the store (created by the node)
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    pub lab_name: String,
+    #[serde(default)]
+    pub zenoh: ZenohSection,
+    #[serde(default)]
+    pub http: HttpSection,
+    #[serde(default)]
+    pub sync: SyncSection,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ZenohSection {
+    /// `peer` (labs meshing directly) or `client` (labs behind zenohd routers).
+    #[serde(default = "default_mode")]
+    pub mode: String,
+    /// Endpoints to listen on, e.g. `tcp/127.0.0.1:7447`.
+    #[serde(default)]
+    pub listen: Vec<String>,
+    /// Endpoints of peers or routers to connect to.
+    #[serde(default)]
+    pub connect: Vec<String>,
+    /// UDP multicast scouting. Off by default: peers are named explicitly.
+    #[serde(default)]
+    pub multicast_scouting: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HttpSection {
+    /// Address of the HTTP leaderboard and API, e.g. `127.0.0.1:8080`; none = no HTTP.
+    #[serde(default)]
+    pub listen: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SyncSection {
+    /// Period of the heads round that repairs anything the live push missed.
+    #[serde(default = "default_interval")]
+    pub interval_ms: u64,
+}
+
+fn default_mode() -> String {
+    "peer".into()
+}
+fn default_interval() -> u64 {
+    2000
+}
+
+impl Default for ZenohSection {
+    fn default() -> Self {
+        ZenohSection {
+            mode: default_mode(),
+            listen: Vec::new(),
+            connect: Vec::new(),
+            multicast_scouting: false,
+        }
+    }
+}
+impl Default for SyncSection {
+    fn default() -> Self {
+        SyncSection {
+            interval_ms: default_interval(),
+        }
+    }
+}
+
+/// Paths inside a lab directory.
+#[derive(Debug, Clone)]
+pub struct LabDir(pub PathBuf);
+
+impl LabDir {
+    pub fn config(&self) -> PathBuf {
+        self.0.join("rb2.toml")
+    }
+    pub fn key(&self) -> PathBuf {
+        self.0.join("lab.key")
+    }
+    pub fn genesis(&self) -> PathBuf {
+        self.0.join("genesis.rec")
+    }
+    pub fn cert(&self) -> PathBuf {
+        self.0.join("cert.rec")
+    }
+    pub fn store(&self) -> PathBuf {
+        self.0.join("store.redb")
+    }
+
+    pub fn load_config(&self) -> anyhow::Result<Config> {
+        let path = self.config();
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading {}", path.display()))?;
+        toml::from_str(&text)
+            .with_context(|| format!("{} is not a valid rb2 config", path.display()))
+    }
+
+    pub fn write_config(&self, cfg: &Config) -> anyhow::Result<()> {
+        crate::fsutil::write_atomic(&self.config(), toml::to_string_pretty(cfg)?.as_bytes())
+    }
+}
+
+impl AsRef<Path> for LabDir {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}

@@ -1,0 +1,498 @@
+//! The node's view of the federation: one feed validator per lab, and the ingest pipeline
+//! (DESIGN §3): strict decode → signatures (batch fast path, strict fallback) → chain rules
+//! → one write transaction per chunk → only then does the in-memory state count as moved.
+//!
+//! Nothing a peer sends is trusted before it passes here. Records from the future are
+//! buffered until their gap is filled; a second valid record at an occupied slot is kept as
+//! evidence, its proof stored and published, and the lab frozen.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use rb2_protocol::body::{Body, EquivocationProof, Genesis, Kind};
+use rb2_protocol::feed::{FeedValidator, Signature, Verdict};
+use rb2_protocol::ids::{FederationId, LabId, MethodId, RecordId};
+use rb2_protocol::keys::PublicKey;
+use rb2_protocol::record::SignedRecord;
+use rb2_protocol::verify::verify_records;
+use serde::Serialize;
+
+use crate::store::{Chunk, Store, StoreError};
+
+/// Most out-of-order records buffered per lab while their gap is fetched.
+pub const MAX_PENDING_PER_LAB: usize = 20_000;
+
+/// Why a ledger cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum LedgerError {
+    #[error("not a genesis record")]
+    NotGenesis,
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error("stored record {lab}/{seq} no longer validates: {why}")]
+    StoredInvalid { lab: String, seq: u64, why: String },
+}
+
+/// A record ingest refused, and why.
+#[derive(Debug, Clone, Serialize)]
+pub struct Rejection {
+    pub lab: Option<LabId>,
+    pub seq: Option<u64>,
+    pub reason: String,
+}
+
+/// What one ingested chunk did. Everything in `appended` is durable.
+#[derive(Debug, Default)]
+pub struct IngestReport {
+    pub appended: Vec<SignedRecord>,
+    pub duplicates: usize,
+    pub buffered: usize,
+    pub rejected: Vec<Rejection>,
+    /// New proofs found in this chunk (the node publishes them in its own feed).
+    pub equivocations: Vec<EquivocationProof>,
+}
+
+impl IngestReport {
+    pub fn changed(&self) -> bool {
+        !self.appended.is_empty() || !self.equivocations.is_empty()
+    }
+}
+
+pub struct Ledger {
+    federation: FederationId,
+    genesis_record: SignedRecord,
+    genesis: Genesis,
+    root_lab: LabId,
+    feeds: BTreeMap<LabId, FeedValidator>,
+    /// Verified revocations, applied to a lab's feed whenever it exists.
+    revocations: Vec<(LabId, PublicKey, u64)>,
+    /// Proofs against labs whose feed is not known yet.
+    unbound_proofs: Vec<EquivocationProof>,
+    pending: BTreeMap<LabId, BTreeMap<u64, SignedRecord>>,
+    /// Methods known to the federation: the genesis baselines and every MethodRegister.
+    methods: BTreeSet<MethodId>,
+}
+
+/// The appends and evidence of one chunk, before commit.
+#[derive(Default)]
+struct Batch {
+    appends: Vec<SignedRecord>,
+    conflicts: Vec<(SignedRecord, EquivocationProof)>,
+}
+
+impl Ledger {
+    pub fn new(genesis_record: &SignedRecord) -> Result<Ledger, LedgerError> {
+        let Body::Genesis(genesis) = genesis_record.body() else {
+            return Err(LedgerError::NotGenesis);
+        };
+        let root = FeedValidator::root(genesis_record).ok_or(LedgerError::NotGenesis)?;
+        let root_lab = root.lab();
+        let mut feeds = BTreeMap::new();
+        feeds.insert(root_lab, root);
+        Ok(Ledger {
+            federation: genesis_record.federation(),
+            genesis_record: genesis_record.clone(),
+            genesis: genesis.clone(),
+            root_lab,
+            feeds,
+            revocations: Vec::new(),
+            unbound_proofs: Vec::new(),
+            pending: BTreeMap::new(),
+            methods: genesis.baselines.iter().map(|m| m.id()).collect(),
+        })
+    }
+
+    /// Rebuilds the ledger from a store: every record re-decoded strictly and re-validated
+    /// in order (signatures were checked before they were stored), proofs re-applied.
+    pub fn load(store: &Store, genesis_record: &SignedRecord) -> Result<Ledger, LedgerError> {
+        let mut ledger = Ledger::new(genesis_record)?;
+        for rec in store.all_records()? {
+            if rec.kind() == Kind::Genesis {
+                continue;
+            }
+            let (lab, seq) = (rec.header().lab, rec.header().seq);
+            let feed = ledger.feed_mut(lab);
+            match feed.check(&rec, Signature::Verified) {
+                Ok(Verdict::Append) => {
+                    feed.apply(&rec);
+                    ledger.after_append(&rec);
+                }
+                Ok(Verdict::Duplicate) => {}
+                other => {
+                    return Err(LedgerError::StoredInvalid {
+                        lab: lab.short(),
+                        seq,
+                        why: format!("{other:?}"),
+                    });
+                }
+            }
+        }
+        for proof in store.proofs()? {
+            ledger.bind_proof(proof);
+        }
+        Ok(ledger)
+    }
+
+    pub fn federation(&self) -> FederationId {
+        self.federation
+    }
+    pub fn genesis(&self) -> &Genesis {
+        &self.genesis
+    }
+    pub fn genesis_record(&self) -> &SignedRecord {
+        &self.genesis_record
+    }
+    pub fn feed(&self, lab: &LabId) -> Option<&FeedValidator> {
+        self.feeds.get(lab)
+    }
+    pub fn feeds(&self) -> impl Iterator<Item = &FeedValidator> {
+        self.feeds.values()
+    }
+    /// Whether a method is registered (by the genesis or a MethodRegister record).
+    pub fn knows_method(&self, id: &MethodId) -> bool {
+        self.methods.contains(id)
+    }
+
+    /// `{lab: (seq, id)}` of every known feed with at least one record.
+    pub fn heads(&self) -> BTreeMap<LabId, (u64, RecordId)> {
+        self.feeds
+            .iter()
+            .filter_map(|(l, f)| f.head().map(|h| (*l, h)))
+            .collect()
+    }
+
+    /// The lowest missing seq of each lab with buffered records waiting behind a gap.
+    pub fn gaps(&self) -> BTreeMap<LabId, (u64, u64)> {
+        self.pending
+            .iter()
+            .filter_map(|(lab, p)| {
+                let next = self.feeds.get(lab).map_or(0, FeedValidator::next_seq);
+                let max = *p.keys().next_back()?;
+                Some((*lab, (next, max)))
+            })
+            .collect()
+    }
+
+    /// Labs frozen for equivocation, with the seq of the proven fork.
+    pub fn equivocators(&self) -> Vec<(LabId, u64)> {
+        self.feeds
+            .values()
+            .filter_map(|f| f.frozen().map(|e| (f.lab(), e.seq)))
+            .collect()
+    }
+
+    fn feed_mut(&mut self, lab: LabId) -> &mut FeedValidator {
+        let (federation, genesis) = (self.federation, &self.genesis);
+        let revocations = &self.revocations;
+        self.feeds.entry(lab).or_insert_with(|| {
+            let mut f = FeedValidator::new(federation, genesis.clone(), lab);
+            for (l, key, seq) in revocations {
+                if *l == lab {
+                    f.revoke(*key, *seq);
+                }
+            }
+            f
+        })
+    }
+
+    /// Ingests one chunk of envelopes from a peer (or from this node itself) and commits it.
+    pub fn ingest(&mut self, store: &Store, raw: Vec<Vec<u8>>) -> Result<IngestReport, StoreError> {
+        let mut report = IngestReport::default();
+        let mut decoded = Vec::with_capacity(raw.len());
+        for bytes in raw {
+            match SignedRecord::decode(&bytes) {
+                Ok(rec) => decoded.push(rec),
+                Err(e) => report.rejected.push(Rejection {
+                    lab: None,
+                    seq: None,
+                    reason: format!("undecodable: {e}"),
+                }),
+            }
+        }
+        decoded.sort_by_key(|r| (r.header().lab, r.header().seq));
+        let preverified = self.preverify(&decoded);
+
+        let mut batch = Batch::default();
+        for (rec, pre) in decoded.into_iter().zip(preverified) {
+            self.offer(store, rec, pre, &mut batch, &mut report);
+        }
+        self.drain_pending(store, &mut batch, &mut report);
+
+        let chunk = Chunk {
+            appends: batch.appends.iter().collect(),
+            equivocations: batch.conflicts.iter().map(|(r, p)| (r, p)).collect(),
+        };
+        if let Err(e) = store.commit_chunk(&chunk) {
+            // The validators moved past records that are not durable: rebuild from the store.
+            if let Ok(fresh) = Ledger::load(store, &self.genesis_record) {
+                *self = fresh;
+            }
+            return Err(e);
+        }
+        report.equivocations = batch.conflicts.into_iter().map(|(_, p)| p).collect();
+        report.appended = batch.appends;
+        Ok(report)
+    }
+
+    /// Batch-verifies every record whose signing key can be predicted from the current
+    /// state (following rotations inside the chunk). `Some(key)` marks a record whose
+    /// signature verified under `key`.
+    fn preverify(&self, recs: &[SignedRecord]) -> Vec<Option<PublicKey>> {
+        let mut rotated: BTreeMap<LabId, (u64, PublicKey)> = BTreeMap::new();
+        let predicted: Vec<Option<PublicKey>> = recs
+            .iter()
+            .map(|r| {
+                let h = r.header();
+                let from_feed = self.feeds.get(&h.lab).and_then(|f| f.key_for(h.seq));
+                let key = match rotated.get(&h.lab) {
+                    Some((from, k)) if h.seq >= *from => Some(*k),
+                    _ => from_feed.or(match r.body() {
+                        Body::LabCert(c) if h.seq == 0 => Some(c.lab_key),
+                        _ => None,
+                    }),
+                };
+                if let Body::KeyRotate(rot) = r.body() {
+                    rotated.insert(h.lab, (h.seq + 1, rot.new_key));
+                }
+                key
+            })
+            .collect();
+        let pairs: Vec<(usize, (&SignedRecord, &PublicKey))> = predicted
+            .iter()
+            .enumerate()
+            .filter_map(|(i, k)| k.as_ref().map(|k| (i, (&recs[i], k))))
+            .collect();
+        let items: Vec<(&SignedRecord, &PublicKey)> = pairs.iter().map(|(_, p)| *p).collect();
+        let mut out = vec![None; recs.len()];
+        for ((i, (_, key)), ok) in pairs.iter().zip(verify_records(&items)) {
+            if ok.is_ok() {
+                out[*i] = Some(**key);
+            }
+        }
+        out
+    }
+
+    fn offer(
+        &mut self,
+        store: &Store,
+        rec: SignedRecord,
+        pre: Option<PublicKey>,
+        batch: &mut Batch,
+        report: &mut IngestReport,
+    ) {
+        let h = *rec.header();
+        if rec.kind() == Kind::Genesis {
+            if rec.id() == self.genesis_record.id() {
+                report.duplicates += 1;
+            } else {
+                report.rejected.push(Rejection {
+                    lab: Some(h.lab),
+                    seq: Some(0),
+                    reason: "a genesis of another federation".into(),
+                });
+            }
+            return;
+        }
+        if h.federation != self.federation {
+            report.rejected.push(Rejection {
+                lab: Some(h.lab),
+                seq: Some(h.seq),
+                reason: format!("from federation {}", h.federation.short()),
+            });
+            return;
+        }
+        if !self.feeds.contains_key(&h.lab) && h.seq > 0 {
+            self.buffer(rec, report);
+            return;
+        }
+        let feed = self.feed_mut(h.lab);
+        let expected_key = feed.key_for(h.seq).or(match rec.body() {
+            Body::LabCert(c) if h.seq == 0 => Some(c.lab_key),
+            _ => None,
+        });
+        let sig = if pre.is_some() && pre == expected_key {
+            Signature::Verified
+        } else {
+            Signature::Unchecked
+        };
+        match feed.check(&rec, sig) {
+            Ok(Verdict::Append) => {
+                if let Err(reason) = self.check_federation_rules(&rec) {
+                    report.rejected.push(Rejection {
+                        lab: Some(h.lab),
+                        seq: Some(h.seq),
+                        reason,
+                    });
+                    return;
+                }
+                self.feed_mut(h.lab).apply(&rec);
+                self.after_append(&rec);
+                batch.appends.push(rec);
+            }
+            Ok(Verdict::Duplicate) => report.duplicates += 1,
+            Ok(Verdict::Gap { .. }) => self.buffer(rec, report),
+            Ok(Verdict::Equivocation { seq, existing, key }) => {
+                let existing_bytes = batch
+                    .appends
+                    .iter()
+                    .find(|r| r.id() == existing)
+                    .map(|r| r.bytes().to_vec())
+                    .or_else(|| store.get(&h.lab, seq).ok().flatten());
+                let Some(existing_bytes) = existing_bytes else {
+                    report.rejected.push(Rejection {
+                        lab: Some(h.lab),
+                        seq: Some(seq),
+                        reason: "conflicting record, but the stored one is missing".into(),
+                    });
+                    return;
+                };
+                let proof = EquivocationProof::new(key, existing_bytes, rec.bytes().to_vec());
+                let feed = self.feed_mut(h.lab);
+                let newly_frozen = feed.frozen().is_none();
+                if feed.freeze(&proof).is_ok() && newly_frozen {
+                    batch.conflicts.push((rec, proof));
+                } else {
+                    report.duplicates += 1;
+                }
+            }
+            Err(e) => report.rejected.push(Rejection {
+                lab: Some(h.lab),
+                seq: Some(h.seq),
+                reason: e.to_string(),
+            }),
+        }
+    }
+
+    /// Rules that span feeds: revocations only in the root feed and root-approved; proofs
+    /// must prove what they claim.
+    fn check_federation_rules(&self, rec: &SignedRecord) -> Result<(), String> {
+        match rec.body() {
+            Body::Revoke(r) => {
+                if rec.header().lab != self.root_lab {
+                    return Err("a revocation outside the root feed".into());
+                }
+                r.verify(&self.federation, &self.genesis)
+                    .map_err(|e| format!("revocation not approved: {e}"))
+            }
+            Body::EquivocationProof(p) => p
+                .verify(&self.federation)
+                .map(|_| ())
+                .map_err(|e| format!("invalid proof: {e}")),
+            _ => Ok(()),
+        }
+    }
+
+    /// State that follows from an appended record: revocations and published proofs.
+    fn after_append(&mut self, rec: &SignedRecord) {
+        match rec.body() {
+            Body::Revoke(r) => {
+                self.revocations.push((r.lab, r.key, r.effective_seq));
+                if let Some(f) = self.feeds.get_mut(&r.lab) {
+                    f.revoke(r.key, r.effective_seq);
+                }
+            }
+            Body::EquivocationProof(p) => self.bind_proof(p.clone()),
+            Body::MethodRegister(m) => {
+                self.methods.insert(m.method.id());
+            }
+            _ => {}
+        }
+    }
+
+    /// Applies a stored or exported equivocation proof.
+    pub fn bind_proof_public(&mut self, proof: EquivocationProof) {
+        self.bind_proof(proof);
+    }
+
+    /// Freezes the accused lab if the proof's key is (or was) that lab's key.
+    fn bind_proof(&mut self, proof: EquivocationProof) {
+        let Ok(eq) = proof.verify(&self.federation) else {
+            return;
+        };
+        match self.feeds.get_mut(&eq.lab) {
+            Some(f) if f.key_for(eq.seq) == Some(proof.key) || proof.key.lab_id() == eq.lab => {
+                let _ = f.freeze(&proof);
+            }
+            Some(_) => {}
+            None => self.unbound_proofs.push(proof),
+        }
+    }
+
+    fn buffer(&mut self, rec: SignedRecord, report: &mut IngestReport) {
+        let p = self.pending.entry(rec.header().lab).or_default();
+        if p.len() < MAX_PENDING_PER_LAB
+            || p.keys()
+                .next_back()
+                .is_some_and(|max| rec.header().seq < *max)
+        {
+            p.insert(rec.header().seq, rec);
+            if p.len() > MAX_PENDING_PER_LAB {
+                p.pop_last();
+            }
+            report.buffered += 1;
+        }
+    }
+
+    fn drain_pending(&mut self, store: &Store, batch: &mut Batch, report: &mut IngestReport) {
+        loop {
+            let ready: Vec<SignedRecord> = self
+                .pending
+                .iter_mut()
+                .filter_map(|(lab, p)| {
+                    let next = self.feeds.get(lab).map_or(0, FeedValidator::next_seq);
+                    // Drop what the feed has already passed, take the next one if buffered.
+                    while p.first_key_value().is_some_and(|(s, _)| *s < next) {
+                        p.pop_first();
+                    }
+                    p.remove(&next)
+                })
+                .collect();
+            self.pending.retain(|_, p| !p.is_empty());
+            if ready.is_empty() {
+                break;
+            }
+            for rec in ready {
+                report.buffered = report.buffered.saturating_sub(1);
+                self.offer(store, rec, None, batch, report);
+            }
+        }
+        let unbound = std::mem::take(&mut self.unbound_proofs);
+        for p in unbound {
+            self.bind_proof(p);
+        }
+    }
+
+    /// Re-validates one stored envelope with strict signatures (for `rb2 store check`).
+    pub fn replay_strict(&mut self, bytes: &[u8]) -> Result<SignedRecord, String> {
+        let rec = SignedRecord::decode(bytes).map_err(|e| e.to_string())?;
+        if rec.kind() == Kind::Genesis {
+            return if rec.id() == self.genesis_record.id() {
+                Ok(rec)
+            } else {
+                Err("foreign genesis".into())
+            };
+        }
+        let feed = self.feed_mut(rec.header().lab);
+        match feed.check(&rec, Signature::Unchecked) {
+            Ok(Verdict::Append) => {
+                self.check_federation_rules(&rec)?;
+                self.feed_mut(rec.header().lab).apply(&rec);
+                self.after_append(&rec);
+                Ok(rec)
+            }
+            other => Err(format!("{other:?}")),
+        }
+    }
+
+    /// The records that count for the board: every stored record except those signed with
+    /// a key revoked at or before them.
+    pub fn counted(&self, records: Vec<SignedRecord>) -> Vec<SignedRecord> {
+        records
+            .into_iter()
+            .filter(|r| {
+                self.feeds
+                    .get(&r.header().lab)
+                    .is_none_or(|f| !f.revoked_at(r.header().seq))
+            })
+            .collect()
+    }
+}

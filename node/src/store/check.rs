@@ -1,0 +1,116 @@
+//! `rb2 store check`: verify every stored record and rebuild the derived indexes.
+//!
+//! The records table is the truth; `ids` and `heads` are recomputed from it and compared
+//! with what is stored. Signatures are checked strictly (never batched) by replaying every
+//! feed through the validator, so a record that only a batch check would accept is found.
+
+use std::collections::BTreeMap;
+
+use rb2_protocol::ids::{LabId, RecordId};
+use redb::{ReadableDatabase, ReadableTable, ReadableTableMetadata};
+use serde::Serialize;
+
+use super::{HEADS, IDS, RECORDS, Store, StoreError, head_value, split_slot};
+use crate::ledger::Ledger;
+
+/// What `check_and_repair` found and did.
+#[derive(Debug, Default, Serialize)]
+pub struct CheckReport {
+    pub records: u64,
+    pub labs: usize,
+    /// Records that fail strict decoding or validation, with the reason.
+    pub invalid: Vec<String>,
+    /// Index rows that were missing, stale or wrong and have been rewritten.
+    pub repaired_ids: u64,
+    pub repaired_heads: u64,
+}
+
+/// Verifies every record and rewrites `ids` and `heads` where they differ from the records.
+pub fn check_and_repair(store: &Store) -> Result<CheckReport, StoreError> {
+    let mut report = CheckReport::default();
+    let genesis = store.genesis()?.ok_or_else(|| StoreError::Corrupt {
+        what: "meta".into(),
+        why: "no genesis".into(),
+    })?;
+    let mut ledger = Ledger::new(&genesis).map_err(|e| StoreError::Corrupt {
+        what: "meta/genesis".into(),
+        why: e.to_string(),
+    })?;
+
+    // Recompute the indexes from the records, verifying each feed in order.
+    let mut want_ids: BTreeMap<[u8; 32], [u8; 40]> = BTreeMap::new();
+    let mut want_heads: BTreeMap<LabId, (u64, RecordId)> = BTreeMap::new();
+    {
+        let txn = store.db().begin_read()?;
+        let t = txn.open_table(RECORDS)?;
+        report.records = t.len()?;
+        for row in t.iter()? {
+            let (k, v) = row?;
+            let Some((lab, seq)) = split_slot(k.value()) else {
+                report
+                    .invalid
+                    .push("a records row with a malformed key".into());
+                continue;
+            };
+            match ledger.replay_strict(v.value()) {
+                Ok(rec) if rec.header().lab == lab && rec.header().seq == seq => {
+                    let mut slot = [0u8; 40];
+                    slot.copy_from_slice(k.value());
+                    want_ids.insert(*rec.id().as_bytes(), slot);
+                    want_heads.insert(lab, (seq, rec.id()));
+                }
+                Ok(_) => report.invalid.push(format!(
+                    "{}/{seq}: stored under the wrong slot",
+                    lab.short()
+                )),
+                Err(e) => report.invalid.push(format!("{}/{seq}: {e}", lab.short())),
+            }
+        }
+    }
+    report.labs = want_heads.len();
+
+    let txn = store.db().begin_write()?;
+    {
+        let mut ids = txn.open_table(IDS)?;
+        let mut stale = Vec::new();
+        for row in ids.iter()? {
+            let (k, v) = row?;
+            let key: [u8; 32] = k.value().try_into().unwrap_or([0; 32]);
+            if want_ids.get(&key).map(|s| &s[..]) != Some(v.value()) {
+                stale.push(k.value().to_vec());
+            }
+        }
+        for k in &stale {
+            ids.remove(&k[..])?;
+        }
+        report.repaired_ids += stale.len() as u64;
+        for (id, slot) in &want_ids {
+            if ids.get(&id[..])?.map(|v| v.value().to_vec()) != Some(slot.to_vec()) {
+                ids.insert(&id[..], &slot[..])?;
+                report.repaired_ids += 1;
+            }
+        }
+        let mut heads = txn.open_table(HEADS)?;
+        let mut stale = Vec::new();
+        for row in heads.iter()? {
+            let (k, _) = row?;
+            let lab: [u8; 32] = k.value().try_into().unwrap_or([0; 32]);
+            if !want_heads.contains_key(&LabId(lab)) {
+                stale.push(k.value().to_vec());
+            }
+        }
+        for k in &stale {
+            heads.remove(&k[..])?;
+        }
+        report.repaired_heads += stale.len() as u64;
+        for (lab, (seq, id)) in &want_heads {
+            let want = head_value(*seq, id);
+            if heads.get(&lab.as_bytes()[..])?.map(|v| v.value().to_vec()) != Some(want.to_vec()) {
+                heads.insert(&lab.as_bytes()[..], &want[..])?;
+                report.repaired_heads += 1;
+            }
+        }
+    }
+    txn.commit()?;
+    Ok(report)
+}

@@ -1,0 +1,286 @@
+//! The lab node's embedded store (DESIGN §4): one redb file on disk.
+//!
+//! redb commits with fsync, so a record acknowledged after `commit_chunk` returns survives a
+//! crash or `kill -9`. The primary table is `records`: `(lab, seq) → envelope bytes`. Every
+//! other table either holds evidence that has no place in a feed (`conflicts`: the second
+//! envelope of an equivocation; `proofs`) or is a derived index (`ids`, `heads`) that
+//! `rebuild_indexes` recomputes from the records alone.
+
+mod check;
+
+pub use check::{CheckReport, check_and_repair};
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use rb2_protocol::body::{Canonical, EquivocationProof};
+use rb2_protocol::codec::Reader;
+use rb2_protocol::ids::{LabId, RecordId};
+use rb2_protocol::record::SignedRecord;
+use redb::{Database, ReadableDatabase, ReadableTable, ReadableTableMetadata, TableDefinition};
+
+/// `lab (32) ‖ seq (8, big-endian)` → envelope. Big-endian so a lab's records sort by seq.
+const RECORDS: TableDefinition<&[u8], &[u8]> = TableDefinition::new("records");
+/// Derived: record id → `lab ‖ seq`.
+const IDS: TableDefinition<&[u8], &[u8]> = TableDefinition::new("ids");
+/// Derived: lab → `seq (8, BE) ‖ id (32)` of its highest record.
+const HEADS: TableDefinition<&[u8], &[u8]> = TableDefinition::new("heads");
+/// Second envelopes of equivocations: id → envelope.
+const CONFLICTS: TableDefinition<&[u8], &[u8]> = TableDefinition::new("conflicts");
+/// Equivocation proofs: lab → canonical `EquivocationProof` bytes (the first one found).
+const PROOFS: TableDefinition<&[u8], &[u8]> = TableDefinition::new("proofs");
+/// `genesis` → the genesis envelope.
+const META: TableDefinition<&str, &[u8]> = TableDefinition::new("meta");
+
+/// A store operation that failed.
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("store database: {0}")]
+    Db(#[from] redb::Error),
+    #[error("the store holds a damaged record at {what}: {why}")]
+    Corrupt { what: String, why: String },
+    #[error("the store belongs to federation {found}, not {expected}")]
+    OtherFederation { found: String, expected: String },
+}
+
+macro_rules! db_err {
+    ($($t:ty),*) => {$(
+        impl From<$t> for StoreError {
+            fn from(e: $t) -> Self {
+                StoreError::Db(e.into())
+            }
+        }
+    )*};
+}
+db_err!(
+    redb::DatabaseError,
+    redb::TransactionError,
+    redb::TableError,
+    redb::StorageError,
+    redb::CommitError
+);
+
+pub fn slot_key(lab: &LabId, seq: u64) -> [u8; 40] {
+    let mut k = [0u8; 40];
+    k[..32].copy_from_slice(lab.as_bytes());
+    k[32..].copy_from_slice(&seq.to_be_bytes());
+    k
+}
+
+fn split_slot(k: &[u8]) -> Option<(LabId, u64)> {
+    let lab: [u8; 32] = k.get(..32)?.try_into().ok()?;
+    let seq: [u8; 8] = k.get(32..40)?.try_into().ok()?;
+    Some((LabId(lab), u64::from_be_bytes(seq)))
+}
+
+fn head_value(seq: u64, id: &RecordId) -> [u8; 40] {
+    let mut v = [0u8; 40];
+    v[..8].copy_from_slice(&seq.to_be_bytes());
+    v[8..].copy_from_slice(id.as_bytes());
+    v
+}
+
+/// One chunk's changes, written in a single transaction.
+#[derive(Debug, Default)]
+pub struct Chunk<'a> {
+    /// Records that extend their feeds, in (lab, seq) order per lab.
+    pub appends: Vec<&'a SignedRecord>,
+    /// Second envelopes found at occupied slots, with their proofs.
+    pub equivocations: Vec<(&'a SignedRecord, &'a EquivocationProof)>,
+}
+
+/// The redb-backed store of one node.
+pub struct Store {
+    db: Database,
+}
+
+impl Store {
+    /// Opens (or creates) the store file.
+    pub fn open(path: &Path) -> Result<Store, StoreError> {
+        let db = Database::create(path)?;
+        let txn = db.begin_write()?;
+        for t in [RECORDS, IDS, HEADS, CONFLICTS, PROOFS] {
+            txn.open_table(t)?;
+        }
+        txn.open_table(META)?;
+        txn.commit()?;
+        Ok(Store { db })
+    }
+
+    /// The genesis this store was initialised with.
+    pub fn genesis(&self) -> Result<Option<SignedRecord>, StoreError> {
+        let txn = self.db.begin_read()?;
+        let t = txn.open_table(META)?;
+        let Some(v) = t.get("genesis")? else {
+            return Ok(None);
+        };
+        SignedRecord::decode(v.value())
+            .map(Some)
+            .map_err(|e| StoreError::Corrupt {
+                what: "meta/genesis".into(),
+                why: e.to_string(),
+            })
+    }
+
+    /// Binds the store to a federation (idempotent; refuses a different genesis).
+    pub fn init_genesis(&self, genesis: &SignedRecord) -> Result<(), StoreError> {
+        if let Some(g) = self.genesis()? {
+            if g.id() != genesis.id() {
+                return Err(StoreError::OtherFederation {
+                    found: g.id().to_hex(),
+                    expected: genesis.id().to_hex(),
+                });
+            }
+            return Ok(());
+        }
+        let txn = self.db.begin_write()?;
+        txn.open_table(META)?.insert("genesis", genesis.bytes())?;
+        txn.commit()?;
+        Ok(())
+    }
+
+    /// Writes a chunk in one transaction; when this returns Ok the chunk is durable.
+    pub fn commit_chunk(&self, chunk: &Chunk<'_>) -> Result<(), StoreError> {
+        if chunk.appends.is_empty() && chunk.equivocations.is_empty() {
+            return Ok(());
+        }
+        let txn = self.db.begin_write()?;
+        {
+            let mut records = txn.open_table(RECORDS)?;
+            let mut ids = txn.open_table(IDS)?;
+            let mut heads = txn.open_table(HEADS)?;
+            for rec in &chunk.appends {
+                let h = rec.header();
+                let slot = slot_key(&h.lab, h.seq);
+                records.insert(&slot[..], rec.bytes())?;
+                ids.insert(&rec.id().as_bytes()[..], &slot[..])?;
+                heads.insert(&h.lab.as_bytes()[..], &head_value(h.seq, &rec.id())[..])?;
+            }
+            let mut conflicts = txn.open_table(CONFLICTS)?;
+            let mut proofs = txn.open_table(PROOFS)?;
+            for (rec, proof) in &chunk.equivocations {
+                conflicts.insert(&rec.id().as_bytes()[..], rec.bytes())?;
+                let lab = rec.header().lab;
+                if proofs.get(&lab.as_bytes()[..])?.is_none() {
+                    proofs.insert(&lab.as_bytes()[..], &proof.to_bytes()[..])?;
+                }
+            }
+        }
+        txn.commit()?;
+        Ok(())
+    }
+
+    /// `{lab: (seq, id)}` of every feed.
+    pub fn heads(&self) -> Result<BTreeMap<LabId, (u64, RecordId)>, StoreError> {
+        let txn = self.db.begin_read()?;
+        let t = txn.open_table(HEADS)?;
+        let mut out = BTreeMap::new();
+        for row in t.iter()? {
+            let (k, v) = row?;
+            let (k, v) = (k.value(), v.value());
+            let corrupt = || StoreError::Corrupt {
+                what: "heads".into(),
+                why: "malformed row".into(),
+            };
+            let lab = LabId(k.try_into().map_err(|_| corrupt())?);
+            let seq = u64::from_be_bytes(
+                v.get(..8)
+                    .ok_or_else(corrupt)?
+                    .try_into()
+                    .map_err(|_| corrupt())?,
+            );
+            let id = RecordId(
+                v.get(8..40)
+                    .ok_or_else(corrupt)?
+                    .try_into()
+                    .map_err(|_| corrupt())?,
+            );
+            out.insert(lab, (seq, id));
+        }
+        Ok(out)
+    }
+
+    /// The envelope at `(lab, seq)`.
+    pub fn get(&self, lab: &LabId, seq: u64) -> Result<Option<Vec<u8>>, StoreError> {
+        let txn = self.db.begin_read()?;
+        let t = txn.open_table(RECORDS)?;
+        Ok(t.get(&slot_key(lab, seq)[..])?.map(|v| v.value().to_vec()))
+    }
+
+    /// Envelopes of `lab` with `from <= seq < to`, at most `max_bytes` in total (at least one).
+    pub fn range(
+        &self,
+        lab: &LabId,
+        from: u64,
+        to: u64,
+        max_bytes: usize,
+    ) -> Result<Vec<Vec<u8>>, StoreError> {
+        let txn = self.db.begin_read()?;
+        let t = txn.open_table(RECORDS)?;
+        let (lo, hi) = (slot_key(lab, from), slot_key(lab, to));
+        let mut out = Vec::new();
+        let mut size = 0;
+        for row in t.range(&lo[..]..&hi[..])? {
+            let (_, v) = row?;
+            size += v.value().len();
+            if size > max_bytes && !out.is_empty() {
+                break;
+            }
+            out.push(v.value().to_vec());
+        }
+        Ok(out)
+    }
+
+    /// Every stored feed record, sorted by (lab, seq).
+    pub fn all_records(&self) -> Result<Vec<SignedRecord>, StoreError> {
+        let txn = self.db.begin_read()?;
+        let t = txn.open_table(RECORDS)?;
+        let mut out = Vec::with_capacity(t.len()? as usize);
+        for row in t.iter()? {
+            let (k, v) = row?;
+            let rec = SignedRecord::decode(v.value()).map_err(|e| StoreError::Corrupt {
+                what: split_slot(k.value()).map_or("records/?".into(), |(l, s)| {
+                    format!("records/{}/{s}", l.short())
+                }),
+                why: e.to_string(),
+            })?;
+            out.push(rec);
+        }
+        Ok(out)
+    }
+
+    /// Number of feed records stored.
+    pub fn len(&self) -> Result<u64, StoreError> {
+        let txn = self.db.begin_read()?;
+        Ok(txn.open_table(RECORDS)?.len()?)
+    }
+
+    /// The equivocation proofs held, one per frozen lab.
+    pub fn proofs(&self) -> Result<Vec<EquivocationProof>, StoreError> {
+        let txn = self.db.begin_read()?;
+        let t = txn.open_table(PROOFS)?;
+        let mut out = Vec::new();
+        for row in t.iter()? {
+            let (_, v) = row?;
+            let mut r = Reader::new(v.value());
+            let p = EquivocationProof::decode(&mut r).map_err(|e| StoreError::Corrupt {
+                what: "proofs".into(),
+                why: e.to_string(),
+            })?;
+            out.push(p);
+        }
+        Ok(out)
+    }
+
+    /// Looks a record id up in the derived index.
+    pub fn locate(&self, id: &RecordId) -> Result<Option<(LabId, u64)>, StoreError> {
+        let txn = self.db.begin_read()?;
+        let t = txn.open_table(IDS)?;
+        Ok(t.get(&id.as_bytes()[..])?
+            .and_then(|v| split_slot(v.value())))
+    }
+
+    pub(crate) fn db(&self) -> &Database {
+        &self.db
+    }
+}
