@@ -85,7 +85,11 @@ fn the_board_has_rankings_intervals_and_local_tables() {
     assert_eq!(board.overall.suggested.len(), 3);
     let zipping = board.task(Task::Zipping).unwrap();
     assert_eq!(zipping.min_test_trials, 23);
-    assert!(board.counts.excluded.is_empty(), "{:?}", board.counts.excluded);
+    assert!(
+        board.counts.excluded.is_empty(),
+        "{:?}",
+        board.counts.excluded
+    );
     assert_eq!(board.counts.eval_runs, 33);
 }
 
@@ -137,7 +141,12 @@ fn degenerate_inputs_give_defined_boards() {
     assert!(empty.tasks.is_empty());
     assert!(empty.overall.ranking.is_none());
     assert_eq!(empty.methods.len(), 5, "the five baselines");
-    assert!(empty.methods.iter().all(|m| m.state == MethodState::Baseline));
+    assert!(
+        empty
+            .methods
+            .iter()
+            .all(|m| m.state == MethodState::Baseline)
+    );
 
     // One lab, one method, one trial; an unregistered method; a run without test trials.
     let mut fed = Fed::new();
@@ -151,7 +160,10 @@ fn degenerate_inputs_give_defined_boards() {
     fed.append(&mut a, Body::EvalRun(no_test));
     let board = fed.board();
     assert_eq!(
-        board.counts.excluded.get("EvalRun of an unregistered method"),
+        board
+            .counts
+            .excluded
+            .get("EvalRun of an unregistered method"),
         Some(&1)
     );
     assert_eq!(
@@ -169,7 +181,13 @@ fn degenerate_inputs_give_defined_boards() {
     fed.run(&mut a, &base[0].0, Task::Pouring, 60, 200_000);
     fed.run(&mut a, &base[4].0, Task::Pouring, 60, 700_000);
     let board = fed.board();
-    let r = board.task(Task::Pouring).unwrap().board.ranking.as_ref().unwrap();
+    let r = board
+        .task(Task::Pouring)
+        .unwrap()
+        .board
+        .ranking
+        .as_ref()
+        .unwrap();
     assert_eq!(r.entries.len(), 2);
     assert_eq!(r.entries[0].label, "MOReL");
 }

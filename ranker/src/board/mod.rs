@@ -145,8 +145,29 @@ impl<'a> Context<'a> {
                 })
             })
             .collect();
+        // Overall, a method counts only once verified on every task it has results on.
+        let verified_everywhere = |m: &MethodId| {
+            method_tasks.get(m).is_some_and(|ts| {
+                ts.iter().all(|t| {
+                    verification
+                        .get(&(*m, *t))
+                        .is_some_and(TaskVerification::verified)
+                })
+            })
+        };
+        let eligible_overall: Vec<crate::local::LocalRanking> = eligible
+            .iter()
+            .map(|r| restrict(r, verified_everywhere))
+            .collect();
         let every: Vec<crate::local::LocalRanking> = ok.iter().map(|(_, r)| (*r).clone()).collect();
-        let ranked = global_fits(&eligible, alpha, BOOTSTRAP_REPLICATES, &seed);
+        let mut ranked = global_fits(&eligible, alpha, BOOTSTRAP_REPLICATES, &seed);
+        if eligible_overall != eligible {
+            let overall = global_fits(&eligible_overall, alpha, BOOTSTRAP_REPLICATES, &seed);
+            match overall.get(OVERALL) {
+                Some(r) => ranked.insert(OVERALL.to_string(), r.clone()),
+                None => ranked.remove(OVERALL),
+            };
+        }
         let all = global_fits(&every, alpha, 0, &seed);
         let mut ctx = Context {
             ledger,

@@ -84,7 +84,10 @@ impl Fed {
 
     pub fn register(&mut self, lab: &mut Lab, name: &str) -> MethodDescriptor {
         let m = rb2_protocol::sample::method(name).method;
-        self.append(lab, Body::MethodRegister(MethodRegister { method: m.clone() }));
+        self.append(
+            lab,
+            Body::MethodRegister(MethodRegister { method: m.clone() }),
+        );
         m
     }
 
