@@ -8,7 +8,7 @@ use anyhow::{Context, bail};
 use clap::Args;
 use rb2_ranker::hsd::{Group, tukey_hsd};
 use rb2_ranker::local::{DEFAULT_ALPHA, hsd_ranks_and_letters};
-use rb2_ranker::studentized_range;
+use rb2_ranker::studentized_range::StudentizedRange;
 use serde::Deserialize;
 use serde_json::{Map, Value, json};
 
@@ -129,19 +129,31 @@ fn field_df(point: &Map<String, Value>, at: &str) -> anyhow::Result<f64> {
 
 pub fn run_studentized_range(args: StudentizedRangeArgs) -> anyhow::Result<()> {
     let input: RangeInput = read_json(&args.input, "cdf_points, quantile_points")?;
+    // One prepared distribution per (k, df): its range table is the expensive part.
+    let mut cache: BTreeMap<(u32, u64), StudentizedRange> = BTreeMap::new();
+    let mut dist = |k: u32, df: f64, at: &str| -> anyhow::Result<StudentizedRange> {
+        if let Some(d) = cache.get(&(k, df.to_bits())) {
+            return Ok(d.clone());
+        }
+        let d = StudentizedRange::new(k, df).with_context(|| at.to_string())?;
+        cache.insert((k, df.to_bits()), d.clone());
+        Ok(d)
+    };
     let mut cdf_out = Vec::with_capacity(input.cdf_points.len());
     for (i, p) in input.cdf_points.iter().enumerate() {
         let at = format!("cdf_points[{i}]");
         let (q, k, df) = (field_f64(p, "q", &at)?, field_k(p, &at)?, field_df(p, &at)?);
-        let cdf = studentized_range::cdf(q, k, df).with_context(|| at.clone())?;
-        cdf_out.push(json!({ "q": q, "k": k, "df": p["df"], "cdf": cdf }));
+        let cdf = dist(k, df, &at)?.cdf(q).with_context(|| at.clone())?;
+        cdf_out.push(json!({ "q": p["q"], "k": k, "df": p["df"], "cdf": cdf }));
     }
     let mut q_out = Vec::with_capacity(input.quantile_points.len());
     for (i, p) in input.quantile_points.iter().enumerate() {
         let at = format!("quantile_points[{i}]");
         let (prob, k, df) = (field_f64(p, "p", &at)?, field_k(p, &at)?, field_df(p, &at)?);
-        let q = studentized_range::quantile(prob, k, df).with_context(|| at.clone())?;
-        q_out.push(json!({ "p": prob, "k": k, "df": p["df"], "q": q }));
+        let q = dist(k, df, &at)?
+            .quantile(prob)
+            .with_context(|| at.clone())?;
+        q_out.push(json!({ "p": p["p"], "k": k, "df": p["df"], "q": q }));
     }
     let out = json!({ "cdf_points": cdf_out, "quantile_points": q_out });
     println!("{}", serde_json::to_string_pretty(&out)?);
