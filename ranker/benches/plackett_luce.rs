@@ -87,6 +87,7 @@ const FIT_ONLY: PlOptions = PlOptions {
     solver: rb2_ranker::plackett_luce::SolverOptions {
         max_iter: 200,
         step_tol: 1e-10,
+        large_min_params: 128,
     },
 };
 

@@ -272,3 +272,63 @@ proptest! {
         prop_assert_eq!(set.n_rankings(), 0);
     }
 }
+
+/// A 200-item synthetic case takes the large-problem path (conjugate gradients, chord steps);
+/// forcing the dense Cholesky / full-Newton path must give the same optimum.
+#[test]
+fn large_problem_path_agrees_with_dense_newton() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let n = 200;
+    let theta: Vec<f64> = (0..n).map(|_| rng.gen_range(-2.0..2.0)).collect();
+    let items: Vec<String> = (0..n).map(|i| format!("x{i:03}")).collect();
+    let mut set = Rankings::new(items).unwrap();
+    for _ in 0..4000 {
+        let mut chosen: Vec<usize> = Vec::new();
+        let size = rng.gen_range(3..=6);
+        while chosen.len() < size {
+            let i = rng.gen_range(0..n);
+            if !chosen.contains(&i) {
+                chosen.push(i);
+            }
+        }
+        let mut scored: Vec<(f64, usize)> = chosen
+            .iter()
+            .map(|&i| (theta[i] - (-rng.gen_range(1e-12..1.0f64).ln()).ln(), i))
+            .collect();
+        scored.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut groups: Vec<Vec<usize>> = Vec::new();
+        for (k, &(_, i)) in scored.iter().enumerate() {
+            if k > 0 && groups.last().is_some_and(|g| g.len() < 3) && rng.gen_bool(0.25) {
+                groups.last_mut().unwrap().push(i);
+            } else {
+                groups.push(vec![i]);
+            }
+        }
+        set.push(&groups, 1.0).unwrap();
+    }
+    let large = fit(&set, &PlOptions::default()).unwrap();
+    let mut dense_opts = PlOptions::default();
+    dense_opts.solver.large_min_params = usize::MAX;
+    let dense = fit(&set, &dense_opts).unwrap();
+    assert_eq!(large.tie_orders, vec![1, 2, 3]);
+    assert!((large.loglik - dense.loglik).abs() <= 1e-12 * dense.loglik.abs());
+    for ((_, a), (_, b)) in large
+        .log_worth_ref_first
+        .0
+        .iter()
+        .zip(&dense.log_worth_ref_first.0)
+    {
+        assert!((a - b).abs() < 1e-8, "{a} {b}");
+    }
+    for ((_, a), (_, b)) in large.log_delta.0.iter().zip(&dense.log_delta.0) {
+        assert!((a - b).abs() < 1e-8, "{a} {b}");
+    }
+    let (sa, sb) = (
+        large.log_worth_ref_first_se.unwrap(),
+        dense.log_worth_ref_first_se.unwrap(),
+    );
+    for ((_, a), (_, b)) in sa.0.iter().zip(&sb.0) {
+        assert!((a - b).abs() <= 1e-7 * b.abs(), "{a} {b}");
+    }
+}

@@ -18,6 +18,10 @@ pub struct SolverOptions {
     /// Stop when the largest Newton step component is at most this (the estimates are then
     /// within about this distance of the optimum, in fact much closer: convergence is quadratic).
     pub step_tol: f64,
+    /// From this many free parameters on, Newton systems are solved by conjugate gradients
+    /// and chord steps are used near the optimum (see `solve`); below it, dense Cholesky and
+    /// full Newton steps throughout.
+    pub large_min_params: usize,
 }
 
 impl Default for SolverOptions {
@@ -25,6 +29,7 @@ impl Default for SolverOptions {
         SolverOptions {
             max_iter: 200,
             step_tol: 1e-10,
+            large_min_params: 128,
         }
     }
 }
@@ -151,7 +156,7 @@ impl<'a> Problem<'a> {
         let mut theta = self.start();
         let mut ld = vec![0.0; t];
         let free = self.free();
-        let chord_allowed = free.len() >= CHORD_MIN_PARAMS;
+        let large = free.len() >= opts.large_min_params;
         let (mut data, mut pseudo) = self.at(&theta, &ld, Mode::Full);
         let mut fresh = true; // `data` carries the information at `theta`
         let mut h: Option<Mat> = None;
@@ -174,7 +179,7 @@ impl<'a> Problem<'a> {
                 h = Some(reduced_system(&data, pseudo.as_ref(), &free).0);
             }
             let hm = h.as_ref().ok_or(PlError::NonFinite)?;
-            let dir = newton_direction(hm, &g).ok_or(PlError::NonFinite)?;
+            let dir = newton_direction(hm, &g, large).ok_or(PlError::NonFinite)?;
             let dec: f64 = g.iter().zip(&dir).map(|(a, b)| a * b).sum();
             let max_step = dir.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
             if !max_step.is_finite() {
@@ -184,8 +189,7 @@ impl<'a> Problem<'a> {
                 break;
             }
             // Chord step next (gradient-only pass) when close and converging well.
-            let chord =
-                chord_allowed && max_step < CHORD_SWITCH && (fresh || max_step < 0.25 * prev_step);
+            let chord = large && max_step < CHORD_SWITCH && (fresh || max_step < 0.25 * prev_step);
             prev_step = max_step;
             let mode = if chord { Mode::Grad } else { Mode::Full };
             let trial = |step: f64, theta: &[f64], ld: &[f64]| {
@@ -265,8 +269,6 @@ impl<'a> Problem<'a> {
     }
 }
 
-/// Free parameters from which chord steps pay off.
-const CHORD_MIN_PARAMS: usize = 128;
 /// Largest Newton step component below which chord steps are used.
 const CHORD_SWITCH: f64 = 1e-2;
 
@@ -299,13 +301,10 @@ pub(crate) fn reduced_system(
     (h, g)
 }
 
-/// Above this many free parameters the Newton system is solved by conjugate gradients.
-const PCG_MIN_PARAMS: usize = 128;
-
 /// Solve H d = g (lower triangle of H given); if H is numerically not positive definite, add
 /// a growing ridge.
-fn newton_direction(h: &Mat, g: &[f64]) -> Option<Vec<f64>> {
-    if h.n >= PCG_MIN_PARAMS {
+fn newton_direction(h: &Mat, g: &[f64], use_pcg: bool) -> Option<Vec<f64>> {
+    if use_pcg {
         let mut full = h.clone();
         full.symmetrize_from_lower();
         if let Some(d) = pcg_solve(&full, g, 1e-13, 1000) {
