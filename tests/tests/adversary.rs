@@ -178,9 +178,10 @@ async fn a_misbehaving_peer_cannot_inject_and_gets_frozen() {
     // Nothing forged was accepted anywhere.
     for n in [&n1, &n2] {
         let st = n.shared.state.lock().unwrap();
-        assert_eq!(
+        // (Lab 1's own seq 1, if any, is the equivocation proof it published.)
+        assert_ne!(
             st.ledger.feed(&lab1).unwrap().id_at(1),
-            None,
+            Some(forged.id()),
             "forged record accepted"
         );
         let mf = st.ledger.feed(&mallory_lab).unwrap();

@@ -1,0 +1,251 @@
+//! Node benchmarks (issue 4), printed as figures for BENCHMARKS.md:
+//!
+//! - ingest: records/s through the whole pipeline (strict decode, batch verify, chain rules,
+//!   one redb transaction per 256-record chunk) against bare batch verification of the same
+//!   records, on one core;
+//! - catch-up: time for a fresh node to pull 100,000 records from a peer over Zenoh;
+//! - propagation: submit-to-visible latency at each of 5 loopback peers (median, p99).
+//!
+//! `cargo bench -p rb2-node --bench federation` (set RB2_BENCH_CATCHUP to change 100000).
+
+use std::time::{Duration, Instant};
+
+use rb2_node::ledger::Ledger;
+use rb2_node::store::Store;
+use rb2_protocol::author::Author;
+use rb2_protocol::body::Body;
+use rb2_protocol::keys::PublicKey;
+use rb2_protocol::record::SignedRecord;
+use rb2_protocol::sample::{SampleFederation, T0, eval_run, method};
+use rb2_protocol::verify::verify_records;
+
+fn records(fed: &SampleFederation, labs: u8, per_lab: u64) -> Vec<SignedRecord> {
+    let m = method("bench").method;
+    let mut out = Vec::new();
+    for l in 0..labs {
+        let (mut a, cert): (Author, SignedRecord) = fed.lab(40 + l, &format!("org-{l}"));
+        out.push(cert);
+        for i in 0..per_lab {
+            out.push(
+                a.append(Body::EvalRun(eval_run(&m, i % 50)), T0 + 10_000 + i)
+                    .unwrap(),
+            );
+        }
+    }
+    out
+}
+
+fn bench_ingest() {
+    let fed = SampleFederation::new();
+    let recs = records(&fed, 8, 2_500);
+    let n = recs.len();
+    // Bare batch verification of the same records (keys known up front).
+    let keys: Vec<PublicKey> = recs
+        .iter()
+        .map(|r| match r.body() {
+            Body::LabCert(c) => c.lab_key,
+            _ => PublicKey::from(&rb2_protocol::author::key_from_seed(
+                40 + (0..8)
+                    .find(|l| {
+                        PublicKey::from(&rb2_protocol::author::key_from_seed(40 + l)).lab_id()
+                            == r.header().lab
+                    })
+                    .unwrap(),
+            )),
+        })
+        .collect();
+    let pairs: Vec<(&SignedRecord, &PublicKey)> = recs.iter().zip(&keys).collect();
+    let t = Instant::now();
+    let ok = verify_records(&pairs);
+    let bare = t.elapsed();
+    assert!(ok.iter().all(Result::is_ok));
+
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(&dir.path().join("bench.redb")).unwrap();
+    store.init_genesis(&fed.genesis_record).unwrap();
+    let mut ledger = Ledger::new(&fed.genesis_record).unwrap();
+    let bytes: Vec<Vec<u8>> = recs.iter().map(|r| r.bytes().to_vec()).collect();
+    let t = Instant::now();
+    let mut appended = 0;
+    for chunk in bytes.chunks(256) {
+        appended += ledger
+            .ingest(&store, chunk.to_vec())
+            .unwrap()
+            .appended
+            .len();
+    }
+    let ingest = t.elapsed();
+    assert_eq!(appended, n);
+    let bare_rate = n as f64 / bare.as_secs_f64();
+    let ingest_rate = n as f64 / ingest.as_secs_f64();
+    println!("ingest: {n} records (EvalRun, 136 trials), chunks of 256");
+    println!("  bare batch verify   {bare_rate:>10.0} records/s");
+    println!(
+        "  full ingest to redb {ingest_rate:>10.0} records/s  ({:.0}% of bare)",
+        100.0 * ingest_rate / bare_rate
+    );
+}
+
+async fn bench_catchup(n: u64) {
+    let tmp = tempfile::tempdir().unwrap();
+    let labs = rb2_tests_like::federation(tmp.path(), 2);
+    // Lab 1's store gets n records of its own feed, written directly (fast set-up).
+    {
+        let (store, ledger, key) = rb2_node::daemon::open_lab(&labs[0]).unwrap();
+        let mut st = rb2_node::daemon::State::new(ledger, key);
+        let m = method("bench").method;
+        let mut left = n;
+        let mut i = 0;
+        while left > 0 {
+            let k = left.min(2_000);
+            let bodies = (0..k)
+                .map(|j| Body::EvalRun(eval_run(&m, (i + j) % 50)))
+                .collect();
+            st.author(&store, bodies).unwrap();
+            left -= k;
+            i += k;
+        }
+    }
+    let a = rb2_tests_like::start(&labs[0]).await;
+    let t = Instant::now();
+    let b = rb2_tests_like::start(&labs[1]).await;
+    let total = a.shared.store.len().unwrap();
+    while b.shared.store.len().unwrap() < total {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        if t.elapsed() > Duration::from_secs(600) {
+            break;
+        }
+    }
+    println!(
+        "catch-up: {} records pulled by a fresh node in {:.2} s",
+        total - 2,
+        t.elapsed().as_secs_f64()
+    );
+    a.shutdown().await;
+    b.shutdown().await;
+}
+
+async fn bench_propagation() {
+    let tmp = tempfile::tempdir().unwrap();
+    let labs = rb2_tests_like::federation(tmp.path(), 5);
+    let mut nodes = Vec::new();
+    for l in &labs {
+        nodes.push(rb2_tests_like::start(l).await);
+    }
+    // Let the mesh form and the certificates spread.
+    while nodes.iter().any(|n| n.shared.store.len().unwrap() < 5) {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let m = method("bench").method;
+    let mut lat = Vec::new();
+    for i in 0..200u64 {
+        let t = Instant::now();
+        let rec = nodes[0]
+            .author(vec![Body::EvalRun(eval_run(&m, i % 50))])
+            .await
+            .unwrap();
+        let (lab, seq) = (rec[0].header().lab, rec[0].header().seq);
+        for n in &nodes[1..] {
+            loop {
+                let have = n
+                    .shared
+                    .state
+                    .lock()
+                    .unwrap()
+                    .ledger
+                    .feed(&lab)
+                    .map_or(0, |f| f.next_seq());
+                if have > seq {
+                    break;
+                }
+                tokio::time::sleep(Duration::from_micros(200)).await;
+            }
+            lat.push(t.elapsed());
+        }
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    lat.sort();
+    let p = |q: f64| lat[((lat.len() as f64 - 1.0) * q) as usize].as_secs_f64() * 1e3;
+    println!(
+        "propagation: submit → visible at each of 4 peers (5 nodes), {} samples",
+        lat.len()
+    );
+    println!(
+        "  median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+        p(0.5),
+        p(0.99),
+        p(1.0)
+    );
+    for n in nodes {
+        n.shutdown().await;
+    }
+}
+
+/// The same harness as the integration tests, inlined (benches cannot use that crate).
+mod rb2_tests_like {
+    use rb2_node::cmd::dev_federation::{DevFederationArgs, create};
+    use rb2_node::config::LabDir;
+    use rb2_node::daemon::NodeHandle;
+
+    fn free_port() -> u16 {
+        std::net::TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port()
+    }
+
+    pub fn federation(dir: &std::path::Path, n: u16) -> Vec<LabDir> {
+        let args = DevFederationArgs {
+            labs: n,
+            dir: dir.to_path_buf(),
+            base_port: 20_000,
+            sync_interval_ms: 500,
+            json: false,
+        };
+        let labs = create(&args).unwrap();
+        let ports: Vec<u16> = (0..n).map(|_| free_port()).collect();
+        labs.iter()
+            .enumerate()
+            .map(|(i, l)| {
+                let d = LabDir(l.dir.clone());
+                let mut cfg = d.load_config().unwrap();
+                cfg.zenoh.listen = vec![format!("tcp/127.0.0.1:{}", ports[i])];
+                cfg.zenoh.connect = ports
+                    .iter()
+                    .enumerate()
+                    .filter(|(j, _)| *j != i)
+                    .map(|(_, p)| format!("tcp/127.0.0.1:{p}"))
+                    .collect();
+                cfg.http.listen = None;
+                d.write_config(&cfg).unwrap();
+                d
+            })
+            .collect()
+    }
+
+    pub async fn start(lab: &LabDir) -> NodeHandle {
+        NodeHandle::start(lab, &lab.load_config().unwrap())
+            .await
+            .unwrap()
+    }
+}
+
+fn main() {
+    if std::env::args().any(|a| a == "--list") {
+        return;
+    }
+    bench_ingest();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let n = std::env::var("RB2_BENCH_CATCHUP")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(100_000);
+    rt.block_on(bench_catchup(n));
+    rt.block_on(bench_propagation());
+}
