@@ -41,6 +41,7 @@ pub struct Lighting {
 
 /// System parameters of one lab (DESIGN §9): everything about the room, none of the task.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LabProfile {
     pub name: String,
     pub camera: CameraSpec,
@@ -169,6 +170,15 @@ impl LabProfile {
                 _ => Err(RobotError::UnknownProfile(other.to_owned())),
             },
         }
+    }
+
+    /// A profile from its JSON form (as written by `serde_json`), strictly: unknown fields
+    /// and out-of-range parameters are errors.
+    pub fn from_json(text: &str) -> Result<LabProfile, RobotError> {
+        let p: LabProfile = serde_json::from_str(text)
+            .map_err(|e| RobotError::InvalidProfile(format!("JSON: {e}")))?;
+        p.validate()?;
+        Ok(p)
     }
 
     /// A random but plausible lab, deterministic in `seed`: every parameter drawn uniformly
@@ -393,8 +403,17 @@ mod tests {
     fn serde_round_trip_preserves_the_hash() {
         let p = LabProfile::lab_b();
         let json = serde_json::to_string(&p).unwrap();
-        let back: LabProfile = serde_json::from_str(&json).unwrap();
+        let back = LabProfile::from_json(&json).unwrap();
         assert_eq!(back.hash(), p.hash());
+        let extra = json.replacen('{', "{\"colour_of_walls\":1,", 1);
+        assert!(LabProfile::from_json(&extra).is_err());
+        let bad = json.replace("\"gain_scale\":0.85", "\"gain_scale\":-1.0");
+        assert_ne!(bad, json);
+        assert!(matches!(
+            LabProfile::from_json(&bad),
+            Err(RobotError::InvalidProfile(_))
+        ));
+        assert!(LabProfile::from_json("not json").is_err());
     }
 
     #[test]

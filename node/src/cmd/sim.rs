@@ -23,7 +23,7 @@ pub struct RenderArgs {
     /// Task: pouring, scooping, zipping or insertion.
     #[arg(long)]
     pub task: Task,
-    /// Lab profile: lab-a, lab-b, lab-c or random:<seed>.
+    /// Lab profile: lab-a, lab-b, lab-c, random:<seed>, or a profile JSON file.
     #[arg(long, default_value = "lab-a")]
     pub profile: String,
     /// Output PNG file.
@@ -67,8 +67,18 @@ pub fn run(cmd: SimCommand) -> anyhow::Result<()> {
     }
 }
 
+/// A built-in profile by name, or a JSON profile file when the argument names one.
+pub fn load_profile(arg: &str) -> anyhow::Result<LabProfile> {
+    let path = std::path::Path::new(arg);
+    if arg.ends_with(".json") || path.is_file() {
+        let text = std::fs::read_to_string(path).with_context(|| format!("reading {arg}"))?;
+        return Ok(LabProfile::from_json(&text)?);
+    }
+    Ok(LabProfile::named(arg)?)
+}
+
 fn render(args: RenderArgs) -> anyhow::Result<()> {
-    let profile = LabProfile::named(&args.profile)?;
+    let profile = load_profile(&args.profile)?;
     let hash = profile.hash_hex();
     let instances = args.task.protocol().instances(args.split.into(), args.seed);
     let instance = instances.get(args.instance).with_context(|| {
