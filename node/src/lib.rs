@@ -18,4 +18,4 @@ pub mod ledger;
 pub mod logging;
 pub mod store;
 pub mod submit;
-// pub mod web; (waits for rb2_ranker::board and web)
+pub mod web;

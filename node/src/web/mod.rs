@@ -1,0 +1,71 @@
+//! The leaderboard over HTTP: `GET /api/board` (the board JSON and its digest) and `GET /`
+//! (a self-contained HTML page), plus the terminal rendering `text::render_text` used by
+//! `rb2 leaderboard` and `rb2 reproduce`.
+//!
+//! Why it is separate from the daemon: presentation only reads a derived `Board`; the node
+//! decides when to re-derive and hands boards in through `BoardSource`, so the router can be
+//! tested with a fixed board and no store, zenoh or clock.
+
+mod escape;
+pub mod html;
+pub mod text;
+
+use std::sync::Arc;
+
+use axum::Router;
+use axum::extract::State;
+use axum::http::{StatusCode, header};
+use axum::response::{Html, IntoResponse, Response};
+use axum::routing::get;
+use rb2_ranker::board::Board;
+
+pub use html::render_html;
+pub use text::render_text;
+
+/// Where the router gets the current board from (the daemon's latest derivation).
+pub trait BoardSource: Send + Sync + 'static {
+    fn board(&self) -> Arc<Board>;
+}
+
+/// A fixed board: for tests, `rb2 reproduce --serve` and the like.
+impl BoardSource for Arc<Board> {
+    fn board(&self) -> Arc<Board> {
+        self.clone()
+    }
+}
+
+type Source = Arc<dyn BoardSource>;
+
+/// `GET /api/board` and `GET /`.
+pub fn router(source: Arc<dyn BoardSource>) -> Router {
+    Router::new()
+        .route("/", get(page))
+        .route("/api/board", get(api_board))
+        .with_state(source)
+}
+
+/// `{"digest": BLAKE3 of the canonical bytes, "board": the canonical bytes verbatim}`.
+async fn api_board(State(source): State<Source>) -> Response {
+    let board = source.board();
+    (
+        StatusCode::OK,
+        [
+            (header::CONTENT_TYPE, "application/json"),
+            (header::CACHE_CONTROL, "no-store"),
+        ],
+        board.document_bytes(),
+    )
+        .into_response()
+}
+
+async fn page(State(source): State<Source>) -> Response {
+    let board = source.board();
+    (
+        [(header::CACHE_CONTROL, "no-store")],
+        Html(render_html(&board)),
+    )
+        .into_response()
+}
+
+#[cfg(test)]
+mod tests;

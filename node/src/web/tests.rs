@@ -1,0 +1,186 @@
+//! The router over a real loopback socket, and what the page and the text show.
+
+use std::sync::Arc;
+
+use rb2_protocol::body::{Body, EvalRun, MethodDescriptor, MethodRegister, Trial};
+use rb2_protocol::ids::Digest;
+use rb2_protocol::record::SignedRecord;
+use rb2_protocol::sample::{SampleFederation, T0};
+use rb2_protocol::task::{Split, Task};
+use rb2_ranker::board::{Board, BoardDocument, BoardInput, derive};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+
+use super::{BoardSource, render_html, render_text, router};
+
+fn run(m: &MethodDescriptor, task: Task, n: usize, mean: u32) -> Body {
+    let trials = (0..n)
+        .map(|i| {
+            let v = (i64::from(mean) + 20_000 * ((i % 5) as i64 - 2)).clamp(0, 1_000_000) as u32;
+            Trial {
+                object: (i % 3) as u16,
+                position: (i % 5) as u16,
+                split: Split::Test,
+                metric_ppm: v,
+                success: v >= 500_000,
+            }
+        })
+        .collect();
+    Body::EvalRun(EvalRun {
+        task,
+        protocol_version: task.protocol().version,
+        method: m.id(),
+        campaign: "campaign <1>".into(),
+        setup_hash: Digest([1; 32]),
+        params: Vec::new(),
+        seed: 1,
+        trials,
+    })
+}
+
+/// Two labs of two orgs; lab A proposes a method with a hostile name that lab B confirms,
+/// and a second method nobody else ran.
+fn board() -> Board {
+    let fed = SampleFederation::new();
+    let (mut a, ca) = fed.lab(10, "org-a");
+    let (mut b, cb) = fed.lab(11, "org-b & co");
+    let mut records: Vec<SignedRecord> = vec![ca, cb];
+    let mut t = T0 + 10_000;
+    let mut push = |author: &mut rb2_protocol::author::Author, body: Body| {
+        t += 1000;
+        records.push(author.append(body, t).unwrap());
+    };
+    let evil = rb2_protocol::sample::method("<script>alert(1)</script>").method;
+    let lonely = rb2_protocol::sample::method("Lonely\"Net").method;
+    push(
+        &mut a,
+        Body::MethodRegister(MethodRegister {
+            method: evil.clone(),
+        }),
+    );
+    push(
+        &mut a,
+        Body::MethodRegister(MethodRegister {
+            method: lonely.clone(),
+        }),
+    );
+    let means = [200_000, 300_000, 400_000, 500_000, 600_000];
+    for author in [&mut a, &mut b] {
+        for (d, v) in fed.genesis.baselines.iter().zip(means) {
+            push(author, run(d, Task::Pouring, 60, v));
+        }
+        push(author, run(&evil, Task::Pouring, 60, 450_000));
+    }
+    push(&mut a, run(&lonely, Task::Pouring, 60, 350_000));
+    derive(&BoardInput {
+        federation: fed.federation,
+        genesis: fed.genesis.clone(),
+        records,
+        equivocators: Vec::new(),
+        cut: Vec::new(),
+    })
+    .unwrap()
+}
+
+struct Fixed(Arc<Board>);
+
+impl BoardSource for Fixed {
+    fn board(&self) -> Arc<Board> {
+        self.0.clone()
+    }
+}
+
+/// A minimal HTTP/1.1 GET over a tokio TcpStream: (status line, headers, body).
+async fn get(addr: std::net::SocketAddr, path: &str) -> (String, String, Vec<u8>) {
+    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let req = format!("GET {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n");
+    s.write_all(req.as_bytes()).await.unwrap();
+    let mut buf = Vec::new();
+    s.read_to_end(&mut buf).await.unwrap();
+    let split = buf
+        .windows(4)
+        .position(|w| w == b"\r\n\r\n")
+        .expect("a header block");
+    let head = String::from_utf8(buf[..split].to_vec()).unwrap();
+    let body = buf[split + 4..].to_vec();
+    let (status, headers) = head.split_once("\r\n").unwrap_or((&head, ""));
+    (status.to_string(), headers.to_ascii_lowercase(), body)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn serves_the_board_json_with_its_digest_and_the_page() {
+    let board = Arc::new(board());
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    let app = router(Arc::new(Fixed(board.clone())));
+    let server = tokio::spawn(async move { axum::serve(listener, app).await });
+
+    let (status, headers, body) = get(addr, "/api/board").await;
+    assert_eq!(status, "HTTP/1.1 200 OK");
+    assert!(
+        headers.contains("content-type: application/json"),
+        "{headers}"
+    );
+    let doc: BoardDocument = serde_json::from_slice(&body).unwrap();
+    assert_eq!(doc.digest, board.digest());
+    assert_eq!(doc.board.canonical_bytes(), board.canonical_bytes());
+    // The board inside the document is the canonical bytes verbatim.
+    let text = String::from_utf8(body).unwrap();
+    let inner = text
+        .strip_prefix(&format!("{{\"digest\":\"{}\",\"board\":", board.digest()))
+        .and_then(|r| r.strip_suffix('}'))
+        .unwrap();
+    assert_eq!(inner.as_bytes(), board.canonical_bytes().as_slice());
+
+    let (status, headers, body) = get(addr, "/").await;
+    assert_eq!(status, "HTTP/1.1 200 OK");
+    assert!(headers.contains("content-type: text/html"), "{headers}");
+    let page = String::from_utf8(body).unwrap();
+    assert!(page.contains(&board.digest()));
+
+    let (status, _, _) = get(addr, "/nope").await;
+    assert_eq!(status, "HTTP/1.1 404 Not Found");
+    server.abort();
+}
+
+#[test]
+fn the_page_escapes_record_strings_and_shows_states_and_reasons() {
+    let board = board();
+    let page = render_html(&board);
+    assert!(!page.contains("<script>"), "a method name became markup");
+    assert!(page.contains("&lt;script&gt;alert(1)&lt;/script&gt;"));
+    assert!(page.contains("Lonely&quot;Net"));
+    assert!(page.contains("org-b &amp; co"));
+    assert!(page.contains("campaign &lt;1&gt;"));
+    assert!(page.contains("no lab of another org has run it on pouring"));
+    assert!(page.contains("verified, awaiting second lab") || page.contains(">verified<"));
+    assert!(page.contains("Suggested baselines"));
+    assert!(page.contains(&board.cut.digest));
+    // Self-contained: no external assets, no scripts.
+    assert!(!page.contains("http://") && !page.contains("https://"));
+    assert!(!page.contains("<script"));
+}
+
+#[test]
+fn the_text_lists_every_task_method_and_lab() {
+    let board = board();
+    let text = render_text(&board);
+    assert!(text.contains(&format!("board digest {}", board.digest())));
+    assert!(text.contains("== pouring"));
+    assert!(text.contains("== overall =="));
+    assert!(text.contains("MOReL"));
+    assert!(text.contains("Lonely\"Net"));
+    assert!(text.contains("no lab of another org has run it on pouring"));
+    assert!(text.contains("suggested baselines:"));
+    assert!(text.contains("lab-10"));
+    assert!(text.contains("org-b & co"));
+    // Columns line up: every row of the pouring ranking has the same prefix width.
+    let ranked: Vec<&str> = text
+        .lines()
+        .skip_while(|l| !l.starts_with("== pouring"))
+        .skip(1)
+        .take_while(|l| !l.trim().is_empty())
+        .collect();
+    assert!(ranked.len() >= 7, "{ranked:?}");
+    let col = ranked[0].find("method").unwrap();
+    assert!(ranked[2..].iter().all(|l| l.len() > col));
+}
