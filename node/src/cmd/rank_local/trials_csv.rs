@@ -104,12 +104,9 @@ fn header(line: &str) -> anyhow::Result<Columns> {
 pub fn parse(text: &str) -> anyhow::Result<Trials> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l));
-    let cols = loop {
-        match lines.next() {
-            Some((1, l)) => break header(l)?,
-            Some((n, _)) => bail!("line {n}: unexpected (the header must be line 1)"),
-            None => bail!("the file is empty (want a header line lab,task,method,split,metric)"),
-        }
+    let cols = match lines.next() {
+        Some((_, l)) => header(l)?,
+        None => bail!("the file is empty (want a header line lab,task,method,split,metric)"),
     };
     let mut trials = Trials::new();
     for (line_no, line) in lines {
