@@ -267,3 +267,53 @@ fn bad_options_and_empty_input() {
     };
     assert!(global_rankings(&locals(&v), &bad, &mut rng).is_err());
 }
+
+mod arbitrary {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn arb_local() -> impl Strategy<Value = LocalRanking> {
+        (
+            0..3usize,
+            0..2usize,
+            proptest::collection::vec((0..5usize, 1..5u32), 0..5),
+        )
+            .prop_map(|(lab, task, methods)| LocalRanking {
+                lab: format!("lab{lab}"),
+                task: format!("task{task}"),
+                campaign: "c".into(),
+                alpha: 0.05,
+                entries: methods
+                    .into_iter()
+                    .map(|(m, rank)| LocalEntry {
+                        method: format!("m{m}"),
+                        n: 3,
+                        mean: 0.0,
+                        ci_lower: 0.0,
+                        ci_upper: 0.0,
+                        rank,
+                        letters: String::new(),
+                    })
+                    .collect(),
+            })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+        #[test]
+        fn arbitrary_local_rankings_never_panic(
+            locals in proptest::collection::vec(arb_local(), 0..6),
+            seed in 0u64..1000,
+        ) {
+            let opts = GlobalOptions { bootstrap: 5, ..GlobalOptions::default() };
+            if let Ok(rep) = global_rankings(&locals, &opts, &mut ChaCha8Rng::seed_from_u64(seed)) {
+                for r in rep.tasks.iter().chain(std::iter::once(&rep.overall)) {
+                    for e in &r.entries {
+                        prop_assert!(e.rank >= 1 && e.rank as usize <= r.entries.len());
+                    }
+                }
+            }
+        }
+    }
+}
