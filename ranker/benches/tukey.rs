@@ -1,10 +1,12 @@
-//! Tukey side benchmarks: one studentized range CDF and quantile evaluation (finite and
-//! infinite df), and a full RB2 local ranking (5 methods x 10 trials, as in the paper).
+//! Tukey side benchmarks: one-shot studentized range CDF and quantile (finite and infinite
+//! df; with a finite df this includes tabulating the range probability), a CDF on a
+//! prepared distribution, and a full RB2 local ranking (5 methods x 10 trials, as in the
+//! paper).
 //!
 //! Run: `cargo bench -p rb2-ranker --bench tukey`.
 
 use rb2_ranker::local::{MethodTrials, local_ranking};
-use rb2_ranker::studentized_range::{cdf, quantile};
+use rb2_ranker::studentized_range::{StudentizedRange, cdf, quantile};
 
 fn main() {
     divan::main();
@@ -18,6 +20,13 @@ fn studentized_range_cdf(args: (u32, f64)) -> f64 {
 #[divan::bench(args = [(5, 45.0), (50, 2.0), (5, f64::INFINITY)])]
 fn studentized_range_quantile_95(args: (u32, f64)) -> f64 {
     quantile(divan::black_box(0.95), args.0, args.1).unwrap()
+}
+
+/// With the distribution prepared once (what HSD does for all its pairs).
+#[divan::bench(args = [(5, 45.0), (50, 2.0)])]
+fn prepared_cdf(bencher: divan::Bencher, args: (u32, f64)) {
+    let dist = StudentizedRange::new(args.0, args.1).unwrap();
+    bencher.bench(|| dist.cdf(divan::black_box(3.5)).unwrap());
 }
 
 /// Five methods x 10 trials of a success fraction, deterministic pseudo-data.

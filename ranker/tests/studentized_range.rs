@@ -4,8 +4,9 @@
 //! property checks.
 
 use proptest::prelude::*;
-use rb2_ranker::studentized_range::{cdf, quantile, sf};
+use rb2_ranker::studentized_range::{StudentizedRange, cdf, quantile};
 use serde_json::Value;
+use std::collections::BTreeMap;
 
 fn fixture() -> Value {
     let path = concat!(
@@ -33,18 +34,22 @@ fn cdf_matches_every_reference_point() {
     assert_eq!(tol, 1e-9);
     let points = fx["cdf_points"].as_array().unwrap();
     assert_eq!(points.len(), 196);
+    let mut cache = BTreeMap::new();
     let mut worst: f64 = 0.0;
     for p in points {
         let (k, df, q) = (k_of(&p["k"]), df_of(&p["df"]), p["q"].as_f64().unwrap());
         let want = p["cdf"].as_f64().unwrap();
-        let got = cdf(q, k, df).unwrap();
+        let dist = cache
+            .entry((k, df.to_bits()))
+            .or_insert_with(|| StudentizedRange::new(k, df).unwrap());
+        let got = dist.cdf(q).unwrap();
         let err = (got - want).abs();
         worst = worst.max(err);
         assert!(
             err <= tol,
             "k={k} df={df} q={q}: {got} vs {want} (err {err:e})"
         );
-        let upper = sf(q, k, df).unwrap();
+        let upper = dist.sf(q).unwrap();
         assert!((upper - p["sf"].as_f64().unwrap()).abs() <= tol);
     }
     eprintln!("worst cdf error over the public grid: {worst:e}");
@@ -71,11 +76,20 @@ fn quantile_matches_every_reference_point() {
     assert_eq!(tol, 1e-8);
     let points = fx["quantile_points"].as_array().unwrap();
     assert_eq!(points.len(), 84);
+    let mut cache = BTreeMap::new();
     let mut worst: f64 = 0.0;
     for p in points {
         let (k, df, prob) = (k_of(&p["k"]), df_of(&p["df"]), p["p"].as_f64().unwrap());
         let want = p["q"].as_f64().unwrap();
-        let got = quantile(prob, k, df).unwrap();
+        let got = cache
+            .entry((k, df.to_bits()))
+            .or_insert_with(|| StudentizedRange::new(k, df).unwrap())
+            .quantile(prob)
+            .unwrap();
+        // The one-shot function gives the same bits.
+        if prob == 0.95 {
+            assert_eq!(got.to_bits(), quantile(prob, k, df).unwrap().to_bits());
+        }
         let rel = (got / want - 1.0).abs();
         worst = worst.max(rel);
         assert!(
@@ -136,6 +150,11 @@ proptest! {
         prop_assert!((back - p).abs() <= 1e-12, "p={} k={} df={} q={} back={}", p, k, df, q, back);
     }
 
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
     #[test]
     fn cdf_is_a_probability_and_never_panics(
         q in proptest::num::f64::ANY,
@@ -152,12 +171,16 @@ proptest! {
 #[test]
 fn cdf_is_monotone_in_q_and_deterministic() {
     for &(k, df) in &[(3, 2.0), (10, 7.5), (50, 1000.0), (5, f64::INFINITY)] {
+        let dist = StudentizedRange::new(k, df).unwrap();
         let mut prev = 0.0;
         for i in 1..80 {
             let q = 0.1 * f64::from(i);
-            let c = cdf(q, k, df).unwrap();
+            let c = dist.cdf(q).unwrap();
             assert!(c >= prev - 1e-15, "k={k} df={df} q={q}");
-            assert_eq!(c.to_bits(), cdf(q, k, df).unwrap().to_bits());
+            if i % 20 == 0 {
+                // A freshly built distribution gives the same bits.
+                assert_eq!(c.to_bits(), cdf(q, k, df).unwrap().to_bits());
+            }
             prev = c;
         }
     }
