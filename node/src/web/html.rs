@@ -26,7 +26,7 @@ h3 { font-size:14px; margin:14px 0 6px; color:var(--muted); text-transform:upper
 table { border-collapse:collapse; width:100%; margin:4px 0 8px; }
 th, td { padding:5px 8px; border-bottom:1px solid var(--line); text-align:left; vertical-align:top; }
 th { font-size:12px; color:var(--muted); font-weight:600; background:#fafbfc; }
-td.n, th.n { text-align:right; font-variant-numeric:tabular-nums; }
+td.n, th.n { text-align:right; font-variant-numeric:tabular-nums; white-space:nowrap; }
 td.m { font-weight:600; }
 tr.held td { background:#fff8e8; }
 .pill { display:inline-block; padding:1px 8px; border-radius:10px; font-size:12px; color:#fff; white-space:nowrap; }
@@ -37,7 +37,7 @@ tr.held td { background:#fff8e8; }
 .sugg div { border:1px solid var(--line); border-radius:6px; padding:6px 10px; background:#fafbfc; }
 details { margin:6px 0; } summary { cursor:pointer; color:var(--muted); }
 code { font:12px ui-monospace,SFMono-Regular,Menlo,monospace; word-break:break-all; }
-.grid { display:grid; grid-template-columns:repeat(auto-fill,minmax(340px,1fr)); gap:12px; }
+.grid { display:grid; grid-template-columns:repeat(auto-fill,minmax(400px,1fr)); gap:12px; }
 .local { border:1px solid var(--line); border-radius:6px; padding:8px 10px; }
 .err { color:var(--pend); }
 "#;
