@@ -16,6 +16,7 @@ pub mod interp;
 pub mod profile;
 pub mod render;
 pub mod results;
+pub mod campaign;
 pub mod scene;
 pub mod sim;
 pub mod tasks;

@@ -47,8 +47,10 @@ pub fn plan(
     let frames = vec![
         (0.0, start_block),
         (2.5, at(lid_top + half + 0.06, goal_yaw)),
-        (3.5, at(lid_top + half + 0.004, goal_yaw)),
-        (6.5, at(lid_top - lid - PUSH_DEPTH, goal_yaw)),
+        (3.5, at(lid_top + half + 0.015, goal_yaw)),
+        // Hover until the arm has settled over the hole, then push down slowly.
+        (4.3, at(lid_top + half + 0.015, goal_yaw)),
+        (7.5, at(lid_top - lid - PUSH_DEPTH, goal_yaw)),
     ];
     let f = keyframes(frames);
     let tcp_from_block = in_tcp.inverse();

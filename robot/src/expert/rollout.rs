@@ -104,7 +104,8 @@ mod tests {
             let stride = (inst.len() / n).max(1);
             for i in inst.iter().step_by(stride).take(n) {
                 let start = std::time::Instant::now();
-                let r = run_expert(i, &LabProfile::lab_a(), 1);
+                let profile = std::env::var("RB2_PROFILE").unwrap_or_else(|_| "lab-a".into());
+                let r = run_expert(i, &LabProfile::named(&profile).unwrap(), 1);
                 println!(
                     "{t} {} pos {}: {:?} ({:.2}s)",
                     i.object.name,
@@ -136,11 +137,17 @@ mod debug {
             .and_then(|t| t.parse().ok())
             .unwrap_or(0);
         let inst = task.protocol().instances(Split::Train, 0)[i].clone();
-        let profile = LabProfile::lab_a();
+        let profile =
+            LabProfile::named(&std::env::var("RB2_PROFILE").unwrap_or_else(|_| "lab-a".into()))
+                .unwrap();
         let protocol = task.protocol();
         let mut world = World::new();
         let q0 = crate::tasks::start_configuration(task);
-        let mut arm = SimArm::build(&mut world, &q0, &ArmConfig::default()).unwrap();
+        let config = ArmConfig {
+            gain_scale: profile.gain_scale,
+            ..ArmConfig::default()
+        };
+        let mut arm = SimArm::build(&mut world, &q0, &config).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let mut scene =
             crate::tasks::build_scene(&mut world, &arm, &inst, &profile, &mut rng).unwrap();
@@ -159,7 +166,20 @@ mod debug {
             Task::Insertion => super::super::insertion::plan(&inst, &privileged, &start).unwrap(),
         };
         let traj = super::super::follow(&*tcp_plan, &q0, protocol.horizon, 30).unwrap();
+        let png = std::env::var("RB2_PNG").ok();
+        let mut cam_profile = profile.clone();
+        let (ox, oy, _) = inst.position.metres();
+        cam_profile.camera.eye = [ox + 0.05, oy - 0.4, 0.35];
+        cam_profile.camera.target = [ox, oy, 0.05];
+        let renderer = crate::render::Renderer::new(&cam_profile, 320, 240).unwrap();
         for k in 0..protocol.horizon as usize {
+            if let Some(dir) = &png
+                && k % 30 == 0
+            {
+                world.refresh_queries();
+                let img = renderer.render(&world);
+                std::fs::write(format!("{dir}/trace_{k:03}.png"), img.to_png().unwrap()).unwrap();
+            }
             arm.set_joint_targets(traj[k]).unwrap();
             for _ in 0..arm.steps_per_action() {
                 scene.pre_step(&mut world, &arm);
@@ -217,5 +237,120 @@ mod reach {
             }
             println!("{name}: reached {best:.2} rad, q {q:.2?}");
         }
+    }
+}
+
+#[cfg(test)]
+mod success {
+    use super::*;
+    use rb2_protocol::task::{Split, Task};
+
+    /// Every `stride`-th training instance of `task`, at most `n` of them.
+    fn sample(task: Task, n: usize) -> Vec<TaskInstance> {
+        let all = task.protocol().instances(Split::Train, 0);
+        let stride = (all.len() / n).max(1);
+        all.into_iter().step_by(stride).take(n).collect()
+    }
+
+    #[test]
+    fn experts_succeed_on_sampled_training_instances() {
+        let profile = LabProfile::lab_a();
+        for (task, n) in [(Task::Pouring, 2), (Task::Zipping, 3), (Task::Insertion, 3)] {
+            for (i, inst) in sample(task, n).iter().enumerate() {
+                let r = run_expert(inst, &profile, i as u64).unwrap();
+                assert!(
+                    r.success,
+                    "{task} {} pos {}: {}",
+                    inst.object.name, inst.position.id, r.metric
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn profiles_change_raw_scores_while_staying_solvable() {
+        // Insertion: the reference lab solves every sampled instance; lab C (two steps of
+        // latency, stiffer gains, lighter and slipperier objects) solves some but not all.
+        let insts = sample(Task::Insertion, 6);
+        let rate = |p: &LabProfile| {
+            insts
+                .iter()
+                .filter(|i| run_expert(i, p, 1).unwrap().success)
+                .count()
+        };
+        let (a, c) = (rate(&LabProfile::lab_a()), rate(&LabProfile::lab_c()));
+        assert_eq!(a, insts.len());
+        assert!(c >= 1 && c < a, "lab-c solved {c} of {}", insts.len());
+        // Zipping, same truncated pull under two labs: different friction and contents mass
+        // leave the slider at different places; both labs are solvable by the full expert.
+        let inst = &sample(Task::Zipping, 1)[0];
+        let truncated = |p: &LabProfile| {
+            run_with(inst, p, 1, |q0, s| {
+                let mut t = crate::expert::plan(inst, s, q0)?;
+                let stop = 170.min(t.len());
+                let hold = t[stop - 1];
+                t[stop..].fill(hold);
+                Ok(t)
+            })
+            .unwrap()
+            .metric
+        };
+        let (za, zb) = (
+            truncated(&LabProfile::lab_a()),
+            truncated(&LabProfile::lab_b()),
+        );
+        assert!(
+            za > 0.2 && zb > 0.2 && (za - zb).abs() > 1e-4,
+            "{za} vs {zb}"
+        );
+        assert!(run_expert(inst, &LabProfile::lab_b(), 1).unwrap().success);
+    }
+
+    #[test]
+    fn test_instance_positions_never_equal_training_ones() {
+        for task in Task::ALL {
+            let p = task.protocol();
+            for seed in 0..20 {
+                let train: Vec<_> = p
+                    .instances(Split::Train, seed)
+                    .into_iter()
+                    .map(|i| (i.position.x_um, i.position.y_um))
+                    .collect();
+                for t in p.instances(Split::Test, seed) {
+                    assert!(
+                        !train.contains(&(t.position.x_um, t.position.y_um)),
+                        "{task}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// The full training-set success rate of one task's expert (RB2_TASK, RB2_PROFILE);
+    /// run once and record the figure in the module docs / report.
+    #[test]
+    #[ignore]
+    fn full_training_success_rate() {
+        let task: Task = std::env::var("RB2_TASK")
+            .ok()
+            .and_then(|t| t.parse().ok())
+            .unwrap_or(Task::Insertion);
+        let profile =
+            LabProfile::named(&std::env::var("RB2_PROFILE").unwrap_or_else(|_| "lab-a".into()))
+                .unwrap();
+        let insts = task.protocol().instances(Split::Train, 0);
+        let mut ok = 0;
+        let mut sum = 0.0;
+        for (i, inst) in insts.iter().enumerate() {
+            let r = run_expert(inst, &profile, i as u64).unwrap();
+            ok += usize::from(r.success);
+            sum += r.metric;
+        }
+        println!(
+            "{task} {}: {ok}/{} successes, mean metric {:.3}",
+            profile.name,
+            insts.len(),
+            sum / insts.len() as f64
+        );
     }
 }

@@ -20,8 +20,8 @@ use crate::profile::LabProfile;
 use crate::scene::{PrivilegedState, TaskScene};
 use crate::sim::{Colour, SimArm, World};
 
-/// Fraction of the bowl's depth the material is filled to (before the grain cap).
-pub const FILL_FRACTION: f64 = 0.8;
+/// Fraction of the bowl's volume the material fills once settled (before the grain cap).
+pub const FILL_FRACTION: f64 = 0.75;
 
 /// The spoon's frame relative to the TCP: the fingers hold the far end of the handle; the
 /// spoon's x points away from the robot at the start pose, z up.
@@ -97,12 +97,16 @@ impl TaskScene for Scooping {
             0.5 * profile.object_friction_scale,
             Colour([0.9, 0.9, 0.85]),
         );
+        // Grains are spawned on a loose lattice reaching above the rim and settle into the
+        // bowl during the first second, before the spoon arrives.
+        let count =
+            (material.grains_in(FILL_FRACTION * bowl.volume()) as usize).min(MAX_BOWL_GRAINS);
         let local = granular::lattice_fill(
             &material.grain,
-            MAX_BOWL_GRAINS,
+            count,
             bowl.floor,
-            bowl.height * FILL_FRACTION,
-            &|z| bowl.radius_at(z),
+            bowl.height * 2.5,
+            &|z| bowl.radius_at(z.min(bowl.height)),
             rng,
         );
         let positions: Vec<[f64; 3]> = local

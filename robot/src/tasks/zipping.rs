@@ -26,8 +26,9 @@ use crate::sim::{Colour, SimArm, World};
 
 /// Height of the pull's tab above the track (where the fingers hold it), m.
 pub const TAB_HEIGHT: f64 = 0.015;
-/// Distance at which the fingers close on the tab, m.
-pub const CAPTURE_RADIUS: f64 = 0.012;
+/// Distance at which the fingers close on the tab, m (the grip spring must be well under the
+/// slip force when they do).
+pub const CAPTURE_RADIUS: f64 = 0.005;
 /// Grip force above which the tab slips out of the fingers, N.
 pub const SLIP_FORCE: f64 = 20.0;
 
