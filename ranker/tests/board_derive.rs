@@ -8,7 +8,9 @@ use rb2_protocol::body::{Body, Head};
 use rb2_protocol::ids::FederationId;
 use rb2_protocol::sample::SampleFederation;
 use rb2_protocol::task::Task;
-use rb2_ranker::board::{Board, BoardDocument, BoardError, MethodState, derive};
+use rb2_ranker::board::{
+    Board, BoardDocument, BoardError, LocalCache, MethodState, derive, derive_with_cache,
+};
 
 /// Three labs of three orgs: baselines on pouring and zipping, and a proposed method.
 fn federation() -> Fed {
@@ -215,4 +217,21 @@ fn bad_input_is_a_typed_error() {
     let mut input = fed.input();
     input.records.push(other.genesis_record.clone());
     assert!(derive(&input).is_ok(), "a genesis record is ignored");
+}
+
+#[test]
+fn the_local_cache_changes_nothing_but_the_work() {
+    let mut fed = federation();
+    let mut cache = LocalCache::default();
+    let first = derive_with_cache(&fed.input(), &mut cache).unwrap();
+    assert_eq!(first.canonical_bytes(), fed.board().canonical_bytes());
+    assert_eq!(cache.len(), 6, "3 labs x 2 tasks");
+    // One more run changes one group; the cached board equals a fresh derivation.
+    let mut d = fed.lab(13, "org-d");
+    let morel = baseline(fed.genesis(), "MOReL");
+    fed.run(&mut d, &morel, Task::Insertion, 30, 500_000);
+    let second = derive_with_cache(&fed.input(), &mut cache).unwrap();
+    assert_eq!(second.canonical_bytes(), fed.board().canonical_bytes());
+    assert_ne!(second.digest(), first.digest());
+    assert_eq!(cache.len(), 7);
 }

@@ -22,7 +22,7 @@ use rb2_protocol::ids::{FederationId, LabId, MethodId, RecordId};
 use rb2_protocol::record::SignedRecord;
 use rb2_protocol::task::Task;
 
-pub use tables::{BOOTSTRAP_REPLICATES, OVERALL};
+pub use tables::{BOOTSTRAP_REPLICATES, LocalCache, OVERALL};
 pub use types::*;
 
 use facts::{Ledger, MethodFacts};
@@ -74,6 +74,12 @@ pub enum BoardError {
 
 /// Derives the board. Deterministic: the same records (in any order) give the same bytes.
 pub fn derive(input: &BoardInput) -> Result<Board, BoardError> {
+    derive_with_cache(input, &mut LocalCache::default())
+}
+
+/// `derive`, reusing the local rankings of groups unchanged since the last call with `cache`
+/// (a node re-deriving after each record). Same result as `derive`, byte for byte.
+pub fn derive_with_cache(input: &BoardInput, cache: &mut LocalCache) -> Result<Board, BoardError> {
     let genesis = &input.genesis;
     if genesis.ranking_version != ALGORITHM_VERSION {
         return Err(BoardError::UnsupportedVersion {
@@ -86,7 +92,7 @@ pub fn derive(input: &BoardInput) -> Result<Board, BoardError> {
     }
     let alpha = genesis.alpha();
     let ledger = facts::ledger(input)?;
-    let ctx = Context::new(&ledger, alpha);
+    let ctx = Context::new(&ledger, alpha, cache);
     Ok(ctx.board(genesis))
 }
 
@@ -107,7 +113,7 @@ struct Context<'a> {
 }
 
 impl<'a> Context<'a> {
-    fn new(ledger: &'a Ledger, alpha: f64) -> Context<'a> {
+    fn new(ledger: &'a Ledger, alpha: f64, cache: &mut LocalCache) -> Context<'a> {
         let labels = labels(&ledger.methods);
         let mut method_tasks: BTreeMap<MethodId, BTreeSet<Task>> = BTreeMap::new();
         for r in &ledger.runs {
@@ -122,7 +128,7 @@ impl<'a> Context<'a> {
                 }
             }
         }
-        let locals = local_results(ledger, alpha);
+        let locals = local_results(ledger, alpha, cache);
         let seed = *blake3::hash(
             format!(
                 "RB2BOARD-BOOTSTRAP\0{ALGORITHM_VERSION}\0{}",

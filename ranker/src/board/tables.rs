@@ -30,8 +30,55 @@ pub(crate) struct LocalResult {
     pub ranking: Result<LocalRanking, String>,
 }
 
-/// Local rankings of every (task, lab, campaign) group of counted runs, in that order.
-pub(crate) fn local_results(ledger: &Ledger, alpha: f64) -> Vec<LocalResult> {
+/// Memo of local rankings between derivations, keyed by a digest of everything a local
+/// ranking depends on (alpha, task, lab, campaign, each method's id and metric bits). A node
+/// that re-derives after every new record recomputes only the groups that changed; the board
+/// is the same with or without it.
+#[derive(Debug, Clone, Default)]
+pub struct LocalCache {
+    map: BTreeMap<[u8; 32], Result<LocalRanking, String>>,
+}
+
+impl LocalCache {
+    pub fn len(&self) -> usize {
+        self.map.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.map.is_empty()
+    }
+}
+
+fn group_key(
+    alpha: f64,
+    task: Task,
+    lab: &LabId,
+    campaign: &str,
+    methods: &BTreeMap<MethodId, Vec<f64>>,
+) -> [u8; 32] {
+    let mut h = blake3::Hasher::new();
+    h.update(b"RB2BOARD-LOCAL\0");
+    h.update(&alpha.to_bits().to_le_bytes());
+    h.update(&[task.code()]);
+    h.update(lab.as_bytes());
+    h.update(&(campaign.len() as u64).to_le_bytes());
+    h.update(campaign.as_bytes());
+    for (m, values) in methods {
+        h.update(m.as_bytes());
+        h.update(&(values.len() as u64).to_le_bytes());
+        for v in values {
+            h.update(&v.to_bits().to_le_bytes());
+        }
+    }
+    *h.finalize().as_bytes()
+}
+
+/// Local rankings of every (task, lab, campaign) group of counted runs, in that order; the
+/// cache keeps exactly the groups of this derivation afterwards.
+pub(crate) fn local_results(
+    ledger: &Ledger,
+    alpha: f64,
+    cache: &mut LocalCache,
+) -> Vec<LocalResult> {
     let mut groups: BTreeMap<(Task, LabId, &str), BTreeMap<MethodId, Vec<f64>>> = BTreeMap::new();
     for r in &ledger.runs {
         groups
@@ -41,15 +88,23 @@ pub(crate) fn local_results(ledger: &Ledger, alpha: f64) -> Vec<LocalResult> {
             .or_default()
             .extend_from_slice(&r.test_values);
     }
-    groups
+    let mut used = BTreeMap::new();
+    let out = groups
         .into_iter()
         .map(|((task, lab, campaign), methods)| {
-            let trials: Vec<MethodTrials> = methods
-                .into_iter()
-                .map(|(m, v)| MethodTrials::new(m.to_hex(), v))
-                .collect();
-            let ranking = local_ranking(&lab.to_hex(), task.name(), campaign, &trials, alpha)
-                .map_err(|e| e.to_string());
+            let key = group_key(alpha, task, &lab, campaign, &methods);
+            let ranking = match cache.map.get(&key) {
+                Some(r) => r.clone(),
+                None => {
+                    let trials: Vec<MethodTrials> = methods
+                        .into_iter()
+                        .map(|(m, v)| MethodTrials::new(m.to_hex(), v))
+                        .collect();
+                    local_ranking(&lab.to_hex(), task.name(), campaign, &trials, alpha)
+                        .map_err(|e| e.to_string())
+                }
+            };
+            used.insert(key, ranking.clone());
             LocalResult {
                 task,
                 lab,
@@ -57,7 +112,9 @@ pub(crate) fn local_results(ledger: &Ledger, alpha: f64) -> Vec<LocalResult> {
                 ranking,
             }
         })
-        .collect()
+        .collect();
+    cache.map = used;
+    out
 }
 
 /// The local ranking restricted to the methods `keep` accepts (their local ranks, hence their
