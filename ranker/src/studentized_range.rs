@@ -54,7 +54,7 @@ const OUTER_TRANSITION_WIDTH: f64 = 0.2;
 /// Below ~1e-2 the inner probability is ~ c w^(k-1): panel width 3/(k-1) in t, at most this.
 const OUTER_POWER_WIDTH: f64 = 1.0;
 /// Inner panel width in u.
-const INNER_WIDTH: f64 = 0.5;
+const INNER_WIDTH: f64 = 1.0;
 /// `P(R_k <= w)` is treated as 0 below this bound and as 1 when `1 - P` is below `ONE_EPS`.
 const ZERO_EPS: f64 = 1e-22;
 const ONE_EPS: f64 = 1e-17;
@@ -112,7 +112,7 @@ enum Inner {
 }
 
 /// Width (in w) of the pieces of the tabulated range probability.
-const TABLE_WIDTH: f64 = 0.5;
+const TABLE_WIDTH: f64 = 1.0;
 
 impl StudentizedRange {
     /// Validate (k >= 2, df >= 1 or infinite) and prepare the distribution.
