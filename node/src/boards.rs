@@ -107,10 +107,10 @@ pub async fn refresh(shared: &Arc<Shared>) {
         Some(derive_from(&st.ledger, records))
     })
     .await;
-    if let Ok(Some(d)) = derived {
-        if let Ok(mut b) = shared.board.write() {
-            *b = Arc::new(d);
-        }
+    if let Ok(Some(d)) = derived
+        && let Ok(mut b) = shared.board.write()
+    {
+        *b = Arc::new(d);
     }
 }
 

@@ -74,6 +74,18 @@ impl Export {
     }
 }
 
+/// The export of a store as `ledger` (loaded from it) sees it, with the board digest.
+pub fn snapshot(store: &crate::store::Store, ledger: &Ledger) -> anyhow::Result<Export> {
+    let records = store.all_records()?;
+    let board = derive_from(ledger, records.clone());
+    Ok(Export {
+        genesis: ledger.genesis_record().clone(),
+        records,
+        proofs: store.proofs()?,
+        digest: board.digest,
+    })
+}
+
 /// Rebuilds the ledger from an export with strict signature checks (lab feeds first, the
 /// root feed last, so a later revocation never rejects a record a live node accepted), and
 /// derives the board.

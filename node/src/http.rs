@@ -12,12 +12,29 @@ use tokio::sync::watch;
 
 use crate::daemon::Shared;
 
+/// The daemon's latest derived board, for the web router.
+struct NodeBoards(Arc<Shared>);
+
+impl crate::web::BoardSource for NodeBoards {
+    fn board(&self) -> Arc<rb2_ranker::board::Board> {
+        // `NodeHandle::start` refuses to start without a derived board, and later
+        // derivations only replace it, so a board is always there.
+        let derived = self.0.board.read().map(|b| b.clone());
+        match derived.ok().and_then(|d| d.board.clone()) {
+            Some(b) => b,
+            None => self.0.first_board.clone(),
+        }
+    }
+}
+
 pub async fn serve(shared: Arc<Shared>, listener: TcpListener, mut stop: watch::Receiver<bool>) {
+    let source: Arc<dyn crate::web::BoardSource> = Arc::new(NodeBoards(shared.clone()));
     let api = axum::Router::new()
         .route("/api/submit", post(submit))
         .route("/api/heads", get(heads))
+        .route("/api/export", get(export))
         .with_state(shared);
-    let app = api;
+    let app = crate::web::router(source).merge(api);
     let served = axum::serve(listener, app).with_graceful_shutdown(async move {
         let _ = stop.changed().await;
     });
@@ -61,4 +78,19 @@ async fn heads(State(shared): State<Arc<Shared>>) -> ApiResult {
         .ledger
         .heads();
     Ok(Json(serde_json::to_value(heads).unwrap_or_default()))
+}
+
+/// The node's whole log as an export file (what `rb2 export` writes).
+async fn export(State(shared): State<Arc<Shared>>) -> Result<Vec<u8>, (StatusCode, String)> {
+    let s = shared.clone();
+    tokio::task::spawn_blocking(move || {
+        let st = s
+            .state
+            .lock()
+            .map_err(|_| anyhow::anyhow!("state poisoned"))?;
+        Ok::<_, anyhow::Error>(crate::export::snapshot(&s.store, &st.ledger)?.to_bytes())
+    })
+    .await
+    .map_err(|e| (StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?
+    .map_err(|e| (StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")))
 }

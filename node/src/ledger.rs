@@ -345,7 +345,7 @@ impl Ledger {
                     });
                     return;
                 };
-                let proof = EquivocationProof::new(key, existing_bytes, rec.bytes().to_vec());
+                let proof = EquivocationProof::new(*key, existing_bytes, rec.bytes().to_vec());
                 let feed = self.feed_mut(h.lab);
                 let newly_frozen = feed.frozen().is_none();
                 if feed.freeze(&proof).is_ok() && newly_frozen {

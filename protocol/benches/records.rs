@@ -20,13 +20,18 @@ fn main() {
 fn records() -> (Vec<SignedRecord>, Vec<PublicKey>) {
     let fed = SampleFederation::new();
     let m = method("bench").method;
-    let mut labs: Vec<Author> = (0..8).map(|i| fed.lab(30 + i, &format!("org-{i}")).0).collect();
+    let mut labs: Vec<Author> = (0..8)
+        .map(|i| fed.lab(30 + i, &format!("org-{i}")).0)
+        .collect();
     let mut recs = Vec::new();
     let mut keys = Vec::new();
     for i in 0..256u64 {
         let lab = &mut labs[(i % 8) as usize];
         keys.push(lab.public_key());
-        recs.push(lab.append(Body::EvalRun(eval_run(&m, i)), T0 + 10_000 + i).unwrap());
+        recs.push(
+            lab.append(Body::EvalRun(eval_run(&m, i)), T0 + 10_000 + i)
+                .unwrap(),
+        );
     }
     (recs, keys)
 }
@@ -34,14 +39,25 @@ fn records() -> (Vec<SignedRecord>, Vec<PublicKey>) {
 fn one() -> (SignedRecord, PublicKey, ed25519_dalek::SigningKey) {
     let fed = SampleFederation::new();
     let (mut lab, _) = fed.lab(30, "org");
-    let rec = lab.append(Body::EvalRun(eval_run(&method("bench").method, 1)), T0 + 5000).unwrap();
-    (rec, lab.public_key(), rb2_protocol::author::key_from_seed(30))
+    let rec = lab
+        .append(
+            Body::EvalRun(eval_run(&method("bench").method, 1)),
+            T0 + 5000,
+        )
+        .unwrap();
+    (
+        rec,
+        lab.public_key(),
+        rb2_protocol::author::key_from_seed(30),
+    )
 }
 
 #[divan::bench]
 fn encode_eval_run_body(b: Bencher) {
     let (rec, _, _) = one();
-    let Body::EvalRun(run) = rec.body().clone() else { unreachable!() };
+    let Body::EvalRun(run) = rec.body().clone() else {
+        unreachable!()
+    };
     b.bench(|| black_box(&run).to_bytes());
 }
 
@@ -62,7 +78,10 @@ fn sign(b: Bencher) {
 #[divan::bench]
 fn verify_strict_bare(b: Bencher) {
     let (rec, key, _) = one();
-    b.bench(|| key.verify_strict(black_box(rec.signed_bytes()), rec.signature()).unwrap());
+    b.bench(|| {
+        key.verify_strict(black_box(rec.signed_bytes()), rec.signature())
+            .unwrap()
+    });
 }
 
 #[divan::bench]
@@ -80,16 +99,18 @@ fn decode_id_verify_strict(b: Bencher) {
 fn strict_256(b: Bencher) {
     let (recs, keys) = records();
     let items: Vec<(&SignedRecord, &PublicKey)> = recs.iter().zip(&keys).collect();
-    b.counter(divan::counter::ItemsCount::new(256usize)).bench(|| strict_only(black_box(&items)));
+    b.counter(divan::counter::ItemsCount::new(256usize))
+        .bench(|| strict_only(black_box(&items)));
 }
 
 #[divan::bench(sample_count = 20)]
 fn batch_256(b: Bencher) {
     let (recs, keys) = records();
     let items: Vec<(&SignedRecord, &PublicKey)> = recs.iter().zip(&keys).collect();
-    b.counter(divan::counter::ItemsCount::new(256usize)).bench(|| {
-        let r = verify_records(black_box(&items));
-        assert!(r.iter().all(Result::is_ok));
-        r
-    });
+    b.counter(divan::counter::ItemsCount::new(256usize))
+        .bench(|| {
+            let r = verify_records(black_box(&items));
+            assert!(r.iter().all(Result::is_ok));
+            r
+        });
 }

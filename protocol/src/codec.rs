@@ -272,16 +272,16 @@ impl<'a> Reader<'a> {
         for _ in 0..n {
             let at = self.offset();
             let item = each(self)?;
-            if let Some(last) = out.last() {
-                if key(last) >= key(&item) {
-                    return Err(self.error_at(
-                        at,
-                        expected,
-                        Problem::NotCanonical(
-                            "elements must be strictly increasing (sorted, no duplicates)".into(),
-                        ),
-                    ));
-                }
+            if let Some(last) = out.last()
+                && key(last) >= key(&item)
+            {
+                return Err(self.error_at(
+                    at,
+                    expected,
+                    Problem::NotCanonical(
+                        "elements must be strictly increasing (sorted, no duplicates)".into(),
+                    ),
+                ));
             }
             out.push(item);
         }

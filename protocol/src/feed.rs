@@ -68,7 +68,7 @@ pub enum Verdict {
     Equivocation {
         seq: u64,
         existing: RecordId,
-        key: PublicKey,
+        key: Box<PublicKey>,
     },
 }
 
@@ -193,7 +193,7 @@ impl FeedValidator {
             return Ok(Verdict::Equivocation {
                 seq: h.seq,
                 existing: self.ids[h.seq as usize],
-                key,
+                key: Box::new(key),
             });
         }
         if let Some(eq) = &self.frozen {
@@ -245,13 +245,13 @@ impl FeedValidator {
             Body::LabCert(c) => Some(c),
             _ => self.cert.as_ref(),
         };
-        if let Some(cert) = cert {
-            if !cert.valid_at(h.time_ms) {
-                return Err(FeedError::OutsideValidity {
-                    seq: h.seq,
-                    time_ms: h.time_ms,
-                });
-            }
+        if let Some(cert) = cert
+            && !cert.valid_at(h.time_ms)
+        {
+            return Err(FeedError::OutsideValidity {
+                seq: h.seq,
+                time_ms: h.time_ms,
+            });
         }
         Ok(Verdict::Append)
     }

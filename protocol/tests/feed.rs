@@ -119,7 +119,7 @@ fn equivocation_yields_a_proof_any_peer_can_check_alone() {
         panic!("no equivocation")
     };
     assert_eq!(existing, honest.id());
-    let proof = EquivocationProof::new(key, honest.bytes().to_vec(), fork.bytes().to_vec());
+    let proof = EquivocationProof::new(*key, honest.bytes().to_vec(), fork.bytes().to_vec());
     // Standalone: only the federation id is needed, and the first key binds to the lab.
     let eq = proof.verify(&fed.federation).unwrap();
     assert_eq!((eq.lab, eq.seq), (a.lab(), 1));

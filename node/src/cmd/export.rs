@@ -49,17 +49,23 @@ fn open_store(dir: &LabDir) -> anyhow::Result<(Store, Ledger)> {
 }
 
 pub fn export(args: ExportArgs) -> anyhow::Result<()> {
-    let (store, ledger) = open_store(&LabDir(args.dir))?;
-    let records = store.all_records()?;
-    let board = crate::boards::derive_from(&ledger, records.clone());
-    let genesis = ledger.genesis_record().clone();
-    let ex = Export {
-        genesis,
-        records,
-        proofs: store.proofs()?,
-        digest: board.digest.clone(),
+    let dir = LabDir(args.dir);
+    // A running node owns the store: ask it; otherwise read the store directly.
+    let cfg = dir.load_config()?;
+    let bytes = match cfg
+        .http
+        .listen
+        .as_deref()
+        .and_then(|a| crate::cmd::submit::http_get(a, "/api/export").ok())
+    {
+        Some(b) => b,
+        None => {
+            let (store, ledger) = open_store(&dir)?;
+            crate::export::snapshot(&store, &ledger)?.to_bytes()
+        }
     };
-    crate::fsutil::write_atomic(&args.out, &ex.to_bytes())?;
+    let ex = Export::from_bytes(&bytes)?;
+    crate::fsutil::write_atomic(&args.out, &bytes)?;
     let summary = serde_json::json!({"out": args.out, "records": ex.records.len(), "proofs": ex.proofs.len(), "digest": ex.digest});
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
@@ -93,7 +99,7 @@ pub fn reproduce_cmd(args: ReproduceArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         if let Some(b) = &board.board {
-            println!("{}", serde_json::to_string_pretty(&**b)?);
+            print!("{}", crate::web::render_text(b));
         }
         println!(
             "verified {} records; board digest {}",

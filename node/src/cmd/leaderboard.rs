@@ -64,21 +64,29 @@ pub fn run(args: LeaderboardArgs) -> anyhow::Result<()> {
         let session = zenoh::open(zc)
             .await
             .map_err(|e| anyhow::anyhow!("cannot reach the lab's node: {e}"))?;
-        let replies = session
-            .get(keys.all_boards("all"))
-            .consolidation(ConsolidationMode::None)
-            .timeout(Duration::from_secs(args.timeout))
-            .await
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        // Declarations reach a new session shortly after it connects: ask a few times.
         let mut out = Vec::new();
-        while let Ok(reply) = replies.recv_async().await {
-            let Ok(sample) = reply.result() else { continue };
-            let Some(node) = keys.node_of(sample.key_expr().as_str()) else {
-                continue;
-            };
-            if let Ok(v) = serde_json::from_slice::<serde_json::Value>(&sample.payload().to_bytes())
-            {
-                out.push((node.to_hex(), v));
+        for attempt in 0..4 {
+            tokio::time::sleep(Duration::from_millis(if attempt == 0 { 1000 } else { 700 })).await;
+            let replies = session
+                .get(keys.all_boards("all"))
+                .consolidation(ConsolidationMode::None)
+                .timeout(Duration::from_secs(args.timeout))
+                .await
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            while let Ok(reply) = replies.recv_async().await {
+                let Ok(sample) = reply.result() else { continue };
+                let Some(node) = keys.node_of(sample.key_expr().as_str()) else {
+                    continue;
+                };
+                if let Ok(v) =
+                    serde_json::from_slice::<serde_json::Value>(&sample.payload().to_bytes())
+                {
+                    out.push((node.to_hex(), v));
+                }
+            }
+            if !out.is_empty() {
+                break;
             }
         }
         let _ = session.close().await;
@@ -115,7 +123,7 @@ pub fn run(args: LeaderboardArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     if let Some(b) = &board {
-        println!("{}", serde_json::to_string_pretty(b)?);
+        print!("{}", crate::web::render_text(b));
     }
     println!();
     println!(

@@ -44,7 +44,7 @@ pub fn read_record_bytes(path: &std::path::Path) -> anyhow::Result<Vec<u8>> {
         .copied()
         .filter(|b| !b.is_ascii_whitespace())
         .collect();
-    if !text.is_empty() && text.iter().all(u8::is_ascii_hexdigit) && text.len() % 2 == 0 {
+    if !text.is_empty() && text.iter().all(u8::is_ascii_hexdigit) && text.len().is_multiple_of(2) {
         return Ok(hex::decode(&text)?);
     }
     Ok(raw)
@@ -59,14 +59,14 @@ fn decode(path: &std::path::Path) -> anyhow::Result<SignedRecord> {
 fn inspect(args: InspectArgs) -> anyhow::Result<()> {
     let rec = decode(&args.file)?;
     let genesis = args.genesis.as_deref().map(decode).transpose()?;
-    if let Some(g) = &genesis {
-        if !matches!(g.body(), Body::Genesis(_)) {
-            bail!(
-                "--genesis {} is a {:?} record, not a genesis",
-                args.genesis.unwrap().display(),
-                g.kind()
-            );
-        }
+    if let Some(g) = &genesis
+        && !matches!(g.body(), Body::Genesis(_))
+    {
+        bail!(
+            "--genesis {} is a {:?} record, not a genesis",
+            args.genesis.unwrap().display(),
+            g.kind()
+        );
     }
     let mut checks = serde_json::Map::new();
 

@@ -72,23 +72,65 @@ pub fn run(args: SubmitArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// A minimal HTTP/1.1 POST to the lab's own node on loopback.
+/// A minimal HTTP/1.1 POST to the lab's own node on loopback; returns the JSON answer.
 pub fn post_json(addr: &str, path: &str, body: &[u8]) -> anyhow::Result<serde_json::Value> {
-    let mut s = std::net::TcpStream::connect(addr)?;
-    s.set_read_timeout(Some(std::time::Duration::from_secs(30)))?;
-    write!(
-        s,
+    let head = format!(
         "POST {path} HTTP/1.1\r\nHost: {addr}\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n",
         body.len()
-    )?;
+    );
+    let resp = request(addr, head.as_bytes(), body)?;
+    Ok(serde_json::from_slice(&resp)?)
+}
+
+/// A minimal HTTP/1.1 GET to the lab's own node on loopback; returns the body.
+pub fn http_get(addr: &str, path: &str) -> anyhow::Result<Vec<u8>> {
+    let head = format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n");
+    request(addr, head.as_bytes(), &[])
+}
+
+fn request(addr: &str, head: &[u8], body: &[u8]) -> anyhow::Result<Vec<u8>> {
+    let mut s = std::net::TcpStream::connect(addr)?;
+    s.set_read_timeout(Some(std::time::Duration::from_secs(60)))?;
+    s.write_all(head)?;
     s.write_all(body)?;
     let mut resp = Vec::new();
     s.read_to_end(&mut resp)?;
-    let text = String::from_utf8_lossy(&resp);
-    let (head, body) = text.split_once("\r\n\r\n").unwrap_or((&text, ""));
+    let split = resp
+        .windows(4)
+        .position(|w| w == b"\r\n\r\n")
+        .context("malformed HTTP answer")?;
+    let head = String::from_utf8_lossy(&resp[..split]).to_string();
+    let body = resp[split + 4..].to_vec();
     let status = head.split_whitespace().nth(1).unwrap_or("");
     if status != "200" {
-        bail!("node answered {status}: {}", body.trim());
+        bail!(
+            "node answered {status}: {}",
+            String::from_utf8_lossy(&body).trim()
+        );
     }
-    Ok(serde_json::from_str(body.trim())?)
+    if head
+        .to_ascii_lowercase()
+        .contains("transfer-encoding: chunked")
+    {
+        return dechunk(&body);
+    }
+    Ok(body)
+}
+
+/// Decodes a chunked HTTP/1.1 body.
+fn dechunk(mut b: &[u8]) -> anyhow::Result<Vec<u8>> {
+    let mut out = Vec::new();
+    loop {
+        let line_end = b
+            .windows(2)
+            .position(|w| w == b"\r\n")
+            .context("malformed chunk")?;
+        let size = usize::from_str_radix(String::from_utf8_lossy(&b[..line_end]).trim(), 16)?;
+        b = &b[line_end + 2..];
+        if size == 0 {
+            return Ok(out);
+        }
+        out.extend_from_slice(b.get(..size).context("truncated chunk")?);
+        b = b.get(size + 2..).unwrap_or(&[]);
+    }
 }

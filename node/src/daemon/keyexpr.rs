@@ -41,6 +41,19 @@ impl KeyExprs {
             lab.to_hex()
         )
     }
+    /// The concrete key a node's feed replies for `lab` travel on.
+    pub fn feed_of(&self, node: &LabId, lab: &LabId) -> String {
+        format!(
+            "{}/node/{}/feed/{}",
+            self.prefix,
+            node.to_hex(),
+            lab.to_hex()
+        )
+    }
+    /// The concrete key a node's board replies travel on.
+    pub fn board_of(&self, node: &LabId, task: &str) -> String {
+        format!("{}/node/{}/board/{task}", self.prefix, node.to_hex())
+    }
     pub fn board_queryable(&self, node: &LabId) -> String {
         format!("{}/node/{}/board/*", self.prefix, node.to_hex())
     }

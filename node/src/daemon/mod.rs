@@ -39,6 +39,8 @@ pub struct Shared {
     pub keys: KeyExprs,
     pub me: LabId,
     pub session: zenoh::Session,
+    /// The board derived at start: served until a newer derivation replaces it.
+    pub first_board: Arc<rb2_ranker::board::Board>,
 }
 
 /// The ledger and this lab's own feed writer.
@@ -177,20 +179,29 @@ impl NodeHandle {
         let (store, ledger, key) = tokio::task::block_in_place(|| open_lab(dir))?;
         let me = PublicKey::from(&key).lab_id();
         let keys = KeyExprs::new(&ledger.federation());
+        let first = tokio::task::block_in_place(|| {
+            crate::boards::derive_from(&ledger, store.all_records().unwrap_or_default())
+        });
+        let Some(first_board) = first.board.clone() else {
+            bail!(
+                "cannot derive the board: {}",
+                first.error.unwrap_or_default()
+            );
+        };
         let session = zenoh::open(zenoh_config(cfg)?)
             .await
             .map_err(|e| anyhow::anyhow!("opening zenoh session: {e}"))?;
         let shared = Arc::new(Shared {
             store,
             state: Mutex::new(State::new(ledger, key)),
-            board: RwLock::new(Arc::new(DerivedBoard::empty())),
+            board: RwLock::new(Arc::new(first)),
             board_dirty: Notify::new(),
             sync_now: Notify::new(),
             keys,
             me,
             session,
+            first_board,
         });
-        crate::boards::refresh(&shared).await;
         let (stop, stop_rx) = watch::channel(false);
         let mut tasks = sync::spawn(
             &shared,

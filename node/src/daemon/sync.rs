@@ -178,6 +178,7 @@ async fn serve_feed(shared: Arc<Shared>, q: QueryRx, mut stop: watch::Receiver<b
             _ = stop.changed() => break,
         };
         let key = query.key_expr().to_string();
+        // Replies go on our concrete key for that lab (the query could use wildcards).
         let Some(lab) = super::KeyExprs::last_lab(&key) else {
             let _ = query.reply_err(format!("not a lab id in {key}")).await;
             continue;
@@ -220,13 +221,22 @@ async fn serve_board(shared: Arc<Shared>, q: QueryRx, mut stop: watch::Receiver<
             r = q.recv_async() => match r { Ok(q) => q, Err(_) => break },
             _ = stop.changed() => break,
         };
-        let key = query.key_expr().to_string();
-        let task = key.rsplit('/').next().unwrap_or("all").to_owned();
+        // The query may use wildcards (`node/*/board/all`); replies go on our concrete key.
+        let asked = query.key_expr().to_string();
+        let task = asked
+            .rsplit('/')
+            .next()
+            .filter(|t| *t != "*" && *t != "**")
+            .unwrap_or("all")
+            .to_owned();
         let payload = match shared.board.read() {
             Ok(b) => b.reply_for(&task),
             Err(_) => break,
         };
-        let _ = query.reply(key, payload).await;
+        let key = shared.keys.board_of(&shared.me, &task);
+        if let Err(e) = query.reply(key, payload).await {
+            tracing::debug!(error = %e, "board reply failed");
+        }
     }
 }
 

@@ -249,6 +249,11 @@ impl Store {
         Ok(out)
     }
 
+    /// Whether no feed record is stored yet.
+    pub fn is_empty(&self) -> Result<bool, StoreError> {
+        Ok(self.len()? == 0)
+    }
+
     /// Number of feed records stored.
     pub fn len(&self) -> Result<u64, StoreError> {
         let txn = self.db.begin_read()?;
