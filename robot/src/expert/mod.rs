@@ -181,8 +181,8 @@ mod tests {
         let end = franka::fk_tcp(q.last().unwrap());
         assert!((end.translation.vector - goal.translation.vector).norm() < 1e-3);
         for w in q.windows(2) {
-            for j in 0..DOF {
-                assert!((w[1][j] - w[0][j]).abs() < 0.2, "continuous");
+            for (a, b) in w[0].iter().zip(&w[1]) {
+                assert!((b - a).abs() < 0.2, "continuous");
             }
         }
         let p = TrajectoryPolicy {

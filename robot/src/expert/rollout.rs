@@ -172,7 +172,7 @@ mod debug {
         cam_profile.camera.eye = [ox + 0.05, oy - 0.4, 0.35];
         cam_profile.camera.target = [ox, oy, 0.05];
         let renderer = crate::render::Renderer::new(&cam_profile, 320, 240).unwrap();
-        for k in 0..protocol.horizon as usize {
+        for (k, target) in traj.iter().enumerate() {
             if let Some(dir) = &png
                 && k % 30 == 0
             {
@@ -180,7 +180,7 @@ mod debug {
                 let img = renderer.render(&world);
                 std::fs::write(format!("{dir}/trace_{k:03}.png"), img.to_png().unwrap()).unwrap();
             }
-            arm.set_joint_targets(traj[k]).unwrap();
+            arm.set_joint_targets(*target).unwrap();
             for _ in 0..arm.steps_per_action() {
                 scene.pre_step(&mut world, &arm);
                 arm.step(&mut world).unwrap();
@@ -188,7 +188,7 @@ mod debug {
             if k % 15 == 0 {
                 let t = (k + 1) as f64 / 30.0;
                 let want = tcp_plan(t).translation.vector;
-                let ik = franka::fk_tcp(&traj[k]).translation.vector;
+                let ik = franka::fk_tcp(target).translation.vector;
                 let got = arm.tcp_pose(&world).translation.vector;
                 let p = scene.privileged(&world);
                 println!(

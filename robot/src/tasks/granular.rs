@@ -163,7 +163,11 @@ pub fn lattice_fill(
             break;
         }
         let r = radius_at(z) - e * 1.1;
-        let offset = if layer % 2 == 0 { 0.0 } else { pitch / 2.0 };
+        let offset = if layer.is_multiple_of(2) {
+            0.0
+        } else {
+            pitch / 2.0
+        };
         let n = (r / pitch).floor() as i64 + 1;
         for ix in -n..=n {
             for iy in -n..=n {
