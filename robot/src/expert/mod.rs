@@ -7,6 +7,12 @@
 //! solution so the joint trajectory is continuous. The joint trajectory is the expert's
 //! whole output: it is deterministic in (instance, profile, start configuration), which is
 //! what makes recorded demonstrations bit-reproducible and replayable.
+//!
+//! Measured success on the full training grids under lab-a (`rollout::success::
+//! full_training_success_rate`, 2026-12-13): pouring 135/135, zipping 60/60, insertion 63/63
+//! (mean metric 1.000 each). Scooping is not solved yet: the plough scoop leaves the pan
+//! nearly empty (one partial scoop, 0.21, in a sample of six) — the bar of 70 % is open work.
+//! Under lab-c insertion drops (latency and stiffer gains jam some blocks on the lid's edge).
 
 pub mod insertion;
 pub mod pouring;
