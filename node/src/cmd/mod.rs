@@ -2,6 +2,7 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod collect;
 pub mod dev_federation;
 pub mod export;
 pub mod federation;
@@ -13,6 +14,7 @@ pub mod rank_global;
 pub mod rank_local;
 pub mod record;
 pub mod sim;
+pub mod sim_eval;
 pub mod stats;
 pub mod stats_pl;
 pub mod stats_tukey;
@@ -63,9 +65,11 @@ pub enum Command {
     /// RB2 rankings for your own data: local (Tukey HSD) and global (Plackett-Luce).
     #[command(subcommand)]
     Rank(rank::RankCommand),
-    /// The bundled simulator: render task scenes.
+    /// The bundled simulator: render task scenes, evaluate policies.
     #[command(subcommand)]
     Sim(sim::SimCommand),
+    /// Record scripted-expert demonstrations on a task's training grid.
+    Collect(collect::CollectArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -84,5 +88,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Stats(cmd) => stats::run(cmd),
         Command::Rank(cmd) => rank::run(cmd),
         Command::Sim(cmd) => sim::run(cmd),
+        Command::Collect(args) => collect::run(args),
     }
 }

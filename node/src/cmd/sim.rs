@@ -16,6 +16,8 @@ use rb2_robot::profile::LabProfile;
 pub enum SimCommand {
     /// Render the first camera frame of a task instance as a PNG.
     Render(RenderArgs),
+    /// Run a policy on the task's test instances and write the results file for `rb2 submit`.
+    Eval(super::sim_eval::EvalArgs),
 }
 
 #[derive(Debug, Args)]
@@ -64,6 +66,7 @@ impl From<SplitArg> for Split {
 pub fn run(cmd: SimCommand) -> anyhow::Result<()> {
     match cmd {
         SimCommand::Render(args) => render(args),
+        SimCommand::Eval(args) => super::sim_eval::run(args),
     }
 }
 
