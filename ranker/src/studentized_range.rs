@@ -18,7 +18,7 @@
 //! bracket (the density comes out of the same pass). All sums run in a fixed order.
 //!
 //! For finite df the inner probability is tabulated once per [`StudentizedRange`] (piecewise
-//! Chebyshev, degree 24 on pieces of width 0.5; agrees with the direct integral to < 1e-14),
+//! Chebyshev, degree 24 on pieces of width 1; agrees with the direct integral to < 1e-14),
 //! so each CDF costs a few hundred table look-ups. Measured accuracy: worst |cdf - reference|
 //! 2.2e-13 and worst quantile relative error 2.4e-12 over the public fixture grid; against
 //! scipy 1.17.1 over k in 2..=100, df in [1, inf], q in [0.1, 50]: 7e-13 (cdf), 4e-11
