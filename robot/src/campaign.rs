@@ -41,7 +41,8 @@ pub enum PolicySpec {
     /// The scripted expert (privileged state).
     Expert,
     /// Open-loop replay of recorded demonstrations (a dataset directory): for each instance,
-    /// the actions of the recorded episode of the same object whose position is nearest.
+    /// the actions of the recorded episode of the same object whose position is nearest (of
+    /// any object, for objects the dataset lacks).
     Replay(std::path::PathBuf),
 }
 
@@ -223,23 +224,26 @@ impl ReplaySource {
         Ok(ReplaySource { episodes })
     }
 
-    /// Actions of the episode of the same object whose position is nearest `instance`'s.
+    /// Actions of the episode of the same object whose position is nearest `instance`'s;
+    /// for an object without recordings (a test object), the nearest episode of any object.
     fn actions_for(&self, instance: &TaskInstance) -> Result<Vec<[f64; DOF]>, CampaignError> {
         let (x, y, _) = instance.position.metres();
-        let best = self
-            .episodes
-            .iter()
-            .filter(|(m, _)| m.instance.object.id == instance.object.id)
-            .min_by(|(a, _), (b, _)| {
-                let d = |m: &EpisodeMeta| {
-                    let (px, py, _) = m.instance.position.metres();
-                    (px - x).powi(2) + (py - y).powi(2)
-                };
-                d(a).total_cmp(&d(b))
-            })
-            .ok_or(CampaignError::ReplayMissing {
-                object: instance.object.id,
-            })?;
+        let d = |m: &EpisodeMeta| {
+            let (px, py, _) = m.instance.position.metres();
+            (px - x).powi(2) + (py - y).powi(2)
+        };
+        let nearest = |same_object: bool| {
+            self.episodes
+                .iter()
+                .filter(|(m, _)| !same_object || m.instance.object.id == instance.object.id)
+                .min_by(|(a, _), (b, _)| d(a).total_cmp(&d(b)))
+        };
+        let best =
+            nearest(true)
+                .or_else(|| nearest(false))
+                .ok_or(CampaignError::ReplayMissing {
+                    object: instance.object.id,
+                })?;
         Ok(Episode::read(&best.1)?.actions)
     }
 }
@@ -358,9 +362,9 @@ mod tests {
             name: "replay".into(),
             version: "1".into(),
         };
-        // Test instances are object-major: the first five are test object 9, which the
-        // dataset lacks; a replay of an unknown object is a typed error.
-        let err = evaluate(
+        // Test instances are object-major: the first ones are test object 9, which the
+        // dataset lacks; replay falls back to the nearest recorded episode.
+        let r = evaluate(
             Task::Insertion,
             &profile,
             &PolicySpec::Replay(dir.clone()),
@@ -370,11 +374,24 @@ mod tests {
             Some(1),
             tiny(),
             &mut |_, _, _| {},
+        )
+        .unwrap();
+        assert_eq!((r.trials.len(), r.trials[0].object), (1, 9));
+        r.validate().unwrap();
+        assert!(EvalResults::from_json(r.to_json().as_bytes()).is_ok());
+        // A dataset of another task is a typed error.
+        let err = evaluate(
+            Task::Zipping,
+            &profile,
+            &PolicySpec::Replay(dir.clone()),
+            3,
+            method,
+            "ci",
+            Some(1),
+            tiny(),
+            &mut |_, _, _| {},
         );
-        assert!(matches!(
-            err,
-            Err(CampaignError::ReplayMissing { object: 9 })
-        ));
+        assert!(matches!(err, Err(CampaignError::ReplayTask { .. })));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
