@@ -10,6 +10,7 @@ pub mod clock;
 pub mod cmd;
 pub mod config;
 pub mod daemon;
+pub mod demo;
 pub mod export;
 pub mod fsutil;
 pub mod http;

@@ -7,8 +7,7 @@ use std::time::{Duration, Instant};
 use rb2_node::cmd::dev_federation::{DevFederationArgs, create};
 use rb2_node::config::LabDir;
 use rb2_node::daemon::NodeHandle;
-use rb2_protocol::task::{Split, Task};
-use rb2_robot::results::{EvalResults, MethodInfo, TrialResult};
+use rb2_robot::results::EvalResults;
 
 /// A free TCP port on 127.0.0.1 (bound and released; collisions are unlikely, not impossible).
 pub fn free_port() -> u16 {
@@ -67,44 +66,8 @@ pub async fn eventually(timeout: Duration, mut cond: impl FnMut() -> bool) -> bo
     cond()
 }
 
-/// A results file for `method` on `task`: the full test set with metrics from `skill`
-/// (a deterministic per-trial pattern, so methods of different skill rank apart).
-pub fn results(task: Task, method: &str, skill: f64, seed: u64, campaign: &str) -> EvalResults {
-    let protocol = task.protocol();
-    let threshold = f64::from(protocol.metric.success_threshold_ppm) / 1e6;
-    let trials = protocol
-        .instances(Split::Test, seed)
-        .iter()
-        .enumerate()
-        .map(|(i, inst)| {
-            let wobble = ((i as f64 * 0.618_033_988_75 + seed as f64 * 0.1).fract() - 0.5) * 0.3;
-            let raw = (skill + wobble).clamp(0.0, 1.0);
-            let metric = match protocol.metric.kind {
-                rb2_protocol::task::MetricKind::Binary => f64::from(u8::from(raw >= 0.5)),
-                rb2_protocol::task::MetricKind::Fraction => (raw * 1e4).round() / 1e4,
-            };
-            TrialResult {
-                object: inst.object.id,
-                position: inst.position.id,
-                split: Split::Test,
-                metric,
-                success: metric >= threshold,
-            }
-        })
-        .collect();
-    EvalResults {
-        task,
-        protocol_version: protocol.version,
-        method: MethodInfo {
-            name: method.into(),
-            version: "1.0.0".into(),
-        },
-        campaign: campaign.into(),
-        profile: "lab-a".into(),
-        seed,
-        trials,
-    }
-}
+/// A results file for `method` on `task` (the demo's seeded skill model).
+pub use rb2_node::demo::synthetic_results as results;
 
 /// The record bodies `rb2 submit` would append for `r` on `node`.
 pub fn submission(node: &NodeHandle, r: &EvalResults) -> Vec<rb2_protocol::body::Body> {
