@@ -4,9 +4,9 @@
 //! the caller. Every float reduction runs in a fixed order so two peers that feed the same
 //! records in get bit-identical rankings, and so the same board digest.
 
-pub mod studentized_range;
+pub mod board;
+pub mod global;
 pub mod hsd;
 pub mod local;
 pub mod plackett_luce;
-pub mod global;
-pub mod board;
+pub mod studentized_range;

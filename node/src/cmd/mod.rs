@@ -42,6 +42,8 @@ pub enum Command {
     /// Record files.
     #[command(subcommand)]
     Record(record::RecordCommand),
+    /// A local multi-lab federation, end to end: sign, gossip, rank, agree, reproduce.
+    Demo(crate::demo::DemoArgs),
     /// Run the lab node daemon.
     Node(node::NodeArgs),
     /// Create a whole local federation (root + N labs on 127.0.0.1) for development.
@@ -77,6 +79,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Keygen(args) => keygen::run(args),
         Command::Federation(cmd) => federation::run(cmd),
         Command::Record(cmd) => record::run(cmd),
+        Command::Demo(args) => crate::demo::run(args),
         Command::Node(args) => node::run(args),
         Command::DevFederation(args) => dev_federation::run(args),
         Command::Submit(args) => submit::run(args),
