@@ -7,6 +7,7 @@
 //! plugs into), and [`env`] (the environment recipe policies see).
 
 pub mod backend;
+pub mod campaign;
 pub mod env;
 pub mod episode;
 pub mod error;
@@ -16,7 +17,6 @@ pub mod interp;
 pub mod profile;
 pub mod render;
 pub mod results;
-pub mod campaign;
 pub mod scene;
 pub mod sim;
 pub mod tasks;
