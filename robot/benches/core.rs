@@ -23,7 +23,7 @@ fn arm_physics_step(bencher: Bencher) {
     let mut k = 0u32;
     bencher.bench_local(|| {
         k += 1;
-        if k % 8 == 0 {
+        if k.is_multiple_of(8) {
             let mut q = franka::HOME;
             q[0] = 0.3 * (f64::from(k) * 1e-3).sin();
             arm.set_joint_targets(q).unwrap();
