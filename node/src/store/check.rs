@@ -114,3 +114,66 @@ pub fn check_and_repair(store: &Store) -> Result<CheckReport, StoreError> {
     txn.commit()?;
     Ok(report)
 }
+
+#[cfg(test)]
+mod tests {
+    use rb2_protocol::body::Body;
+    use rb2_protocol::sample::{SampleFederation, T0, method};
+
+    use super::*;
+    use crate::store::IDS;
+
+    #[test]
+    fn damaged_indexes_are_rebuilt_from_the_records() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(&dir.path().join("s.redb")).unwrap();
+        let fed = SampleFederation::new();
+        store.init_genesis(&fed.genesis_record).unwrap();
+        let mut ledger = Ledger::new(&fed.genesis_record).unwrap();
+        let (mut a, cert) = fed.lab(10, "org-a");
+        let r1 = a
+            .append(Body::MethodRegister(method("m")), T0 + 2000)
+            .unwrap();
+        let r2 = a
+            .append(Body::MethodRegister(method("n")), T0 + 3000)
+            .unwrap();
+        let report = ledger
+            .ingest(
+                &store,
+                vec![
+                    cert.bytes().to_vec(),
+                    r1.bytes().to_vec(),
+                    r2.bytes().to_vec(),
+                ],
+            )
+            .unwrap();
+        assert_eq!(report.appended.len(), 3);
+        let heads = store.heads().unwrap();
+
+        // Damage: drop an id row, add a bogus one, and point the head at seq 0.
+        let txn = store.db().begin_write().unwrap();
+        {
+            let mut ids = txn.open_table(IDS).unwrap();
+            ids.remove(&r1.id().as_bytes()[..]).unwrap();
+            ids.insert(&[7u8; 32][..], &[0u8; 40][..]).unwrap();
+            let mut h = txn.open_table(HEADS).unwrap();
+            h.insert(&a.lab().as_bytes()[..], &head_value(0, &cert.id())[..])
+                .unwrap();
+        }
+        txn.commit().unwrap();
+        assert_eq!(store.locate(&r1.id()).unwrap(), None);
+
+        let report = check_and_repair(&store).unwrap();
+        assert!(report.invalid.is_empty(), "{:?}", report.invalid);
+        assert_eq!((report.repaired_ids, report.repaired_heads), (2, 1));
+        assert_eq!(store.heads().unwrap(), heads);
+        assert_eq!(store.locate(&r1.id()).unwrap(), Some((a.lab(), 1)));
+        assert_eq!(
+            store.locate(&rb2_protocol::ids::RecordId([7; 32])).unwrap(),
+            None
+        );
+        // A second check finds nothing left to repair.
+        let again = check_and_repair(&store).unwrap();
+        assert_eq!((again.repaired_ids, again.repaired_heads), (0, 0));
+    }
+}

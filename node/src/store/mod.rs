@@ -149,12 +149,17 @@ impl Store {
             let mut records = txn.open_table(RECORDS)?;
             let mut ids = txn.open_table(IDS)?;
             let mut heads = txn.open_table(HEADS)?;
+            // Appends extend their feeds in order, so a lab's last append is its new head.
+            let mut new_heads: BTreeMap<LabId, (u64, RecordId)> = BTreeMap::new();
             for rec in &chunk.appends {
                 let h = rec.header();
                 let slot = slot_key(&h.lab, h.seq);
                 records.insert(&slot[..], rec.bytes())?;
                 ids.insert(&rec.id().as_bytes()[..], &slot[..])?;
-                heads.insert(&h.lab.as_bytes()[..], &head_value(h.seq, &rec.id())[..])?;
+                new_heads.insert(h.lab, (h.seq, rec.id()));
+            }
+            for (lab, (seq, id)) in &new_heads {
+                heads.insert(&lab.as_bytes()[..], &head_value(*seq, id)[..])?;
             }
             let mut conflicts = txn.open_table(CONFLICTS)?;
             let mut proofs = txn.open_table(PROOFS)?;
