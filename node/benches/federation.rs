@@ -65,9 +65,10 @@ fn bench_ingest() {
     store.init_genesis(&fed.genesis_record).unwrap();
     let mut ledger = Ledger::new(&fed.genesis_record).unwrap();
     let bytes: Vec<Vec<u8>> = recs.iter().map(|r| r.bytes().to_vec()).collect();
+    let chunk_size = std::env::var("RB2_BENCH_CHUNK").ok().and_then(|v| v.parse().ok()).unwrap_or(256);
     let t = Instant::now();
     let mut appended = 0;
-    for chunk in bytes.chunks(256) {
+    for chunk in bytes.chunks(chunk_size) {
         appended += ledger
             .ingest(&store, chunk.to_vec())
             .unwrap()
@@ -78,7 +79,7 @@ fn bench_ingest() {
     assert_eq!(appended, n);
     let bare_rate = n as f64 / bare.as_secs_f64();
     let ingest_rate = n as f64 / ingest.as_secs_f64();
-    println!("ingest: {n} records (EvalRun, 136 trials), chunks of 256");
+    println!("ingest: {n} records (EvalRun, 136 trials), chunks of {chunk_size}");
     println!("  bare batch verify   {bare_rate:>10.0} records/s");
     println!(
         "  full ingest to redb {ingest_rate:>10.0} records/s  ({:.0}% of bare)",
@@ -237,6 +238,9 @@ fn main() {
         return;
     }
     bench_ingest();
+    if std::env::var_os("RB2_BENCH_INGEST_ONLY").is_some() {
+        return;
+    }
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
