@@ -65,7 +65,10 @@ fn bench_ingest() {
     store.init_genesis(&fed.genesis_record).unwrap();
     let mut ledger = Ledger::new(&fed.genesis_record).unwrap();
     let bytes: Vec<Vec<u8>> = recs.iter().map(|r| r.bytes().to_vec()).collect();
-    let chunk_size = std::env::var("RB2_BENCH_CHUNK").ok().and_then(|v| v.parse().ok()).unwrap_or(256);
+    let chunk_size = std::env::var("RB2_BENCH_CHUNK")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(256);
     let t = Instant::now();
     let mut appended = 0;
     for chunk in bytes.chunks(chunk_size) {
