@@ -186,19 +186,11 @@ async fn bench_propagation() {
     }
 }
 
-/// The same harness as the integration tests, inlined (benches cannot use that crate).
+/// Local federations on free ports, as the integration tests make them.
 mod rb2_tests_like {
-    use rb2_node::cmd::dev_federation::{DevFederationArgs, create};
+    use rb2_node::cmd::dev_federation::{DevFederationArgs, create, use_free_ports};
     use rb2_node::config::LabDir;
     use rb2_node::daemon::NodeHandle;
-
-    fn free_port() -> u16 {
-        std::net::TcpListener::bind("127.0.0.1:0")
-            .unwrap()
-            .local_addr()
-            .unwrap()
-            .port()
-    }
 
     pub fn federation(dir: &std::path::Path, n: u16) -> Vec<LabDir> {
         let args = DevFederationArgs {
@@ -208,25 +200,7 @@ mod rb2_tests_like {
             sync_interval_ms: 500,
             json: false,
         };
-        let labs = create(&args).unwrap();
-        let ports: Vec<u16> = (0..n).map(|_| free_port()).collect();
-        labs.iter()
-            .enumerate()
-            .map(|(i, l)| {
-                let d = LabDir(l.dir.clone());
-                let mut cfg = d.load_config().unwrap();
-                cfg.zenoh.listen = vec![format!("tcp/127.0.0.1:{}", ports[i])];
-                cfg.zenoh.connect = ports
-                    .iter()
-                    .enumerate()
-                    .filter(|(j, _)| *j != i)
-                    .map(|(_, p)| format!("tcp/127.0.0.1:{p}"))
-                    .collect();
-                cfg.http.listen = None;
-                d.write_config(&cfg).unwrap();
-                d
-            })
-            .collect()
+        use_free_ports(&create(&args).unwrap(), false).unwrap()
     }
 
     pub async fn start(lab: &LabDir) -> NodeHandle {

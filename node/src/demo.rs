@@ -18,8 +18,7 @@ use rb2_protocol::author::BASELINES;
 use rb2_protocol::task::{MetricKind, Split, Task};
 use rb2_robot::results::{EvalResults, MethodInfo, TrialResult};
 
-use crate::cmd::dev_federation::{DevFederationArgs, create};
-use crate::config::LabDir;
+use crate::cmd::dev_federation::{DevFederationArgs, create, use_free_ports};
 use crate::daemon::NodeHandle;
 
 /// Trial results of `method` at one lab: the protocol's full test set, each trial's metric
@@ -103,12 +102,6 @@ pub struct DemoArgs {
     pub serve: bool,
 }
 
-fn free_port() -> anyhow::Result<u16> {
-    Ok(std::net::TcpListener::bind("127.0.0.1:0")?
-        .local_addr()?
-        .port())
-}
-
 pub fn run(args: DemoArgs) -> anyhow::Result<()> {
     crate::logging::init();
     if args.labs < 2 {
@@ -126,22 +119,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
         json: false,
     })?;
     // Free ports, so the demo runs beside anything else on this machine.
-    let ports: Vec<(u16, u16)> = (0..labs.len())
-        .map(|_| Ok((free_port()?, free_port()?)))
-        .collect::<anyhow::Result<_>>()?;
-    let dirs: Vec<LabDir> = labs.iter().map(|l| LabDir(l.dir.clone())).collect();
-    for (i, d) in dirs.iter().enumerate() {
-        let mut cfg = d.load_config()?;
-        cfg.zenoh.listen = vec![format!("tcp/127.0.0.1:{}", ports[i].0)];
-        cfg.zenoh.connect = ports
-            .iter()
-            .enumerate()
-            .filter(|(j, _)| *j != i)
-            .map(|(_, p)| format!("tcp/127.0.0.1:{}", p.0))
-            .collect();
-        cfg.http.listen = Some(format!("127.0.0.1:{}", ports[i].1));
-        d.write_config(&cfg)?;
-    }
+    let dirs = use_free_ports(&labs, true)?;
     println!("rb2 demo: {} labs in {}", labs.len(), dir.display());
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

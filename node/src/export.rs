@@ -105,7 +105,7 @@ pub fn reproduce(export: &Export) -> anyhow::Result<(Ledger, DerivedBoard)> {
         })?;
     }
     for p in &export.proofs {
-        ledger.bind_proof_public(p.clone());
+        ledger.bind_proof(p.clone());
     }
     let board = derive_from(&ledger, export.records.clone());
     Ok((ledger, board))

@@ -398,13 +398,9 @@ impl Ledger {
         }
     }
 
-    /// Applies a stored or exported equivocation proof.
-    pub fn bind_proof_public(&mut self, proof: EquivocationProof) {
-        self.bind_proof(proof);
-    }
-
-    /// Freezes the accused lab if the proof's key is (or was) that lab's key.
-    fn bind_proof(&mut self, proof: EquivocationProof) {
+    /// Freezes the accused lab if the proof's key is (or was) that lab's key; a proof against
+    /// a lab not known yet is kept until its feed appears.
+    pub fn bind_proof(&mut self, proof: EquivocationProof) {
         let Ok(eq) = proof.verify(&self.federation) else {
             return;
         };

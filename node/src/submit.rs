@@ -5,7 +5,6 @@
 //! (the submitting lab becomes its proposer). Metrics become parts per million here, so no
 //! float is ever signed.
 
-use rb2_protocol::author::BASELINES;
 use rb2_protocol::body::{Body, EvalRun, MethodDescriptor, MethodRegister, Param, Trial};
 use rb2_protocol::ids::Digest;
 use rb2_robot::results::EvalResults;
@@ -19,7 +18,7 @@ pub fn descriptor_for(results: &EvalResults, ledger: &Ledger) -> MethodDescripto
         .genesis()
         .baselines
         .iter()
-        .find(|b| b.name == results.method.name && BASELINES.contains(&b.name.as_str()))
+        .find(|b| b.name == results.method.name)
     {
         return b.clone();
     }

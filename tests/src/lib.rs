@@ -4,18 +4,10 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use rb2_node::cmd::dev_federation::{DevFederationArgs, create};
+use rb2_node::cmd::dev_federation::{DevFederationArgs, create, use_free_ports};
 use rb2_node::config::LabDir;
 use rb2_node::daemon::NodeHandle;
 use rb2_robot::results::EvalResults;
-
-/// A free TCP port on 127.0.0.1 (bound and released; collisions are unlikely, not impossible).
-pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
 
 /// Creates a federation of `n` labs under `dir`, each on its own free Zenoh and HTTP port.
 pub fn federation(dir: &Path, n: u16, sync_interval_ms: u64) -> Vec<LabDir> {
@@ -27,26 +19,11 @@ pub fn federation(dir: &Path, n: u16, sync_interval_ms: u64) -> Vec<LabDir> {
         json: false,
     };
     let labs = create(&args).expect("dev federation");
-    let ports: Vec<(u16, u16)> = (0..n).map(|_| (free_port(), free_port())).collect();
-    let endpoint = |p: u16| format!("tcp/127.0.0.1:{p}");
-    labs.iter()
-        .enumerate()
-        .map(|(i, l)| {
-            let dir = LabDir(l.dir.clone());
-            let mut cfg = dir.load_config().unwrap();
-            cfg.zenoh.listen = vec![endpoint(ports[i].0)];
-            cfg.zenoh.connect = ports
-                .iter()
-                .enumerate()
-                .filter(|(j, _)| *j != i)
-                .map(|(_, p)| endpoint(p.0))
-                .collect();
-            cfg.http.listen = Some(format!("127.0.0.1:{}", ports[i].1));
-            assert!(!cfg.zenoh.multicast_scouting);
-            dir.write_config(&cfg).unwrap();
-            dir
-        })
-        .collect()
+    let dirs = use_free_ports(&labs, true).expect("free ports");
+    for d in &dirs {
+        assert!(!d.load_config().unwrap().zenoh.multicast_scouting);
+    }
+    dirs
 }
 
 pub async fn start(lab: &LabDir) -> NodeHandle {

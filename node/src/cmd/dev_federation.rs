@@ -140,3 +140,38 @@ pub fn create(args: &DevFederationArgs) -> anyhow::Result<Vec<DevLab>> {
     }
     Ok(out)
 }
+
+/// A free TCP port on 127.0.0.1 (bound, then released: a collision is unlikely, not impossible).
+pub fn free_port() -> anyhow::Result<u16> {
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port())
+}
+
+/// Moves every lab of a federation made by [`create`] onto free loopback ports (Zenoh, and
+/// HTTP when `http`), each lab connecting to every other, so the federation can run beside
+/// anything else on this machine (the demo, tests, benchmarks).
+pub fn use_free_ports(labs: &[DevLab], http: bool) -> anyhow::Result<Vec<LabDir>> {
+    let ports: Vec<(u16, u16)> = labs
+        .iter()
+        .map(|_| Ok((free_port()?, free_port()?)))
+        .collect::<anyhow::Result<_>>()?;
+    let endpoint = |p: u16| format!("tcp/127.0.0.1:{p}");
+    labs.iter()
+        .enumerate()
+        .map(|(i, l)| {
+            let dir = LabDir(l.dir.clone());
+            let mut cfg = dir.load_config()?;
+            cfg.zenoh.listen = vec![endpoint(ports[i].0)];
+            cfg.zenoh.connect = ports
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != i)
+                .map(|(_, p)| endpoint(p.0))
+                .collect();
+            cfg.http.listen = http.then(|| format!("127.0.0.1:{}", ports[i].1));
+            dir.write_config(&cfg)?;
+            Ok(dir)
+        })
+        .collect()
+}
