@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use rb2_protocol::body::Head;
 use rb2_protocol::ids::{LabId, RecordId};
 use rb2_protocol::record::SignedRecord;
-use rb2_ranker::board::{Board, BoardInput};
+use rb2_ranker::board::{Board, BoardInput, LocalCache};
 use tokio::sync::watch;
 
 use crate::daemon::Shared;
@@ -56,9 +56,15 @@ impl DerivedBoard {
     }
 }
 
-/// Derives the board from `records` (stored feed records) as `ledger` sees them. The cut
-/// is computed from the records themselves, so it always matches what was ranked.
+/// Derives the board from `records` (stored feed records) as `ledger` sees them.
 pub fn derive_from(ledger: &Ledger, records: Vec<SignedRecord>) -> DerivedBoard {
+    let input = board_input(ledger, records);
+    derive_input(&input, &mut LocalCache::default())
+}
+
+/// The ranker's input for `records` as `ledger` sees them. The cut is computed from the
+/// records themselves, so it always matches what is ranked.
+pub fn board_input(ledger: &Ledger, records: Vec<SignedRecord>) -> BoardInput {
     let mut heads: BTreeMap<LabId, (u64, RecordId)> = BTreeMap::new();
     let g = ledger.genesis_record();
     heads.insert(g.header().lab, (0, g.id()));
@@ -69,7 +75,7 @@ pub fn derive_from(ledger: &Ledger, records: Vec<SignedRecord>) -> DerivedBoard 
             *e = (h.seq, r.id());
         }
     }
-    let input = BoardInput {
+    BoardInput {
         federation: ledger.federation(),
         genesis: ledger.genesis().clone(),
         records: ledger.counted(records),
@@ -78,8 +84,12 @@ pub fn derive_from(ledger: &Ledger, records: Vec<SignedRecord>) -> DerivedBoard 
             .into_iter()
             .map(|(lab, (seq, id))| Head { lab, seq, id })
             .collect(),
-    };
-    match rb2_ranker::board::derive(&input) {
+    }
+}
+
+/// Derives the board, reusing the local rankings memoised in `cache` (same bytes either way).
+pub fn derive_input(input: &BoardInput, cache: &mut LocalCache) -> DerivedBoard {
+    match rb2_ranker::board::derive_with_cache(input, cache) {
         Ok(board) => {
             let bytes = board.canonical_bytes();
             let digest = board.digest();
@@ -101,10 +111,12 @@ pub fn derive_from(ledger: &Ledger, records: Vec<SignedRecord>) -> DerivedBoard 
 pub async fn refresh(shared: &Arc<Shared>) {
     let s = shared.clone();
     let derived = tokio::task::spawn_blocking(move || {
-        // Records first, then the lock only to read the ledger's view of them.
+        // Records first, then the lock only to read the ledger's view of them; the
+        // derivation itself runs without blocking ingest.
         let records = s.store.all_records().unwrap_or_default();
-        let st = s.state.lock().ok()?;
-        Some(derive_from(&st.ledger, records))
+        let input = board_input(&s.state.lock().ok()?.ledger, records);
+        let mut cache = s.board_cache.lock().ok()?;
+        Some(derive_input(&input, &mut cache))
     })
     .await;
     if let Ok(Some(d)) = derived

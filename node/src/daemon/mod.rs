@@ -34,6 +34,8 @@ pub struct Shared {
     pub store: Store,
     pub state: Mutex<State>,
     pub board: RwLock<Arc<DerivedBoard>>,
+    /// Local rankings memoised across re-derivations.
+    pub board_cache: Mutex<rb2_ranker::board::LocalCache>,
     pub board_dirty: Notify,
     pub sync_now: Notify,
     pub keys: KeyExprs,
@@ -195,6 +197,7 @@ impl NodeHandle {
             store,
             state: Mutex::new(State::new(ledger, key)),
             board: RwLock::new(Arc::new(first)),
+            board_cache: Mutex::new(rb2_ranker::board::LocalCache::default()),
             board_dirty: Notify::new(),
             sync_now: Notify::new(),
             keys,
