@@ -5,6 +5,7 @@
 //! board derived with `rb2-ranker`, `web`/`http` the leaderboard page and API, `export` the
 //! offline log, `cmd` one module per subcommand.
 
+pub mod admission;
 pub mod boards;
 pub mod clock;
 pub mod cmd;

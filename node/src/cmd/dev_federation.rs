@@ -9,11 +9,11 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 use clap::Args;
-use rb2_protocol::author::{Author, CertRequest, genesis_body};
-use rb2_protocol::body::Body;
+use rb2_protocol::author::{CertRequest, genesis_body};
 use rb2_protocol::keys::{PublicKey, generate_signing_key};
 use rb2_protocol::record::SignedRecord;
 
+use crate::admission::Request;
 use crate::config::{Config, HttpSection, LabDir, SyncSection, ZenohSection};
 use crate::{fsutil, keyfile};
 
@@ -109,8 +109,10 @@ pub fn create(args: &DevFederationArgs) -> anyhow::Result<Vec<DevLab>> {
             valid_from_ms: now.saturating_sub(60_000),
             valid_until_ms: now + 5 * 365 * 24 * 3600 * 1000,
         };
-        let cert = req.admit(&federation, &genesis, &[&roots[0], &roots[1]]);
-        let cert_rec = Author::new(federation, key.clone()).append(Body::LabCert(cert), now)?;
+        // The same steps as `rb2 lab init` → `rb2 federation admit` ×2 → `rb2 lab install-cert`.
+        let mut request = Request::new(federation, &req)?;
+        request.admit(&genesis_rec, &roots[..2])?;
+        let cert_rec = request.install(&genesis_rec, &key, now)?;
         fsutil::write_atomic(&dir.cert(), cert_rec.bytes())?;
         let http = format!("127.0.0.1:{}", args.base_port + 100 + i);
         let cfg = Config {

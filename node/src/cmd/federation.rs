@@ -1,4 +1,6 @@
-//! `rb2 federation new`: root keys, the k-of-n threshold and the signed genesis record.
+//! Root-side commands. `rb2 federation new`: root keys, the k-of-n threshold and the signed
+//! genesis record. `rb2 federation admit`: one root key holder cosigns a lab's certificate
+//! request (offline, with their own key file; see `admission`).
 
 use std::path::PathBuf;
 
@@ -9,12 +11,33 @@ use rb2_protocol::author::genesis_body;
 use rb2_protocol::keys::{PublicKey, generate_signing_key};
 use rb2_protocol::record::SignedRecord;
 
+use crate::admission::Request;
 use crate::keyfile;
 
 #[derive(Debug, Subcommand)]
 pub enum FederationCommand {
     /// Found a federation: root keys, threshold, genesis record.
     New(NewArgs),
+    /// Cosign a lab's certificate request with root key(s); k cosignatures admit the lab.
+    Admit(AdmitArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct AdmitArgs {
+    /// The lab's request (from `rb2 lab init`), possibly already cosigned by other roots.
+    pub request: PathBuf,
+    /// The federation's genesis record.
+    #[arg(long)]
+    pub genesis: PathBuf,
+    /// Root key file(s) to sign with (repeat the flag).
+    #[arg(long = "root-key", required = true)]
+    pub root_keys: Vec<PathBuf>,
+    /// Where to write the cosigned request (default: replace REQUEST).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -45,7 +68,48 @@ pub struct NewArgs {
 pub fn run(cmd: FederationCommand) -> anyhow::Result<()> {
     match cmd {
         FederationCommand::New(args) => new(args),
+        FederationCommand::Admit(args) => admit(args),
     }
+}
+
+fn admit(args: AdmitArgs) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(&args.request)
+        .with_context(|| format!("reading {}", args.request.display()))?;
+    let mut request =
+        Request::from_json(&text).with_context(|| format!("{}", args.request.display()))?;
+    let genesis = crate::daemon::read_record(&args.genesis)?;
+    let keys: Vec<SigningKey> = args
+        .root_keys
+        .iter()
+        .map(|p| keyfile::read(p))
+        .collect::<anyhow::Result<_>>()?;
+    let approval = request
+        .admit(&genesis, &keys)
+        .with_context(|| format!("{}", args.request.display()))?;
+    let out = args.out.as_ref().unwrap_or(&args.request);
+    crate::fsutil::write_atomic(out, request.to_json().as_bytes())?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&approval)?);
+    } else {
+        println!(
+            "lab {} ({}) of org {:?}, robot {:?}",
+            approval.lab_name, approval.lab_id, approval.org, approval.robot
+        );
+        println!(
+            "root signatures {:?}: {} of the {} required (of {} root keys){}",
+            approval.signed_by,
+            approval.signed_by.len(),
+            approval.threshold,
+            approval.root_keys,
+            if approval.complete {
+                "; the lab can install its certificate"
+            } else {
+                "; pass the file to another root key holder"
+            }
+        );
+        println!("wrote {}", out.display());
+    }
+    Ok(())
 }
 
 fn new(args: NewArgs) -> anyhow::Result<()> {

@@ -7,6 +7,7 @@ pub mod dev_federation;
 pub mod export;
 pub mod federation;
 pub mod keygen;
+pub mod lab;
 pub mod leaderboard;
 pub mod node;
 pub mod rank;
@@ -39,6 +40,9 @@ pub enum Command {
     /// Federation root operations.
     #[command(subcommand)]
     Federation(federation::FederationCommand),
+    /// Lab side of admission: create a lab directory, install its certificate.
+    #[command(subcommand)]
+    Lab(lab::LabCommand),
     /// Record files.
     #[command(subcommand)]
     Record(record::RecordCommand),
@@ -78,6 +82,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Keygen(args) => keygen::run(args),
         Command::Federation(cmd) => federation::run(cmd),
+        Command::Lab(cmd) => lab::run(cmd),
         Command::Record(cmd) => record::run(cmd),
         Command::Demo(args) => crate::demo::run(args),
         Command::Node(args) => node::run(args),
