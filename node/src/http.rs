@@ -1,5 +1,5 @@
 //! The node's HTTP server: the leaderboard page and board JSON (`web`), plus the lab's own
-//! API (`POST /api/submit`, `GET /api/heads`).
+//! API (`POST /api/submit`, `POST /api/records`, `GET /api/heads`, `GET /api/export`).
 
 use std::sync::Arc;
 
@@ -31,6 +31,7 @@ pub async fn serve(shared: Arc<Shared>, listener: TcpListener, mut stop: watch::
     let source: Arc<dyn crate::web::BoardSource> = Arc::new(NodeBoards(shared.clone()));
     let api = axum::Router::new()
         .route("/api/submit", post(submit))
+        .route("/api/records", post(records))
         .route("/api/heads", get(heads))
         .route("/api/export", get(export))
         .with_state(shared);
@@ -63,6 +64,14 @@ async fn submit(State(shared): State<Arc<Shared>>, body: axum::body::Bytes) -> A
     Ok(Json(serde_json::json!({
         "records": recs.iter().map(|r| serde_json::json!({"id": r.id(), "seq": r.header().seq, "kind": r.kind()})).collect::<Vec<_>>(),
     })))
+}
+
+/// One signed record (its canonical bytes) for the ingest pipeline, then the live push.
+async fn records(State(shared): State<Arc<Shared>>, body: axum::body::Bytes) -> ApiResult {
+    let report = crate::daemon::ingest_and_publish(&shared, vec![body.to_vec()])
+        .await
+        .map_err(|e| (StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")))?;
+    Ok(Json(crate::cmd::publish::report_json(&report)))
 }
 
 async fn heads(State(shared): State<Arc<Shared>>) -> ApiResult {

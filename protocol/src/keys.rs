@@ -99,6 +99,23 @@ impl Ord for PublicKey {
     }
 }
 
+/// Why a string is not a public key.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ParseKeyError {
+    #[error(transparent)]
+    Hex(#[from] crate::ids::ParseIdError),
+    #[error(transparent)]
+    Key(#[from] KeyError),
+}
+
+/// 64 hex digits, validated like [`PublicKey::from_bytes`].
+impl std::str::FromStr for PublicKey {
+    type Err = ParseKeyError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Ok(PublicKey::from_bytes(&crate::ids::parse_hex32(s)?)?)
+    }
+}
+
 impl Serialize for PublicKey {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         s.serialize_str(&hex::encode(self.as_bytes()))
@@ -107,9 +124,9 @@ impl Serialize for PublicKey {
 
 impl<'de> Deserialize<'de> for PublicKey {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        let s = String::deserialize(d)?;
-        let bytes = crate::ids::parse_hex32(&s).map_err(serde::de::Error::custom)?;
-        PublicKey::from_bytes(&bytes).map_err(serde::de::Error::custom)
+        String::deserialize(d)?
+            .parse()
+            .map_err(serde::de::Error::custom)
     }
 }
 

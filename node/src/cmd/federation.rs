@@ -1,13 +1,17 @@
 //! Root-side commands. `rb2 federation new`: root keys, the k-of-n threshold and the signed
 //! genesis record. `rb2 federation admit`: one root key holder cosigns a lab's certificate
-//! request (offline, with their own key file; see `admission`).
+//! request (offline, with their own key file; see `admission`). `rb2 federation revoke`: k
+//! root keys revoke a lab key from a sequence number on, as the next record of the root feed
+//! (kept in `ROOT/root-feed/`; `rb2 publish` hands it to a node).
 
 use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
 use ed25519_dalek::SigningKey;
-use rb2_protocol::author::genesis_body;
+use rb2_protocol::author::{Author, genesis_body, revoke};
+use rb2_protocol::body::{Body, check_name};
+use rb2_protocol::ids::LabId;
 use rb2_protocol::keys::{PublicKey, generate_signing_key};
 use rb2_protocol::record::SignedRecord;
 
@@ -20,6 +24,33 @@ pub enum FederationCommand {
     New(NewArgs),
     /// Cosign a lab's certificate request with root key(s); k cosignatures admit the lab.
     Admit(AdmitArgs),
+    /// Revoke a lab's key from a sequence number on (k root keys; writes a root-feed record).
+    Revoke(RevokeArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct RevokeArgs {
+    /// The federation directory from `rb2 federation new` (genesis.rec, root-feed/).
+    #[arg(long)]
+    pub root_dir: PathBuf,
+    /// Root key files (k of them; one must be the key that signed the genesis, which signs
+    /// the root feed).
+    #[arg(long = "root-key", required = true)]
+    pub root_keys: Vec<PathBuf>,
+    /// The lab whose key is revoked (lab id, hex).
+    #[arg(long)]
+    pub lab: LabId,
+    /// The revoked public key (hex); records it signs at or after --effective-seq are rejected.
+    #[arg(long)]
+    pub key: PublicKey,
+    /// First sequence number of the lab's feed the revocation applies to.
+    #[arg(long)]
+    pub effective_seq: u64,
+    /// Why (shown on the board).
+    #[arg(long)]
+    pub reason: String,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -69,7 +100,105 @@ pub fn run(cmd: FederationCommand) -> anyhow::Result<()> {
     match cmd {
         FederationCommand::New(args) => new(args),
         FederationCommand::Admit(args) => admit(args),
+        FederationCommand::Revoke(args) => revoke_cmd(args),
     }
+}
+
+fn revoke_cmd(args: RevokeArgs) -> anyhow::Result<()> {
+    let genesis = crate::daemon::read_record(&args.root_dir.join("genesis.rec"))?;
+    let Body::Genesis(g) = genesis.body() else {
+        bail!(
+            "{}/genesis.rec is not a genesis record",
+            args.root_dir.display()
+        );
+    };
+    let key = args.key;
+    check_name(&args.reason).map_err(|e| anyhow::anyhow!("--reason: {e}"))?;
+    let roots: Vec<SigningKey> = args
+        .root_keys
+        .iter()
+        .map(|p| keyfile::read(p))
+        .collect::<anyhow::Result<_>>()?;
+    let root_lab = genesis.header().lab;
+    let Some(signer) = roots
+        .iter()
+        .find(|k| PublicKey::from(*k).lab_id() == root_lab)
+    else {
+        bail!(
+            "none of the --root-key files is the key that signed the genesis (it signs the root feed)"
+        );
+    };
+    let refs: Vec<&SigningKey> = roots.iter().collect();
+    let body = revoke(
+        &genesis.federation(),
+        g,
+        &refs,
+        args.lab,
+        key,
+        args.effective_seq,
+        &args.reason,
+    );
+    body.verify(&genesis.federation(), g)
+        .map_err(|e| anyhow::anyhow!("the revocation would not be accepted: {e}"))?;
+    let feed_dir = args.root_dir.join("root-feed");
+    let (head, last_time) = root_feed_head(&feed_dir, &genesis)?;
+    let mut author = Author::resume(genesis.federation(), root_lab, signer.clone(), Some(head));
+    let rec = author.append(Body::Revoke(body), crate::clock::now_ms().max(last_time))?;
+    std::fs::create_dir_all(&feed_dir)
+        .with_context(|| format!("creating {}", feed_dir.display()))?;
+    let path = feed_dir.join(format!("{:06}.rec", rec.header().seq));
+    crate::fsutil::write_atomic(&path, rec.bytes())?;
+    if args.json {
+        let v = serde_json::json!({"record": path, "id": rec.id(), "seq": rec.header().seq});
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "revoked key {} of lab {} from seq {} (root feed seq {})",
+            hex::encode(args.key.as_bytes()),
+            args.lab,
+            args.effective_seq,
+            rec.header().seq
+        );
+        println!(
+            "wrote {}; hand it to any node: rb2 publish --dir LABDIR {}",
+            path.display(),
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+/// The root feed's head and last time: the genesis, then the records in `dir`, checked to
+/// form a chain.
+fn root_feed_head(
+    dir: &std::path::Path,
+    genesis: &SignedRecord,
+) -> anyhow::Result<((u64, rb2_protocol::ids::RecordId), u64)> {
+    let mut head = (0, genesis.id());
+    let mut time = genesis.header().time_ms;
+    let mut files: Vec<PathBuf> = match std::fs::read_dir(dir) {
+        Ok(rd) => rd
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "rec"))
+            .collect(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+        Err(e) => return Err(e).with_context(|| format!("reading {}", dir.display())),
+    };
+    files.sort();
+    for p in files {
+        let rec = crate::daemon::read_record(&p)?;
+        let h = rec.header();
+        if h.lab != genesis.header().lab || h.seq != head.0 + 1 || h.prev != head.1 {
+            bail!(
+                "{} does not continue the root feed after seq {}",
+                p.display(),
+                head.0
+            );
+        }
+        head = (h.seq, rec.id());
+        time = h.time_ms;
+    }
+    Ok((head, time))
 }
 
 fn admit(args: AdmitArgs) -> anyhow::Result<()> {

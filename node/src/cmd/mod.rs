@@ -10,6 +10,7 @@ pub mod keygen;
 pub mod lab;
 pub mod leaderboard;
 pub mod node;
+pub mod publish;
 pub mod rank;
 pub mod rank_global;
 pub mod rank_local;
@@ -54,6 +55,8 @@ pub enum Command {
     DevFederation(dev_federation::DevFederationArgs),
     /// Sign a results file into the lab's feed.
     Submit(submit::SubmitArgs),
+    /// Hand signed records (e.g. a root's revocation) to the lab's node for checking and gossip.
+    Publish(publish::PublishArgs),
     /// Ask several peers for the leaderboard and check that they agree.
     Leaderboard(leaderboard::LeaderboardArgs),
     /// Export the lab's signed log (for offline reproduction or seeding a node).
@@ -88,6 +91,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Node(args) => node::run(args),
         Command::DevFederation(args) => dev_federation::run(args),
         Command::Submit(args) => submit::run(args),
+        Command::Publish(args) => publish::run(args),
         Command::Leaderboard(args) => leaderboard::run(args),
         Command::Export(args) => export::export(args),
         Command::Import(args) => export::import(args),

@@ -33,12 +33,7 @@ pub fn run(args: SubmitArgs) -> anyhow::Result<()> {
         .with_context(|| format!("{} is not a valid results file", args.results.display()))?;
     let dir = LabDir(args.dir);
     let cfg = dir.load_config()?;
-    let answer = match cfg
-        .http
-        .listen
-        .as_deref()
-        .and_then(|a| post_json(a, "/api/submit", &bytes).ok())
-    {
+    let answer = match post_to_node(&cfg, "/api/submit", &bytes)? {
         Some(resp) => resp,
         None => {
             let (store, ledger, key) =
@@ -70,6 +65,24 @@ pub fn run(args: SubmitArgs) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// POSTs `body` to the lab's running node. `None` when the node is not running (no HTTP
+/// address configured, or nothing listening there); an error when it answered with one.
+pub fn post_to_node(
+    cfg: &crate::config::Config,
+    path: &str,
+    body: &[u8],
+) -> anyhow::Result<Option<serde_json::Value>> {
+    let Some(addr) = cfg.http.listen.as_deref() else {
+        return Ok(None);
+    };
+    if std::net::TcpStream::connect(addr).is_err() {
+        return Ok(None);
+    }
+    post_json(addr, path, body)
+        .map(Some)
+        .with_context(|| format!("the node at {addr} refused it"))
 }
 
 /// A minimal HTTP/1.1 POST to the lab's own node on loopback; returns the JSON answer.

@@ -278,6 +278,20 @@ pub async fn author_and_publish(
     Ok(recs)
 }
 
+/// Ingests records handed to this node by a person (`rb2 publish`: a root's revocation, a
+/// record carried over from an offline machine) and pushes what it accepted live, as if the
+/// node had written it; peers that miss the push pull it in their next round.
+pub async fn ingest_and_publish(
+    shared: &Arc<Shared>,
+    raw: Vec<Vec<u8>>,
+) -> anyhow::Result<IngestReport> {
+    let report = ingest(shared, raw).await?;
+    for r in &report.appended {
+        sync::publish(shared, r).await;
+    }
+    Ok(report)
+}
+
 /// Ingests records from peers; publishes new equivocation proofs in the node's own feed.
 pub async fn ingest(shared: &Arc<Shared>, raw: Vec<Vec<u8>>) -> anyhow::Result<IngestReport> {
     let s = shared.clone();
