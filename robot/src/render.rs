@@ -91,6 +91,11 @@ pub struct Camera {
     pub height: u32,
     eye: Vector,
     dirs: Vec<Vector>,
+    /// The camera's basis and focal length (pixels), for projecting points.
+    forward: Vector,
+    right: Vector,
+    down: Vector,
+    focal: f32,
 }
 
 impl Camera {
@@ -128,7 +133,43 @@ impl Camera {
             height,
             eye,
             dirs,
+            forward,
+            right,
+            down,
+            focal: f,
         })
+    }
+
+    /// The pixel rectangle `[x0, x1) × [y0, y1)` that contains every pixel whose ray can
+    /// meet `aabb` (a conservative bound: the projected corners' bounding box plus one pixel);
+    /// the whole image when part of the box is behind or beside the camera's plane.
+    fn footprint(&self, aabb: &Aabb) -> [u32; 4] {
+        let all = [0, self.width, 0, self.height];
+        let (mut u0, mut u1, mut v0, mut v1) = (f32::MAX, f32::MIN, f32::MAX, f32::MIN);
+        for i in 0..8 {
+            let c = Vector::new(
+                if i & 1 == 0 { aabb.mins.x } else { aabb.maxs.x },
+                if i & 2 == 0 { aabb.mins.y } else { aabb.maxs.y },
+                if i & 4 == 0 { aabb.mins.z } else { aabb.maxs.z },
+            ) - self.eye;
+            let z = c.dot(self.forward);
+            if z.is_nan() || z <= 1e-3 {
+                return all;
+            }
+            let u = self.focal * c.dot(self.right) / z + 0.5 * self.width as f32;
+            let v = self.focal * c.dot(self.down) / z + 0.5 * self.height as f32;
+            (u0, u1, v0, v1) = (u0.min(u), u1.max(u), v0.min(v), v1.max(v));
+        }
+        if !(u0.is_finite() && u1.is_finite() && v0.is_finite() && v1.is_finite()) {
+            return all;
+        }
+        let clamp = |x: f32, hi: u32| x.clamp(0.0, hi as f32) as u32;
+        [
+            clamp(u0.floor() - 1.0, self.width),
+            clamp(u1.ceil() + 1.0, self.width),
+            clamp(v0.floor() - 1.0, self.height),
+            clamp(v1.ceil() + 1.0, self.height),
+        ]
     }
 
     /// The camera centre.
@@ -145,6 +186,14 @@ impl Camera {
             .get(y as usize * self.width as usize + x as usize)
             .copied()
     }
+}
+
+/// What the fixed bodies of one world look like through one renderer's camera: per pixel,
+/// the distance to the nearest fixed surface and its shaded linear colour. Filled by the
+/// first [`Renderer::render_layered`] call.
+#[derive(Debug, Clone, Default)]
+pub struct StaticLayer {
+    pixels: Vec<(f32, [f32; 3])>,
 }
 
 /// Renders a [`World`] as a lab's camera sees it.
@@ -190,33 +239,128 @@ impl Renderer {
     /// Renders without sensor noise. Call [`World::refresh_queries`] first if bodies were
     /// moved since the last physics step.
     pub fn render(&self, world: &World) -> Image {
-        let n = self.camera.dirs.len();
-        let mut rgb = Vec::with_capacity(3 * n);
         let filter = QueryFilter::default().exclude_sensors();
         let qp = world.query_pipeline(filter);
-        let to_light = -self.light_dir;
+        let mut rgb = Vec::with_capacity(3 * self.camera.dirs.len());
         for dir in &self.camera.dirs {
             let ray = Ray::new(self.camera.eye, *dir);
-            let linear = match qp.cast_ray_and_get_normal(&ray, MAX_DISTANCE, true) {
-                Some((handle, hit)) => {
-                    let c = world.colour(handle).0;
-                    // Two-sided Lambert: thin shells (cups, bowls) are lit from inside too.
-                    let n = hit.normal;
-                    let facing = if n.dot(*dir) > 0.0 { -n } else { n };
-                    let shade = self.ambient + self.intensity * facing.dot(to_light).max(0.0);
-                    [c[0] * shade, c[1] * shade, c[2] * shade]
-                }
-                None => self.background,
-            };
-            for (l, t) in linear.iter().zip(self.tint) {
-                rgb.push(encode(l * t));
+            let hit = qp.cast_ray_and_get_normal(&ray, MAX_DISTANCE, true);
+            self.push_pixel(
+                &mut rgb,
+                self.shade(world, dir, hit.map(|(h, i)| (h, i.normal))),
+            );
+        }
+        self.image(rgb)
+    }
+
+    /// The same image as [`Self::render`], faster for a sequence of frames of one episode:
+    /// what the fixed bodies (table, containers) look like is cast once and kept in `layer`,
+    /// and each frame casts rays only through the pixels that a moving collider's bounding
+    /// box can cover, against the moving colliders, keeping the nearer of the two hits.
+    /// `layer` must be fresh ([`StaticLayer::default`]) for every new world; fixed bodies
+    /// must not be added or moved once it is filled.
+    pub fn render_layered(&self, world: &World, layer: &mut StaticLayer) -> Image {
+        let cam = &self.camera;
+        let n = cam.dirs.len();
+        if layer.pixels.len() != n {
+            let filter = QueryFilter::from(
+                QueryFilterFlags::EXCLUDE_SENSORS
+                    | QueryFilterFlags::EXCLUDE_DYNAMIC
+                    | QueryFilterFlags::EXCLUDE_KINEMATIC,
+            );
+            let qp = world.query_pipeline(filter);
+            layer.pixels = cam
+                .dirs
+                .iter()
+                .map(|dir| {
+                    let ray = Ray::new(cam.eye, *dir);
+                    let hit = qp.cast_ray_and_get_normal(&ray, MAX_DISTANCE, true);
+                    let toi = hit.map_or(MAX_DISTANCE, |(_, i)| i.time_of_impact);
+                    (toi, self.shade(world, dir, hit.map(|(h, i)| (h, i.normal))))
+                })
+                .collect();
+        }
+        // Pixels some moving collider may cover.
+        let mut mask = vec![false; n];
+        let w = cam.width as usize;
+        for (_, c) in world.physics.colliders.iter() {
+            if c.is_sensor()
+                || c.parent()
+                    .is_none_or(|b| world.physics.bodies[b].is_fixed())
+            {
+                continue;
+            }
+            let [x0, x1, y0, y1] = cam.footprint(&c.compute_aabb());
+            for y in y0 as usize..y1 as usize {
+                mask[y * w + x0 as usize..y * w + x1 as usize].fill(true);
             }
         }
+        let filter =
+            QueryFilter::from(QueryFilterFlags::EXCLUDE_SENSORS | QueryFilterFlags::EXCLUDE_FIXED);
+        let qp = world.query_pipeline(filter);
+        let mut rgb = Vec::with_capacity(3 * n);
+        for ((dir, &(toi, fixed)), &moving) in cam.dirs.iter().zip(&layer.pixels).zip(&mask) {
+            let hit = if moving {
+                let ray = Ray::new(cam.eye, *dir);
+                qp.cast_ray_and_get_normal(&ray, toi, true)
+                    .filter(|(_, i)| i.time_of_impact < toi)
+            } else {
+                None
+            };
+            let linear = match hit {
+                Some((h, i)) => self.shade(world, dir, Some((h, i.normal))),
+                None => fixed,
+            };
+            self.push_pixel(&mut rgb, linear);
+        }
+        self.image(rgb)
+    }
+
+    /// Linear colour of a ray's hit (collider and surface normal), or the background.
+    fn shade(
+        &self,
+        world: &World,
+        dir: &Vector,
+        hit: Option<(ColliderHandle, Vector)>,
+    ) -> [f32; 3] {
+        match hit {
+            Some((handle, n)) => {
+                let c = world.colour(handle).0;
+                // Two-sided Lambert: thin shells (cups, bowls) are lit from inside too.
+                let facing = if n.dot(*dir) > 0.0 { -n } else { n };
+                let shade = self.ambient + self.intensity * facing.dot(-self.light_dir).max(0.0);
+                [c[0] * shade, c[1] * shade, c[2] * shade]
+            }
+            None => self.background,
+        }
+    }
+
+    fn push_pixel(&self, rgb: &mut Vec<u8>, linear: [f32; 3]) {
+        for (l, t) in linear.iter().zip(self.tint) {
+            rgb.push(encode(l * t));
+        }
+    }
+
+    fn image(&self, rgb: Vec<u8>) -> Image {
         Image {
             width: self.camera.width,
             height: self.camera.height,
             rgb,
         }
+    }
+
+    /// [`Self::render_layered`] plus the profile's sensor noise, drawn from `rng`.
+    pub fn render_layered_noisy(
+        &self,
+        world: &World,
+        layer: &mut StaticLayer,
+        rng: &mut ChaCha8Rng,
+    ) -> Image {
+        let mut img = self.render_layered(world, layer);
+        if self.noise_std > 0.0 {
+            add_noise(&mut img.rgb, self.noise_std, rng);
+        }
+        img
     }
 
     /// Renders and adds the profile's sensor noise, drawn from `rng`.
@@ -307,6 +451,38 @@ mod tests {
         // The table fills the image bottom; the top corner sees it or the background, never red.
         let [r0, g0, _] = img.pixel(0, 0).unwrap().map(u16::from);
         assert!(r0 < 2 * g0.max(1));
+    }
+
+    #[test]
+    fn layered_rendering_equals_full_rendering_while_things_move() {
+        use rb2_protocol::task::{Split, Task};
+        let profile = LabProfile::lab_b();
+        let r = Renderer::new(&profile, 80, 60).unwrap();
+        for task in Task::ALL {
+            let inst = task.protocol().instances(Split::Train, 0)[0].clone();
+            let mut world = World::new();
+            let mut arm = SimArm::build(&mut world, &franka::HOME, &ArmConfig::default()).unwrap();
+            let mut rng = ChaCha8Rng::seed_from_u64(1);
+            let mut scene =
+                crate::tasks::build_scene(&mut world, &arm, &inst, &profile, &mut rng).unwrap();
+            world.refresh_queries();
+            let mut layer = StaticLayer::default();
+            let mut target = franka::HOME;
+            for frame in 0..4 {
+                assert_eq!(
+                    r.render_layered(&world, &mut layer),
+                    r.render(&world),
+                    "{task} frame {frame}"
+                );
+                target[0] += 0.15;
+                target[3] += 0.1;
+                arm.set_joint_targets(target).unwrap();
+                for _ in 0..24 {
+                    scene.pre_step(&mut world, &arm);
+                    arm.step(&mut world).unwrap();
+                }
+            }
+        }
     }
 
     #[test]

@@ -169,12 +169,23 @@ mod debug {
         let png = std::env::var("RB2_PNG").ok();
         let mut cam_profile = profile.clone();
         let (ox, oy, _) = inst.position.metres();
-        cam_profile.camera.eye = [ox + 0.05, oy - 0.4, 0.35];
+        let knob = |n: &str, d: f64| {
+            std::env::var(n)
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(d)
+        };
+        cam_profile.camera.eye = [
+            ox + knob("RB2_EX", 0.05),
+            oy + knob("RB2_EY", -0.4),
+            knob("RB2_EZ", 0.35),
+        ];
         cam_profile.camera.target = [ox, oy, 0.05];
-        let renderer = crate::render::Renderer::new(&cam_profile, 320, 240).unwrap();
+        cam_profile.camera.fov_y_deg = knob("RB2_FOV", 55.0);
+        let renderer = crate::render::Renderer::new(&cam_profile, 480, 360).unwrap();
         for (k, target) in traj.iter().enumerate() {
             if let Some(dir) = &png
-                && k % 30 == 0
+                && k % (knob("RB2_EVERY", 30.0) as usize) == 0
             {
                 world.refresh_queries();
                 let img = renderer.render(&world);
@@ -253,21 +264,6 @@ mod success {
     }
 
     #[test]
-    fn experts_succeed_on_sampled_training_instances() {
-        let profile = LabProfile::lab_a();
-        for (task, n) in [(Task::Pouring, 2), (Task::Zipping, 3), (Task::Insertion, 3)] {
-            for (i, inst) in sample(task, n).iter().enumerate() {
-                let r = run_expert(inst, &profile, i as u64).unwrap();
-                assert!(
-                    r.success,
-                    "{task} {} pos {}: {}",
-                    inst.object.name, inst.position.id, r.metric
-                );
-            }
-        }
-    }
-
-    #[test]
     fn profiles_change_raw_scores_while_staying_solvable() {
         // Insertion: the reference lab solves every sampled instance; lab C (two steps of
         // latency, stiffer gains, lighter and slipperier objects) solves some but not all.
@@ -326,31 +322,74 @@ mod success {
         }
     }
 
-    /// The full training-set success rate of one task's expert (RB2_TASK, RB2_PROFILE);
-    /// run once and record the figure in the module docs / report.
+    /// The success-rate bar of each task's expert on its training instances (issue 6).
+    fn bar(task: Task) -> f64 {
+        match task {
+            Task::Scooping => 0.7,
+            _ => 0.9,
+        }
+    }
+
+    #[test]
+    fn experts_succeed_on_sampled_training_instances() {
+        let profile = LabProfile::lab_a();
+        for (task, n) in [
+            (Task::Pouring, 2),
+            (Task::Scooping, 3),
+            (Task::Zipping, 3),
+            (Task::Insertion, 3),
+        ] {
+            for (i, inst) in sample(task, n).iter().enumerate() {
+                let r = run_expert(inst, &profile, i as u64).unwrap();
+                assert!(
+                    r.success,
+                    "{task} {} pos {}: {}",
+                    inst.object.name, inst.position.id, r.metric
+                );
+            }
+        }
+    }
+
+    /// The full training-grid success rate of each task's expert (RB2_TASK to pick one,
+    /// RB2_PROFILE, default lab-a), failing below the task's bar; prints every failure.
+    /// Slow (minutes per task): run with `--ignored` and record the figures in the module
+    /// docs.
     #[test]
     #[ignore]
     fn full_training_success_rate() {
-        let task: Task = std::env::var("RB2_TASK")
-            .ok()
-            .and_then(|t| t.parse().ok())
-            .unwrap_or(Task::Insertion);
+        let only: Option<Task> = std::env::var("RB2_TASK").ok().and_then(|t| t.parse().ok());
         let profile =
             LabProfile::named(&std::env::var("RB2_PROFILE").unwrap_or_else(|_| "lab-a".into()))
                 .unwrap();
-        let insts = task.protocol().instances(Split::Train, 0);
-        let mut ok = 0;
-        let mut sum = 0.0;
-        for (i, inst) in insts.iter().enumerate() {
-            let r = run_expert(inst, &profile, i as u64).unwrap();
-            ok += usize::from(r.success);
-            sum += r.metric;
+        for task in Task::ALL {
+            if only.is_some_and(|t| t != task) {
+                continue;
+            }
+            let insts = task.protocol().instances(Split::Train, 0);
+            let mut ok = 0;
+            let mut sum = 0.0;
+            for (i, inst) in insts.iter().enumerate() {
+                let r = run_expert(inst, &profile, i as u64).unwrap();
+                ok += usize::from(r.success);
+                sum += r.metric;
+                if !r.success {
+                    println!(
+                        "  {task} #{i} {} pos {}: {:.3}",
+                        inst.object.name, inst.position.id, r.metric
+                    );
+                }
+            }
+            let rate = ok as f64 / insts.len() as f64;
+            println!(
+                "{task} {}: {ok}/{} successes ({:.1} %), mean metric {:.3}",
+                profile.name,
+                insts.len(),
+                100.0 * rate,
+                sum / insts.len() as f64
+            );
+            if profile.name == "lab-a" {
+                assert!(rate >= bar(task), "{task}: {rate} below {}", bar(task));
+            }
         }
-        println!(
-            "{task} {}: {ok}/{} successes, mean metric {:.3}",
-            profile.name,
-            insts.len(),
-            sum / insts.len() as f64
-        );
     }
 }

@@ -1,7 +1,7 @@
-//! Scooping expert: a plough scoop. The pan comes in nose-down over the near half of the
-//! bowl, digs its nose in just above the floor, ploughs forward through the material (which
-//! spills over the low front rim into the pan), rolls back to nose-up against the far side,
-//! and lifts straight out.
+//! Scooping expert: a plough scoop with a lipped pan. The pan comes in nose-down over the
+//! near half of the bowl, pushes its nose down to just above the floor, ploughs forward
+//! through the material (which rides over the low front lip into the pan), tips nose-up so
+//! the load settles against the back wall, and lifts straight out.
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use rb2_protocol::task::{Task, TaskInstance};
@@ -12,8 +12,14 @@ use crate::scene::PrivilegedState;
 use crate::tasks::{families, scooping::spoon_in_tcp};
 
 /// Nose-down pitch while ploughing, and nose-up pitch while lifting (rad).
-pub const DIG_PITCH: f64 = 0.55;
-pub const LIFT_PITCH: f64 = -0.2;
+pub const DIG_PITCH: f64 = 0.4;
+pub const LIFT_PITCH: f64 = -0.35;
+/// Where the nose enters and where the plough stops, as fractions of the floor radius along
+/// the radial from the robot through the bowl's centre (negative: the near side).
+pub const ENTRY: f64 = -0.3;
+pub const STOP: f64 = 0.85;
+/// Height of the nose's underside above the bowl's floor while ploughing (m).
+pub const GAP: f64 = 0.005;
 
 pub fn plan(
     _instance: &TaskInstance,
@@ -28,28 +34,31 @@ pub fn plan(
     let psi = c.y.atan2(c.x);
     let yaw = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), psi);
     let radial = yaw * Vector3::x();
-    let half = spoon.length / 2.0 + spoon.wall;
     let floor = 0.008;
-    // Spoon pose with the pan's centre `r` along the radial from the bowl's centre at height
-    // `z`, pitched nose-down by `pitch`.
+    let (l, t) = (spoon.length, spoon.wall);
+    // Spoon pose with the outer bottom corner of the pan's nose (the lip) at radial offset
+    // `r` from the bowl's centre and height `z` above the floor's top, pitched nose-down by
+    // `pitch`.
     let at = |r: f64, z: f64, pitch: f64| {
         let rot = yaw * UnitQuaternion::from_axis_angle(&Vector3::y_axis(), pitch);
-        let centre = Vector3::new(c.x, c.y, c.z + z) + radial * r;
-        let origin = centre - rot * Vector3::new(spoon.length / 2.0, 0.0, 0.0);
+        let nose = Vector3::new(c.x, c.y, c.z + floor + z) + radial * r;
+        let origin = nose - rot * Vector3::new(l + t, 0.0, -t);
         Isometry3::from_parts(Translation3::from(origin), rot)
     };
-    // Centre height that puts the nose's underside `gap` above the bowl's floor.
-    let dig_z = |gap: f64| floor + gap + half * DIG_PITCH.sin() + spoon.wall;
-    let back = -(floor_r - half * DIG_PITCH.cos()).max(0.0) * 0.6;
-    let front = (floor_r - half).max(0.0) * 0.5;
+    let (r0, r1) = (floor_r * ENTRY, floor_r * STOP);
     let start_spoon = start_tcp * spoon_in_tcp();
     let frames = vec![
         (0.0, start_spoon),
-        (2.5, at(back, rim + 0.05, DIG_PITCH)),
-        (4.0, at(back, dig_z(0.006), DIG_PITCH)),
-        (6.0, at(front, dig_z(0.006), DIG_PITCH)),
-        (7.0, at(front, dig_z(0.02) + 0.01, LIFT_PITCH)),
-        (9.0, at(front, rim + 0.07, LIFT_PITCH)),
+        // Above the near side, already nose-down.
+        (2.5, at(r0, rim + 0.03, DIG_PITCH)),
+        // Nose down through the material to just above the floor.
+        (4.0, at(r0, GAP, DIG_PITCH)),
+        // Plough across the floor: material rides over the lip.
+        (6.5, at(r1, GAP, DIG_PITCH)),
+        // Tip nose-up while rising a little: the load slides against the back wall.
+        (7.5, at(r1 - 0.01, GAP + 0.03, LIFT_PITCH)),
+        // Straight up and out.
+        (9.0, at(r1 - 0.01, rim + 0.08, LIFT_PITCH)),
     ];
     let f = keyframes(frames);
     let tcp_from_spoon = spoon_in_tcp().inverse();

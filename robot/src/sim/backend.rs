@@ -18,7 +18,7 @@ use crate::backend::{JointState, RobotBackend};
 use crate::error::{RobotError, check_finite};
 use crate::franka::DOF;
 use crate::profile::{LabProfile, unit};
-use crate::render::{Image, Renderer};
+use crate::render::{Image, Renderer, StaticLayer};
 use crate::scene::{PrivilegedState, SceneFactory, TaskScene};
 
 /// Where the simulator gets a task's scene and the arm's start pose from.
@@ -34,6 +34,8 @@ pub struct SimEpisode {
     pub arm: SimArm,
     pub scene: Box<dyn TaskScene>,
     noise: ChaCha8Rng,
+    /// The fixed bodies as the camera sees them, cast at the first frame.
+    layer: StaticLayer,
     pending: VecDeque<[f64; DOF]>,
 }
 
@@ -118,6 +120,7 @@ impl RobotBackend for SimBackend {
             arm,
             scene,
             noise,
+            layer: StaticLayer::default(),
             pending: VecDeque::new(),
         });
         Ok(())
@@ -172,7 +175,9 @@ impl RobotBackend for SimBackend {
             .episode
             .as_mut()
             .ok_or(RobotError::EpisodeNotRunning("reset the simulator first"))?;
-        Ok(self.renderer.render_noisy(&ep.world, &mut ep.noise))
+        Ok(self
+            .renderer
+            .render_layered_noisy(&ep.world, &mut ep.layer, &mut ep.noise))
     }
 
     fn metric(&self) -> Result<f64, RobotError> {

@@ -6,8 +6,6 @@
 //! 45× slower here, DESIGN §9). It also keeps the colour of every collider for the renderer in
 //! a side map, so `user_data` stays free for the task scenes.
 
-use std::collections::HashMap;
-
 use rapier3d::prelude::*;
 
 use crate::error::RobotError;
@@ -42,7 +40,8 @@ impl Colour {
 pub struct World {
     /// All of rapier's state; scenes add bodies, colliders and joints here directly.
     pub physics: PhysicsWorld,
-    colours: HashMap<ColliderHandle, Colour>,
+    /// Colour by collider index (with the handle, so a reused index is not mistaken).
+    colours: Vec<Option<(ColliderHandle, Colour)>>,
     steps: u64,
     snapshot: Option<Box<QuerySnapshot>>,
 }
@@ -76,7 +75,7 @@ impl World {
         physics.integration_parameters.length_unit = LENGTH_UNIT;
         World {
             physics,
-            colours: HashMap::new(),
+            colours: Vec::new(),
             steps: 0,
             snapshot: None,
         }
@@ -158,12 +157,19 @@ impl World {
 
     /// Sets the colour the renderer draws `collider` with.
     pub fn paint(&mut self, collider: ColliderHandle, colour: Colour) {
-        self.colours.insert(collider, colour);
+        let i = collider.into_raw_parts().0 as usize;
+        if self.colours.len() <= i {
+            self.colours.resize(i + 1, None);
+        }
+        self.colours[i] = Some((collider, colour));
     }
 
     /// The colour of `collider` ([`Colour::GREY`] if never painted).
     pub fn colour(&self, collider: ColliderHandle) -> Colour {
-        self.colours.get(&collider).copied().unwrap_or(Colour::GREY)
+        match self.colours.get(collider.into_raw_parts().0 as usize) {
+            Some(&Some((h, c))) if h == collider => c,
+            _ => Colour::GREY,
+        }
     }
 
     /// Adds the table: a fixed box whose top face is the plane z = 0 under the robot base,

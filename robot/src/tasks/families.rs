@@ -153,13 +153,18 @@ pub fn bowl(shape: u16) -> Result<Container, UnknownShape> {
     })
 }
 
-/// The scoop held in the gripper in the scooping task: a rectangular pan on a handle.
+/// The scoop held in the gripper in the scooping task: a rectangular pan on a handle, with
+/// a back wall (at the handle) and side walls of the full depth and a low lip at the front,
+/// as on a kitchen scoop: pushed nose-first through a heap, material rides over the lip into
+/// the pan; tipped nose-up, the back wall holds it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Spoon {
     /// Inner length (along the handle), width and depth of the pan.
     pub length: f64,
     pub width: f64,
     pub depth: f64,
+    /// Height of the front lip above the pan's floor (≤ `depth`).
+    pub lip: f64,
     pub wall: f64,
     /// Horizontal distance from the pan's near edge back to the grasp point.
     pub handle: f64,
@@ -169,7 +174,8 @@ pub struct Spoon {
 }
 
 impl Spoon {
-    /// Inner volume of the pan, m³.
+    /// Inner volume of the pan up to the rim of its back and side walls, m³ (more than it
+    /// holds level, when the low lip limits it: capacities measured against this are strict).
     pub fn volume(&self) -> f64 {
         self.length * self.width * self.depth
     }
@@ -177,10 +183,11 @@ impl Spoon {
 
 pub fn spoon() -> Spoon {
     Spoon {
-        length: 0.070,
-        width: 0.055,
-        depth: 0.030,
-        wall: 0.004,
+        length: 0.055,
+        width: 0.048,
+        depth: 0.022,
+        lip: 0.008,
+        wall: 0.003,
         handle: 0.08,
         rise: 0.095,
     }

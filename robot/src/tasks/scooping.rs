@@ -2,10 +2,11 @@
 //!
 //! The bowl (one of twelve parametric bowls) stands at the instance position, filled with
 //! one of the four materials (`granular::SCOOPING`, by `ObjectSpec::material`); the scoop
-//! (a rectangular pan on a handle, `families::spoon`) is gripped by the handle's end with
-//! the hand pointing down, the pan level and in front of the fingers. Metric: mass held in
-//! the pan once it is lifted clear of the bowl / the pan's level capacity of this material
-//! (clamped to 1, so a heaped scoop scores 1).
+//! (a rectangular pan with a back wall, side walls and a low front lip, on a handle,
+//! `families::spoon`) is gripped by the handle's end with the hand pointing down, the pan
+//! level and in front of the fingers. Metric: mass held in the pan once it is lifted clear
+//! of the bowl / the pan's capacity of this material up to the rim of its walls (clamped to
+//! 1, so a heaped scoop scores 1).
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
@@ -71,6 +72,29 @@ impl Scooping {
         )
     }
 
+    /// Grains whose centres are in the pan right now (wherever the pan is).
+    fn grains_in_pan(&self, world: &World) -> usize {
+        let pan = self.spoon_pose(world);
+        let heap = self.material.grain.extent();
+        super::grain_states(world, &self.grains)
+            .iter()
+            .filter(|g| metrics::in_spoon(&pan, &self.spoon, g.position, heap))
+            .count()
+    }
+
+    /// Grains whose centres are inside the bowl.
+    fn grains_in_bowl(&self, world: &World) -> usize {
+        super::grain_states(world, &self.grains)
+            .iter()
+            .filter(|g| {
+                let p = self
+                    .bowl_pose
+                    .inverse_transform_point(&Point3::from(g.position));
+                self.bowl.contains_local([p.x, p.y, p.z], 0.0)
+            })
+            .count()
+    }
+
     pub fn material(&self) -> &Material {
         &self.material
     }
@@ -98,14 +122,16 @@ impl TaskScene for Scooping {
             Colour([0.9, 0.9, 0.85]),
         );
         // Grains are spawned on a loose lattice reaching above the rim and settle into the
-        // bowl during the first second, before the spoon arrives.
+        // bowl during the first second, before the spoon arrives. The lattice's pitch is a
+        // grain's bounding sphere, so long grains (rice) need a column several bowl depths
+        // tall to spawn the full count (with 2.5 depths, rice bowls got 108–148 of 220).
         let count =
             (material.grains_in(FILL_FRACTION * bowl.volume()) as usize).min(MAX_BOWL_GRAINS);
         let local = granular::lattice_fill(
             &material.grain,
             count,
             bowl.floor,
-            bowl.height * 2.5,
+            bowl.height * 6.0,
             &|z| bowl.radius_at(z.min(bowl.height)),
             rng,
         );
@@ -162,6 +188,8 @@ impl TaskScene for Scooping {
                 ("grain_extent".into(), self.material.grain.extent()),
                 ("grains".into(), self.grains.len() as f64),
                 ("capacity_kg".into(), self.capacity),
+                ("grains_in_pan".into(), self.grains_in_pan(world) as f64),
+                ("grains_in_bowl".into(), self.grains_in_bowl(world) as f64),
                 ("scooped_fraction".into(), self.fraction(world)),
             ],
         }

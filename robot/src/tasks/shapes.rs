@@ -73,13 +73,13 @@ pub fn spoon(s: &Spoon) -> Vec<(Pose, SharedShape)> {
                 (t / 2.0) as f32,
             ),
         ),
-        // far wall, near wall
+        // front lip (low), back wall
         (
-            pose(v(l + t / 2.0, 0.0, d / 2.0), id),
+            pose(v(l + t / 2.0, 0.0, s.lip / 2.0), id),
             SharedShape::cuboid(
                 (t / 2.0) as f32,
                 ((w + 2.0 * t) / 2.0) as f32,
-                (d / 2.0) as f32,
+                (s.lip / 2.0) as f32,
             ),
         ),
         (
