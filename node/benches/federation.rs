@@ -95,8 +95,7 @@ async fn bench_catchup(n: u64) {
     let labs = rb2_tests_like::federation(tmp.path(), 2);
     // Lab 1's store gets n records of its own feed, written directly (fast set-up).
     {
-        let (store, ledger, key) = rb2_node::daemon::open_lab(&labs[0]).unwrap();
-        let mut st = rb2_node::daemon::State::new(ledger, key);
+        let (store, mut st) = rb2_node::daemon::open_lab(&labs[0]).unwrap().into_state();
         let m = method("bench").method;
         let mut left = n;
         let mut i = 0;

@@ -2,7 +2,8 @@
 //!
 //! ```text
 //! LABDIR/rb2.toml     node configuration (below)
-//! LABDIR/lab.key      the lab's secret key (rb2 keygen format)
+//! LABDIR/lab.key      the lab's secret key in force (rb2 keygen format)
+//! LABDIR/lab.key.next a rotation's new key until it is installed; lab.key.retired-N after
 //! LABDIR/genesis.rec  the federation's genesis record
 //! LABDIR/cert.rec     the lab's root-approved certificate, as record 0 of its feed
 //! LABDIR/store.redb   the store (created by the node)
@@ -93,6 +94,22 @@ impl LabDir {
     }
     pub fn key(&self) -> PathBuf {
         self.0.join("lab.key")
+    }
+    /// A new key waiting for its rotation to be approved and installed (`rb2 lab rotate-key`).
+    pub fn next_key(&self) -> PathBuf {
+        self.0.join("lab.key.next")
+    }
+    /// Where the key replaced by the rotation at feed position `seq` is kept.
+    pub fn retired_key(&self, seq: u64) -> PathBuf {
+        self.0.join(format!("lab.key.retired-{seq}"))
+    }
+    /// Makes `lab.key.next` the lab key, keeping the old one as `lab.key.retired-<seq>`.
+    pub fn promote_next_key(&self, seq: u64) -> anyhow::Result<()> {
+        std::fs::rename(self.key(), self.retired_key(seq))
+            .with_context(|| format!("retiring {}", self.key().display()))?;
+        std::fs::rename(self.next_key(), self.key())
+            .with_context(|| format!("installing {}", self.next_key().display()))?;
+        crate::fsutil::sync_dir(&self.0)
     }
     pub fn genesis(&self) -> PathBuf {
         self.0.join("genesis.rec")

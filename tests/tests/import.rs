@@ -9,8 +9,7 @@ fn an_imported_log_rebuilds_the_same_board() {
     let tmp = tempfile::tempdir().unwrap();
     let labs = federation(tmp.path(), 3, 1000);
     // Lab 1 signs results offline (no daemon), then exports its store.
-    let (store, ledger, key) = rb2_node::daemon::open_lab(&labs[0]).unwrap();
-    let mut st = rb2_node::daemon::State::new(ledger, key);
+    let (store, mut st) = rb2_node::daemon::open_lab(&labs[0]).unwrap().into_state();
     for (i, m) in ["BC-Open", "NDP", "MOReL"].iter().enumerate() {
         let r = results(Task::Zipping, m, 0.8 - 0.3 * i as f64, i as u64, "c1");
         let bodies = rb2_node::submit::bodies_for(&r, &st.ledger);

@@ -110,9 +110,9 @@ pub fn create(args: &DevFederationArgs) -> anyhow::Result<Vec<DevLab>> {
             valid_until_ms: now + 5 * 365 * 24 * 3600 * 1000,
         };
         // The same steps as `rb2 lab init` → `rb2 federation admit` ×2 → `rb2 lab install-cert`.
-        let mut request = Request::new(federation, &req)?;
+        let mut request = Request::cert(federation, &req)?;
         request.admit(&genesis_rec, &roots[..2])?;
-        let cert_rec = request.install(&genesis_rec, &key, now)?;
+        let cert_rec = request.install_cert(&genesis_rec, &key, now)?;
         fsutil::write_atomic(&dir.cert(), cert_rec.bytes())?;
         let http = format!("127.0.0.1:{}", args.base_port + 100 + i);
         let cfg = Config {

@@ -22,10 +22,11 @@ use crate::keyfile;
 pub enum FederationCommand {
     /// Found a federation: root keys, threshold, genesis record.
     New(NewArgs),
-    /// Cosign a lab's certificate request with root key(s); k cosignatures admit the lab.
+    /// Cosign a lab's certificate or key-rotation request with root key(s); k cosignatures
+    /// approve it.
     Admit(AdmitArgs),
     /// Revoke a lab's key from a sequence number on (k root keys; writes a root-feed record).
-    Revoke(RevokeArgs),
+    Revoke(Box<RevokeArgs>),
 }
 
 #[derive(Debug, Args)]
@@ -100,7 +101,7 @@ pub fn run(cmd: FederationCommand) -> anyhow::Result<()> {
     match cmd {
         FederationCommand::New(args) => new(args),
         FederationCommand::Admit(args) => admit(args),
-        FederationCommand::Revoke(args) => revoke_cmd(args),
+        FederationCommand::Revoke(args) => revoke_cmd(*args),
     }
 }
 
@@ -220,10 +221,7 @@ fn admit(args: AdmitArgs) -> anyhow::Result<()> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&approval)?);
     } else {
-        println!(
-            "lab {} ({}) of org {:?}, robot {:?}",
-            approval.lab_name, approval.lab_id, approval.org, approval.robot
-        );
+        println!("{}", approval.describe());
         println!(
             "root signatures {:?}: {} of the {} required (of {} root keys){}",
             approval.signed_by,
@@ -231,7 +229,7 @@ fn admit(args: AdmitArgs) -> anyhow::Result<()> {
             approval.threshold,
             approval.root_keys,
             if approval.complete {
-                "; the lab can install its certificate"
+                "; the lab can install it"
             } else {
                 "; pass the file to another root key holder"
             }

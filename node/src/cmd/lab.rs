@@ -1,8 +1,11 @@
-//! `rb2 lab init` and `rb2 lab install-cert`: the lab's side of admission (see `admission`).
+//! The lab's side of root approvals (see `admission`): joining, and replacing its key.
 //!
 //! `init` makes a lab directory with a fresh key, the federation's genesis, a node config and
 //! the certificate request to send to the root key holders; `install-cert` takes the request
 //! back once k roots have signed it and writes `cert.rec`, after which `rb2 node` can start.
+//! `rotate-key` makes a new key (`lab.key.next`) and its rotation request; `install-key`, with
+//! the node stopped, appends the approved `KeyRotate` (signed by the old key) and switches
+//! `lab.key` to the new key, keeping the old one as `lab.key.retired-N`.
 
 use std::path::PathBuf;
 
@@ -16,8 +19,10 @@ use crate::config::{Config, HttpSection, LabDir, SyncSection, ZenohSection};
 use crate::daemon::read_record;
 use crate::{fsutil, keyfile};
 
-/// File name of the request inside a lab directory.
+/// File name of the certificate request inside a lab directory.
 pub const REQUEST_FILE: &str = "cert-request.json";
+/// File name of a key rotation request inside a lab directory.
+pub const ROTATE_FILE: &str = "rotate-request.json";
 
 const DAY_MS: u64 = 24 * 3600 * 1000;
 
@@ -27,6 +32,20 @@ pub enum LabCommand {
     Init(InitArgs),
     /// Install the root-approved certificate (the request signed by k roots) as cert.rec.
     InstallCert(InstallArgs),
+    /// Start replacing the lab's key: a new key and a rotation request for the roots.
+    RotateKey(RotateArgs),
+    /// With the node stopped, install the root-approved new key (appends a KeyRotate).
+    InstallKey(InstallArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct RotateArgs {
+    /// Lab directory.
+    #[arg(long)]
+    pub dir: PathBuf,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -74,7 +93,7 @@ pub struct InstallArgs {
     /// Lab directory (from `rb2 lab init`).
     #[arg(long)]
     pub dir: PathBuf,
-    /// The signed request (default: DIR/cert-request.json).
+    /// The signed request (default: DIR/cert-request.json, or DIR/rotate-request.json).
     pub request: Option<PathBuf>,
     /// Print the result as JSON.
     #[arg(long)]
@@ -85,6 +104,8 @@ pub fn run(cmd: LabCommand) -> anyhow::Result<()> {
     match cmd {
         LabCommand::Init(args) => init(args),
         LabCommand::InstallCert(args) => install(args),
+        LabCommand::RotateKey(args) => rotate(args),
+        LabCommand::InstallKey(args) => install_key(args),
     }
 }
 
@@ -108,7 +129,7 @@ fn init(args: InitArgs) -> anyhow::Result<()> {
     }
     let key = generate_signing_key();
     let now = crate::clock::now_ms();
-    let request = Request::new(
+    let request = Request::cert(
         genesis.federation(),
         &CertRequest {
             lab_key: PublicKey::from(&key),
@@ -157,22 +178,27 @@ fn init(args: InitArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn install(args: InstallArgs) -> anyhow::Result<()> {
-    let dir = LabDir(args.dir.clone());
+fn read_request(args: &InstallArgs, default: &str) -> anyhow::Result<(PathBuf, Request)> {
     let path = args
         .request
         .clone()
-        .unwrap_or_else(|| args.dir.join(REQUEST_FILE));
+        .unwrap_or_else(|| args.dir.join(default));
     let text =
         std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
     let request = Request::from_json(&text).with_context(|| format!("{}", path.display()))?;
+    Ok((path, request))
+}
+
+fn install(args: InstallArgs) -> anyhow::Result<()> {
+    let dir = LabDir(args.dir.clone());
+    let (path, request) = read_request(&args, REQUEST_FILE)?;
     let key = keyfile::read(&dir.key())?;
     let genesis = read_record(&dir.genesis())?;
     if dir.cert().exists() {
         bail!("{} already exists", dir.cert().display());
     }
     let rec = request
-        .install(&genesis, &key, crate::clock::now_ms())
+        .install_cert(&genesis, &key, crate::clock::now_ms())
         .with_context(|| format!("{}", path.display()))?;
     fsutil::write_atomic(&dir.cert(), rec.bytes())?;
     if args.json {
@@ -184,12 +210,98 @@ fn install(args: InstallArgs) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!(
-            "installed the certificate of {} ({}) as {}",
-            request.cert.lab_name,
+            "installed the certificate of lab {} as {}",
             request.lab_id(),
             dir.cert().display()
         );
         println!("next: rb2 node --dir {}", args.dir.display());
+    }
+    Ok(())
+}
+
+fn rotate(args: RotateArgs) -> anyhow::Result<()> {
+    let dir = LabDir(args.dir.clone());
+    if dir.next_key().exists() {
+        bail!(
+            "a rotation is under way: install it (rb2 lab install-key) or remove {}",
+            dir.next_key().display()
+        );
+    }
+    let genesis = read_record(&dir.genesis())?;
+    let lab = read_record(&dir.cert())?.header().lab;
+    let key = generate_signing_key();
+    let request = Request::rotation(genesis.federation(), lab, &key);
+    keyfile::write_new(&dir.next_key(), &key)?;
+    let path = args.dir.join(ROTATE_FILE);
+    fsutil::write_atomic(&path, request.to_json().as_bytes())?;
+    if args.json {
+        let v = serde_json::json!({
+            "lab_id": lab,
+            "new_key": PublicKey::from(&key),
+            "request": path,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "new key {} for lab {lab} in {}",
+            hex::encode(PublicKey::from(&key).as_bytes()),
+            dir.next_key().display()
+        );
+        println!(
+            "next: send {} to the root key holders (rb2 federation admit), then stop the node \
+             and run rb2 lab install-key --dir {}",
+            path.display(),
+            args.dir.display()
+        );
+    }
+    Ok(())
+}
+
+fn install_key(args: InstallArgs) -> anyhow::Result<()> {
+    let dir = LabDir(args.dir.clone());
+    let (path, request) = read_request(&args, ROTATE_FILE)?;
+    let opened = crate::daemon::open_lab(&dir)
+        .context("opening the lab (stop its node first: the key changes under it)")?;
+    let lab = opened.lab;
+    let genesis = opened.ledger.genesis_record().clone();
+    let (body, new_key) = request
+        .key_rotate(&genesis, &lab)
+        .with_context(|| format!("{}", path.display()))?;
+    let next = keyfile::read(&dir.next_key()).context("the new key of this rotation")?;
+    if PublicKey::from(&next) != new_key {
+        bail!(
+            "{} does not hold the key {} that the request rotates to",
+            dir.next_key().display(),
+            hex::encode(new_key.as_bytes())
+        );
+    }
+    let (store, mut state) = opened.into_state();
+    let rec = state
+        .author(&store, vec![rb2_protocol::body::Body::KeyRotate(body)])?
+        .pop()
+        .context("the rotation was not recorded")?;
+    drop(state);
+    drop(store);
+    dir.promote_next_key(rec.header().seq)?;
+    if args.json {
+        let v = serde_json::json!({
+            "lab_id": lab,
+            "seq": rec.header().seq,
+            "record_id": rec.id(),
+            "new_key": new_key,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "lab {lab}: key rotated at seq {}; records from seq {} on are signed with {}",
+            rec.header().seq,
+            rec.header().seq + 1,
+            hex::encode(new_key.as_bytes())
+        );
+        println!(
+            "the old key is kept as {}",
+            dir.retired_key(rec.header().seq).display()
+        );
     }
     Ok(())
 }

@@ -60,8 +60,8 @@ pub fn run(args: PublishArgs) -> anyhow::Result<()> {
                             .context("the node is not running and its store cannot be opened")?,
                     );
                 }
-                let (store, ledger, _) = offline.as_mut().expect("opened above");
-                report_json(&ledger.ingest(store, vec![raw.clone()])?)
+                let lab = offline.as_mut().expect("opened above");
+                report_json(&lab.ledger.ingest(&lab.store, vec![raw.clone()])?)
             }
         };
         answers.push((path, answer));

@@ -12,7 +12,7 @@ use anyhow::{Context, bail};
 use clap::Args;
 
 use crate::config::LabDir;
-use crate::daemon::{State, open_lab};
+use crate::daemon::open_lab;
 
 #[derive(Debug, Args)]
 pub struct SubmitArgs {
@@ -36,9 +36,9 @@ pub fn run(args: SubmitArgs) -> anyhow::Result<()> {
     let answer = match post_to_node(&cfg, "/api/submit", &bytes)? {
         Some(resp) => resp,
         None => {
-            let (store, ledger, key) =
-                open_lab(&dir).context("the node is not running and its store cannot be opened")?;
-            let mut state = State::new(ledger, key);
+            let (store, mut state) = open_lab(&dir)
+                .context("the node is not running and its store cannot be opened")?
+                .into_state();
             let bodies = crate::submit::bodies_for(&results, &state.ledger);
             let recs = state.author(&store, bodies)?;
             serde_json::json!({

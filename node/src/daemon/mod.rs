@@ -63,16 +63,31 @@ pub struct NodeHandle {
 
 /// Opens the lab's store, seeds it from the lab directory on first start, and rebuilds
 /// the ledger. Used by the daemon and by offline commands (submit without a daemon).
-pub fn open_lab(dir: &LabDir) -> anyhow::Result<(Store, Ledger, SigningKey)> {
-    let key = crate::keyfile::read(&dir.key())?;
+/// A lab directory opened for signing: its store and ledger, the key in force, its lab id.
+pub struct OpenedLab {
+    pub store: Store,
+    pub ledger: Ledger,
+    pub key: SigningKey,
+    /// From the certificate (record 0): a lab keeps its id across key rotations.
+    pub lab: LabId,
+}
+
+impl OpenedLab {
+    /// The store and a signing state for the lab's own feed (for work without the daemon).
+    pub fn into_state(self) -> (Store, State) {
+        (self.store, State::new(self.ledger, self.key, self.lab))
+    }
+}
+
+pub fn open_lab(dir: &LabDir) -> anyhow::Result<OpenedLab> {
     let genesis = read_record(&dir.genesis())?;
+    let cert = read_record(&dir.cert())?;
+    let lab = cert.header().lab;
     let store =
         Store::open(&dir.store()).with_context(|| format!("opening {}", dir.store().display()))?;
     store.init_genesis(&genesis)?;
     let mut ledger = Ledger::load(&store, &genesis)?;
-    let me = PublicKey::from(&key).lab_id();
-    if ledger.feed(&me).and_then(|f| f.head()).is_none() {
-        let cert = read_record(&dir.cert())?;
+    if ledger.feed(&lab).and_then(|f| f.head()).is_none() {
         let report = ledger.ingest(&store, vec![cert.bytes().to_vec()])?;
         if report.appended.is_empty() {
             bail!(
@@ -82,7 +97,40 @@ pub fn open_lab(dir: &LabDir) -> anyhow::Result<(Store, Ledger, SigningKey)> {
             );
         }
     }
-    Ok((store, ledger, key))
+    let key = key_in_force(dir, &ledger, &lab)?;
+    Ok(OpenedLab {
+        store,
+        ledger,
+        key,
+        lab,
+    })
+}
+
+/// `lab.key`, once it is the key the feed expects next. A rotation commits its `KeyRotate`
+/// before it switches the key files; if it stopped in between, the switch is finished here.
+fn key_in_force(dir: &LabDir, ledger: &Ledger, lab: &LabId) -> anyhow::Result<SigningKey> {
+    let key = crate::keyfile::read(&dir.key())?;
+    let Some(feed) = ledger.feed(lab) else {
+        return Ok(key);
+    };
+    let want = feed.key_for(feed.next_seq());
+    if want.is_none_or(|w| w == PublicKey::from(&key)) {
+        return Ok(key);
+    }
+    if dir.next_key().exists() {
+        let next = crate::keyfile::read(&dir.next_key())?;
+        if want == Some(PublicKey::from(&next)) {
+            dir.promote_next_key(feed.next_seq().saturating_sub(1))?;
+            tracing::info!(lab = %lab.short(), "finished a key rotation: lab.key is the new key");
+            return Ok(next);
+        }
+    }
+    bail!(
+        "{} is not the key in force for lab {} (expected public key {})",
+        dir.key().display(),
+        lab,
+        want.map(|k| hex::encode(k.as_bytes())).unwrap_or_default()
+    )
 }
 
 pub fn read_record(path: &std::path::Path) -> anyhow::Result<SignedRecord> {
@@ -91,10 +139,9 @@ pub fn read_record(path: &std::path::Path) -> anyhow::Result<SignedRecord> {
 }
 
 impl State {
-    pub fn new(ledger: Ledger, key: SigningKey) -> State {
-        let me = PublicKey::from(&key).lab_id();
-        let head = ledger.feed(&me).and_then(|f| f.head());
-        let author = Author::resume(ledger.federation(), me, key.clone(), head);
+    pub fn new(ledger: Ledger, key: SigningKey, lab: LabId) -> State {
+        let head = ledger.feed(&lab).and_then(|f| f.head());
+        let author = Author::resume(ledger.federation(), lab, key.clone(), head);
         State {
             ledger,
             author,
@@ -178,8 +225,12 @@ pub fn zenoh_config(cfg: &Config) -> anyhow::Result<zenoh::Config> {
 impl NodeHandle {
     /// Starts the node: store and ledger, Zenoh session, queryables, sync, board, HTTP.
     pub async fn start(dir: &LabDir, cfg: &Config) -> anyhow::Result<NodeHandle> {
-        let (store, ledger, key) = tokio::task::block_in_place(|| open_lab(dir))?;
-        let me = PublicKey::from(&key).lab_id();
+        let OpenedLab {
+            store,
+            ledger,
+            key,
+            lab: me,
+        } = tokio::task::block_in_place(|| open_lab(dir))?;
         let keys = KeyExprs::new(&ledger.federation());
         let first = tokio::task::block_in_place(|| {
             crate::boards::derive_from(&ledger, store.all_records().unwrap_or_default())
@@ -195,7 +246,7 @@ impl NodeHandle {
             .map_err(|e| anyhow::anyhow!("opening zenoh session: {e}"))?;
         let shared = Arc::new(Shared {
             store,
-            state: Mutex::new(State::new(ledger, key)),
+            state: Mutex::new(State::new(ledger, key, me)),
             board: RwLock::new(Arc::new(first)),
             board_cache: Mutex::new(rb2_ranker::board::LocalCache::default()),
             board_dirty: Notify::new(),
