@@ -38,6 +38,8 @@ pub const ROTATE_KIND: &str = "rb2-rotate-request";
 pub enum AdmissionError {
     #[error("not an approval request: {0}")]
     Format(String),
+    #[error("the genesis file holds a {0} record, not a genesis")]
+    NotGenesis(String),
     #[error("the request is for federation {request}, the genesis is of {genesis}")]
     OtherFederation { request: String, genesis: String },
     #[error("lab_id {claimed} is not derived from lab_key (that would be {derived})")]
@@ -543,10 +545,7 @@ impl Request {
 fn genesis_of(rec: &SignedRecord) -> Result<&Genesis, AdmissionError> {
     match rec.body() {
         Body::Genesis(g) => Ok(g),
-        other => Err(AdmissionError::Format(format!(
-            "the genesis file holds a {:?} record, not a genesis",
-            other.kind()
-        ))),
+        other => Err(AdmissionError::NotGenesis(format!("{:?}", other.kind()))),
     }
 }
 
