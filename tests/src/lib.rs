@@ -60,3 +60,19 @@ pub fn digest(node: &NodeHandle) -> String {
 pub fn record_count(node: &NodeHandle) -> u64 {
     node.shared.store.len().unwrap()
 }
+
+/// Runs the `rb2` binary under test (`bin` = `env!("CARGO_BIN_EXE_rb2-under-test")` at the
+/// call site); returns (exit status success, stdout, stderr).
+pub async fn cli<S: AsRef<std::ffi::OsStr>>(bin: &str, args: &[S]) -> (bool, String, String) {
+    let out = tokio::process::Command::new(bin)
+        .args(args)
+        .env("RUST_LOG", "warn")
+        .output()
+        .await
+        .expect("the rb2 binary runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}

@@ -23,18 +23,8 @@ use serde_json::Value;
 const BIN: &str = env!("CARGO_BIN_EXE_rb2-under-test");
 
 /// Runs the CLI; returns (success, stdout, stderr).
-async fn rb2(args: &[&str]) -> (bool, String, String) {
-    let out = tokio::process::Command::new(BIN)
-        .args(args)
-        .env("RUST_LOG", "warn")
-        .output()
-        .await
-        .expect("the rb2 binary runs");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+async fn rb2<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> (bool, String, String) {
+    rb2_tests::cli(BIN, args).await
 }
 
 async fn rb2_ok(args: &[&str]) -> String {

@@ -14,18 +14,8 @@ use rb2_tests::{eventually, federation, record_count, results, start, submission
 
 const BIN: &str = env!("CARGO_BIN_EXE_rb2-under-test");
 
-async fn rb2(args: &[&str]) -> (bool, String, String) {
-    let out = tokio::process::Command::new(BIN)
-        .args(args)
-        .env("RUST_LOG", "warn")
-        .output()
-        .await
-        .expect("the rb2 binary runs");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+async fn rb2<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> (bool, String, String) {
+    rb2_tests::cli(BIN, args).await
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]

@@ -20,20 +20,17 @@ async fn publish(
 ) -> (bool, String) {
     let path = dir.join(format!("{}.rec", rec.id().short()));
     std::fs::write(&path, rec.bytes()).unwrap();
-    let out = tokio::process::Command::new(BIN)
-        .args([
+    let (ok, _, err) = rb2_tests::cli(
+        BIN,
+        &[
             "publish",
             "--dir",
             lab.0.to_str().unwrap(),
             path.to_str().unwrap(),
-        ])
-        .output()
-        .await
-        .unwrap();
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
+        ],
     )
+    .await;
+    (ok, err)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
