@@ -8,11 +8,12 @@
 //! whole output: it is deterministic in (instance, profile, start configuration), which is
 //! what makes recorded demonstrations bit-reproducible and replayable.
 //!
-//! Measured success on the full training grids under lab-a (`rollout::success::
-//! full_training_success_rate`, 2026-12-13): pouring 135/135, zipping 60/60, insertion 63/63
-//! (mean metric 1.000 each). Scooping is not solved yet: the plough scoop leaves the pan
-//! nearly empty (one partial scoop, 0.21, in a sample of six) — the bar of 70 % is open work.
-//! Under lab-c insertion drops (latency and stiffer gains jam some blocks on the lid's edge).
+//! Measured success on the full training grids (`rollout::success::
+//! full_training_success_rate`, 2026-12-13, with the world's 2 solver iterations): under
+//! lab-a pouring 135/135, scooping 125/126 (99.2 %, mean metric 0.875; the one miss is a
+//! rice scoop of 0.48), zipping 60/60, insertion 63/63. Under lab-c insertion drops to 25/63
+//! (latency and stiffer gains jam many blocks on the lid's edge) — solvable, but the expert
+//! does not compensate for latency; scooping under lab-c: see BENCHMARKS.md / the issue log.
 
 pub mod insertion;
 pub mod pouring;

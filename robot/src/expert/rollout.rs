@@ -256,10 +256,13 @@ mod success {
     use super::*;
     use rb2_protocol::task::{Split, Task};
 
-    /// Every `stride`-th training instance of `task`, at most `n` of them.
+    /// Every `stride`-th training instance of `task`, at most `n` of them. The stride is
+    /// one more than an even split so that consecutive picks differ in position as well as
+    /// object (the grid is object-major: a stride that is a multiple of the positions per
+    /// object samples one position only, which hid a reach failure at scooping's position 2).
     fn sample(task: Task, n: usize) -> Vec<TaskInstance> {
         let all = task.protocol().instances(Split::Train, 0);
-        let stride = (all.len() / n).max(1);
+        let stride = (all.len() / n).max(1) + 1;
         all.into_iter().step_by(stride).take(n).collect()
     }
 

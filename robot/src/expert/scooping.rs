@@ -13,7 +13,9 @@ use crate::tasks::{families, scooping::spoon_in_tcp};
 
 /// Nose-down pitch while ploughing, and nose-up pitch while lifting (rad).
 pub const DIG_PITCH: f64 = 0.4;
-pub const LIFT_PITCH: f64 = -0.35;
+/// (Steeper nose-up tips put the TCP too close to the base at the nearest bowl positions:
+/// at −0.35 the IK could not lift the pan out from position 2 of every bowl.)
+pub const LIFT_PITCH: f64 = -0.2;
 /// Where the nose enters and where the plough stops, as fractions of the floor radius along
 /// the radial from the robot through the bowl's centre (negative: the near side).
 pub const ENTRY: f64 = -0.3;

@@ -16,6 +16,11 @@ pub const PHYSICS_HZ: u32 = 240;
 /// Typical object size, rapier's `length_unit` (m).
 pub const LENGTH_UNIT: f32 = 0.02;
 
+/// Velocity-solver iterations per step (rapier's default is 4). Two keep the arm's PD
+/// tracking within its test bounds and every expert's success rate (measured on the full
+/// training grids) while making grain-heavy scenes about a fifth faster.
+pub const SOLVER_ITERATIONS: usize = 2;
+
 /// Collision group of the arm's links and hand: they never collide with each other.
 pub const ARM_GROUP: Group = Group::GROUP_1;
 /// Collision group of the table.
@@ -73,6 +78,7 @@ impl World {
         physics.gravity = Vector::new(0.0, 0.0, -9.81);
         physics.integration_parameters.dt = 1.0 / hz.max(PHYSICS_HZ) as f32;
         physics.integration_parameters.length_unit = LENGTH_UNIT;
+        physics.integration_parameters.num_solver_iterations = SOLVER_ITERATIONS;
         World {
             physics,
             colours: Vec::new(),
