@@ -83,11 +83,9 @@ fn kill_nine_during_ingest_loses_no_acknowledged_record() {
         acked.extend(ok);
 
         let store = Store::open(&lab.store()).unwrap();
+        let stored = store.id_index().unwrap();
         for id in &acked {
-            assert!(
-                store.locate(id).unwrap().is_some(),
-                "acknowledged record {id:?} lost"
-            );
+            assert!(stored.contains_key(id), "acknowledged record {id:?} lost");
         }
         let report = check_and_repair(&store).unwrap();
         assert!(report.invalid.is_empty(), "{:?}", report.invalid);

@@ -1,4 +1,4 @@
-//! `rb2 store check`: verify every stored record strictly and repair the derived indexes.
+//! `rb2 store check`: verify every stored record strictly and repair the derived heads index.
 
 use std::path::PathBuf;
 
@@ -30,10 +30,10 @@ pub fn run(cmd: StoreCommand) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         println!("{} records in {} feeds", report.records, report.labs);
-        println!(
-            "repaired {} id index rows, {} heads",
-            report.repaired_ids, report.repaired_heads
-        );
+        println!("repaired {} heads", report.repaired_heads);
+        if report.dropped_legacy_ids {
+            println!("dropped the legacy ids table (no longer kept)");
+        }
         for i in &report.invalid {
             println!("INVALID {i}");
         }

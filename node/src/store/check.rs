@@ -1,7 +1,7 @@
 //! `rb2 store check`: verify every stored record and rebuild the derived indexes.
 //!
-//! The records table is the truth; `ids` and `heads` are recomputed from it and compared
-//! with what is stored. Signatures are checked strictly (never batched) by replaying every
+//! The records table is the truth; `heads` is recomputed from it and compared with what is
+//! stored, and the retired `ids` table of older stores is dropped. Signatures are checked strictly (never batched) by replaying every
 //! feed through the validator, so a record that only a batch check would accept is found.
 
 use std::collections::BTreeMap;
@@ -10,7 +10,7 @@ use rb2_protocol::ids::{LabId, RecordId};
 use redb::{ReadableDatabase, ReadableTable, ReadableTableMetadata};
 use serde::Serialize;
 
-use super::{HEADS, IDS, RECORDS, Store, StoreError, head_value, split_slot};
+use super::{HEADS, LEGACY_IDS, RECORDS, Store, StoreError, head_value, split_slot};
 use crate::ledger::Ledger;
 
 /// What `check_and_repair` found and did.
@@ -20,12 +20,13 @@ pub struct CheckReport {
     pub labs: usize,
     /// Records that fail strict decoding or validation, with the reason.
     pub invalid: Vec<String>,
-    /// Index rows that were missing, stale or wrong and have been rewritten.
-    pub repaired_ids: u64,
+    /// Head rows that were missing, stale or wrong and have been rewritten.
     pub repaired_heads: u64,
+    /// Whether a legacy `ids` table (no longer kept, see `store`) was found and dropped.
+    pub dropped_legacy_ids: bool,
 }
 
-/// Verifies every record and rewrites `ids` and `heads` where they differ from the records.
+/// Verifies every record and rewrites `heads` where it differs from the records.
 pub fn check_and_repair(store: &Store) -> Result<CheckReport, StoreError> {
     let mut report = CheckReport::default();
     let genesis = store.genesis()?.ok_or_else(|| StoreError::Corrupt {
@@ -37,8 +38,7 @@ pub fn check_and_repair(store: &Store) -> Result<CheckReport, StoreError> {
         why: e.to_string(),
     })?;
 
-    // Recompute the indexes from the records, verifying each feed in order.
-    let mut want_ids: BTreeMap<[u8; 32], [u8; 40]> = BTreeMap::new();
+    // Recompute the heads from the records, verifying each feed in order.
     let mut want_heads: BTreeMap<LabId, (u64, RecordId)> = BTreeMap::new();
     {
         let txn = store.db().begin_read()?;
@@ -54,9 +54,6 @@ pub fn check_and_repair(store: &Store) -> Result<CheckReport, StoreError> {
             };
             match ledger.replay_strict(v.value()) {
                 Ok(rec) if rec.header().lab == lab && rec.header().seq == seq => {
-                    let mut slot = [0u8; 40];
-                    slot.copy_from_slice(k.value());
-                    want_ids.insert(*rec.id().as_bytes(), slot);
                     want_heads.insert(lab, (seq, rec.id()));
                 }
                 Ok(_) => report.invalid.push(format!(
@@ -71,25 +68,6 @@ pub fn check_and_repair(store: &Store) -> Result<CheckReport, StoreError> {
 
     let txn = store.db().begin_write()?;
     {
-        let mut ids = txn.open_table(IDS)?;
-        let mut stale = Vec::new();
-        for row in ids.iter()? {
-            let (k, v) = row?;
-            let key: [u8; 32] = k.value().try_into().unwrap_or([0; 32]);
-            if want_ids.get(&key).map(|s| &s[..]) != Some(v.value()) {
-                stale.push(k.value().to_vec());
-            }
-        }
-        for k in &stale {
-            ids.remove(&k[..])?;
-        }
-        report.repaired_ids += stale.len() as u64;
-        for (id, slot) in &want_ids {
-            if ids.get(&id[..])?.map(|v| v.value().to_vec()) != Some(slot.to_vec()) {
-                ids.insert(&id[..], &slot[..])?;
-                report.repaired_ids += 1;
-            }
-        }
         let mut heads = txn.open_table(HEADS)?;
         let mut stale = Vec::new();
         for row in heads.iter()? {
@@ -111,6 +89,7 @@ pub fn check_and_repair(store: &Store) -> Result<CheckReport, StoreError> {
             }
         }
     }
+    report.dropped_legacy_ids = txn.delete_table(LEGACY_IDS)?;
     txn.commit()?;
     Ok(report)
 }
@@ -121,10 +100,9 @@ mod tests {
     use rb2_protocol::sample::{SampleFederation, T0, method};
 
     use super::*;
-    use crate::store::IDS;
 
     #[test]
-    fn damaged_indexes_are_rebuilt_from_the_records() {
+    fn damaged_heads_are_rebuilt_from_the_records() {
         let dir = tempfile::tempdir().unwrap();
         let store = Store::open(&dir.path().join("s.redb")).unwrap();
         let fed = SampleFederation::new();
@@ -150,30 +128,50 @@ mod tests {
         assert_eq!(report.appended.len(), 3);
         let heads = store.heads().unwrap();
 
-        // Damage: drop an id row, add a bogus one, and point the head at seq 0.
+        // Damage: point the head at seq 0, add a bogus head, and leave a legacy ids table.
         let txn = store.db().begin_write().unwrap();
         {
-            let mut ids = txn.open_table(IDS).unwrap();
-            ids.remove(&r1.id().as_bytes()[..]).unwrap();
-            ids.insert(&[7u8; 32][..], &[0u8; 40][..]).unwrap();
             let mut h = txn.open_table(HEADS).unwrap();
             h.insert(&a.lab().as_bytes()[..], &head_value(0, &cert.id())[..])
                 .unwrap();
+            h.insert(&[7u8; 32][..], &head_value(3, &cert.id())[..])
+                .unwrap();
+            let mut ids = txn.open_table(LEGACY_IDS).unwrap();
+            ids.insert(&[7u8; 32][..], &[0u8; 40][..]).unwrap();
         }
         txn.commit().unwrap();
-        assert_eq!(store.locate(&r1.id()).unwrap(), None);
 
         let report = check_and_repair(&store).unwrap();
         assert!(report.invalid.is_empty(), "{:?}", report.invalid);
-        assert_eq!((report.repaired_ids, report.repaired_heads), (2, 1));
+        assert_eq!(report.repaired_heads, 2);
+        assert!(report.dropped_legacy_ids);
         assert_eq!(store.heads().unwrap(), heads);
+        // A second check finds nothing left to repair.
+        let again = check_and_repair(&store).unwrap();
+        assert_eq!((again.repaired_heads, again.dropped_legacy_ids), (0, false));
+    }
+
+    #[test]
+    fn records_are_found_by_id_from_the_records_alone() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(&dir.path().join("s.redb")).unwrap();
+        let fed = SampleFederation::new();
+        store.init_genesis(&fed.genesis_record).unwrap();
+        let mut ledger = Ledger::new(&fed.genesis_record).unwrap();
+        let (mut a, cert) = fed.lab(10, "org-a");
+        let r1 = a
+            .append(Body::MethodRegister(method("m")), T0 + 2000)
+            .unwrap();
+        ledger
+            .ingest(&store, vec![cert.bytes().to_vec(), r1.bytes().to_vec()])
+            .unwrap();
         assert_eq!(store.locate(&r1.id()).unwrap(), Some((a.lab(), 1)));
         assert_eq!(
             store.locate(&rb2_protocol::ids::RecordId([7; 32])).unwrap(),
             None
         );
-        // A second check finds nothing left to repair.
-        let again = check_and_repair(&store).unwrap();
-        assert_eq!((again.repaired_ids, again.repaired_heads), (0, 0));
+        let index = store.id_index().unwrap();
+        assert_eq!(index.len(), 2);
+        assert_eq!(index[&cert.id()], (a.lab(), 0));
     }
 }

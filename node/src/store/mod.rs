@@ -3,8 +3,15 @@
 //! redb commits with fsync, so a record acknowledged after `commit_chunk` returns survives a
 //! crash or `kill -9`. The primary table is `records`: `(lab, seq) → envelope bytes`. Every
 //! other table either holds evidence that has no place in a feed (`conflicts`: the second
-//! envelope of an equivocation; `proofs`) or is a derived index (`ids`, `heads`) that
-//! `rebuild_indexes` recomputes from the records alone.
+//! envelope of an equivocation; `proofs`) or is a derived index (`heads`) that
+//! `check_and_repair` recomputes from the records alone.
+//!
+//! There is no durable id → slot index. It used to be the `ids` table, and no production path
+//! read it, but it was the most expensive thing ingest wrote: record ids are hashes, so each
+//! chunk's inserts landed in random leaves, and every commit rewrote about one 4 KiB page per
+//! record (more than the 1.5 KB record itself). That cost a third of ingest throughput (see
+//! BENCHMARKS.md, Node). `locate` and `id_index` find records by id with one scan of
+//! `records`; `check_and_repair` drops a legacy `ids` table.
 
 mod check;
 
@@ -21,8 +28,8 @@ use redb::{Database, ReadableDatabase, ReadableTable, ReadableTableMetadata, Tab
 
 /// `lab (32) ‖ seq (8, big-endian)` → envelope. Big-endian so a lab's records sort by seq.
 const RECORDS: TableDefinition<&[u8], &[u8]> = TableDefinition::new("records");
-/// Derived: record id → `lab ‖ seq`.
-const IDS: TableDefinition<&[u8], &[u8]> = TableDefinition::new("ids");
+/// Retired (see the module docs): record id → `lab ‖ seq`, in stores written before.
+const LEGACY_IDS: TableDefinition<&[u8], &[u8]> = TableDefinition::new("ids");
 /// Derived: lab → `seq (8, BE) ‖ id (32)` of its highest record.
 const HEADS: TableDefinition<&[u8], &[u8]> = TableDefinition::new("heads");
 /// Second envelopes of equivocations: id → envelope.
@@ -99,7 +106,7 @@ impl Store {
     pub fn open(path: &Path) -> Result<Store, StoreError> {
         let db = Database::create(path)?;
         let txn = db.begin_write()?;
-        for t in [RECORDS, IDS, HEADS, CONFLICTS, PROOFS] {
+        for t in [RECORDS, HEADS, CONFLICTS, PROOFS] {
             txn.open_table(t)?;
         }
         txn.open_table(META)?;
@@ -147,7 +154,6 @@ impl Store {
         let txn = self.db.begin_write()?;
         {
             let mut records = txn.open_table(RECORDS)?;
-            let mut ids = txn.open_table(IDS)?;
             let mut heads = txn.open_table(HEADS)?;
             // Appends extend their feeds in order, so a lab's last append is its new head.
             let mut new_heads: BTreeMap<LabId, (u64, RecordId)> = BTreeMap::new();
@@ -155,7 +161,6 @@ impl Store {
                 let h = rec.header();
                 let slot = slot_key(&h.lab, h.seq);
                 records.insert(&slot[..], rec.bytes())?;
-                ids.insert(&rec.id().as_bytes()[..], &slot[..])?;
                 new_heads.insert(h.lab, (h.seq, rec.id()));
             }
             for (lab, (seq, id)) in &new_heads {
@@ -282,12 +287,47 @@ impl Store {
         Ok(out)
     }
 
-    /// Looks a record id up in the derived index.
+    /// Finds a record by id: one scan of `records`, hashing each envelope (for tools and
+    /// tests; nothing on the ingest or serving paths looks records up by id).
     pub fn locate(&self, id: &RecordId) -> Result<Option<(LabId, u64)>, StoreError> {
+        let mut found = None;
+        self.scan_ids(|rid, slot| {
+            if rid == *id {
+                found = Some(slot);
+            }
+            found.is_none()
+        })?;
+        Ok(found)
+    }
+
+    /// Every stored record's id and slot, computed from the records in one scan.
+    pub fn id_index(&self) -> Result<BTreeMap<RecordId, (LabId, u64)>, StoreError> {
+        let mut out = BTreeMap::new();
+        self.scan_ids(|id, slot| {
+            out.insert(id, slot);
+            true
+        })?;
+        Ok(out)
+    }
+
+    /// Calls `f` with each record's id and slot until it returns false.
+    fn scan_ids(
+        &self,
+        mut f: impl FnMut(RecordId, (LabId, u64)) -> bool,
+    ) -> Result<(), StoreError> {
         let txn = self.db.begin_read()?;
-        let t = txn.open_table(IDS)?;
-        Ok(t.get(&id.as_bytes()[..])?
-            .and_then(|v| split_slot(v.value())))
+        let t = txn.open_table(RECORDS)?;
+        for row in t.iter()? {
+            let (k, v) = row?;
+            let slot = split_slot(k.value()).ok_or_else(|| StoreError::Corrupt {
+                what: "records".into(),
+                why: "a malformed key".into(),
+            })?;
+            if !f(RecordId(*blake3::hash(v.value()).as_bytes()), slot) {
+                break;
+            }
+        }
+        Ok(())
     }
 
     pub(crate) fn db(&self) -> &Database {
