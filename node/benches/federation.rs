@@ -1,8 +1,9 @@
 //! Node benchmarks (issue 4), printed as figures for BENCHMARKS.md:
 //!
 //! - ingest: records/s through the whole pipeline (strict decode, batch verify, chain rules,
-//!   one redb transaction per 256-record chunk) against bare batch verification of the same
-//!   records, on one core;
+//!   one durable redb transaction per 256-record chunk) against bare batch verification of the
+//!   same records, both with `Ledger::ingest` per chunk and with `Ledger::ingest_chunks`
+//!   (commit of chunk n overlapped with chunk n+1); run under `taskset -c 0` for one core;
 //! - catch-up: time for a fresh node to pull 100,000 records from a peer over Zenoh;
 //! - propagation: submit-to-visible latency at each of 5 loopback peers (median, p99).
 //!
@@ -40,18 +41,17 @@ fn bench_ingest() {
     let recs = records(&fed, 8, 2_500);
     let n = recs.len();
     // Bare batch verification of the same records (keys known up front).
+    let lab_keys: Vec<PublicKey> = (0..8)
+        .map(|l| PublicKey::from(&rb2_protocol::author::key_from_seed(40 + l)))
+        .collect();
     let keys: Vec<PublicKey> = recs
         .iter()
         .map(|r| match r.body() {
             Body::LabCert(c) => c.lab_key,
-            _ => PublicKey::from(&rb2_protocol::author::key_from_seed(
-                40 + (0..8)
-                    .find(|l| {
-                        PublicKey::from(&rb2_protocol::author::key_from_seed(40 + l)).lab_id()
-                            == r.header().lab
-                    })
-                    .unwrap(),
-            )),
+            _ => *lab_keys
+                .iter()
+                .find(|k| k.lab_id() == r.header().lab)
+                .unwrap(),
         })
         .collect();
     let pairs: Vec<(&SignedRecord, &PublicKey)> = recs.iter().zip(&keys).collect();
@@ -60,34 +60,68 @@ fn bench_ingest() {
     let bare = t.elapsed();
     assert!(ok.iter().all(Result::is_ok));
 
-    let dir = tempfile::tempdir().unwrap();
-    let store = Store::open(&dir.path().join("bench.redb")).unwrap();
-    store.init_genesis(&fed.genesis_record).unwrap();
-    let mut ledger = Ledger::new(&fed.genesis_record).unwrap();
-    let bytes: Vec<Vec<u8>> = recs.iter().map(|r| r.bytes().to_vec()).collect();
     let chunk_size = std::env::var("RB2_BENCH_CHUNK")
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(256);
+    let bytes: Vec<Vec<u8>> = recs.iter().map(|r| r.bytes().to_vec()).collect();
+    let chunks = || bytes.chunks(chunk_size).map(<[Vec<u8>]>::to_vec);
+
+    // One `Ledger::ingest` per chunk (the daemon's path): verify, then wait for the fsync.
+    let (dir, store, mut ledger) = fresh_store(&fed);
+    let chunks_in = chunks().collect::<Vec<_>>();
     let t = Instant::now();
     let mut appended = 0;
-    for chunk in bytes.chunks(chunk_size) {
-        appended += ledger
-            .ingest(&store, chunk.to_vec())
-            .unwrap()
-            .appended
-            .len();
+    for chunk in chunks_in {
+        appended += ledger.ingest(&store, chunk).unwrap().appended.len();
     }
     let ingest = t.elapsed();
     assert_eq!(appended, n);
+    drop((store, dir));
+
+    // `Ledger::ingest_chunks`: the same transactions, chunk n's commit overlapping chunk n+1.
+    let (dir, store, mut ledger) = fresh_store(&fed);
+    let chunks_in = chunks().collect::<Vec<_>>();
+    let t = Instant::now();
+    let mut appended = 0;
+    ledger
+        .ingest_chunks(&store, chunks_in, |r| appended += r.appended.len())
+        .unwrap();
+    let pipelined = t.elapsed();
+    assert_eq!(appended, n);
+    drop((store, dir));
+
     let bare_rate = n as f64 / bare.as_secs_f64();
-    let ingest_rate = n as f64 / ingest.as_secs_f64();
-    println!("ingest: {n} records (EvalRun, 136 trials), chunks of {chunk_size}");
-    println!("  bare batch verify   {bare_rate:>10.0} records/s");
+    let rate = |d: Duration| n as f64 / d.as_secs_f64();
+    let cores = std::thread::available_parallelism().map_or(0, usize::from);
     println!(
-        "  full ingest to redb {ingest_rate:>10.0} records/s  ({:.0}% of bare)",
-        100.0 * ingest_rate / bare_rate
+        "ingest: {n} records (EvalRun, 136 trials), chunks of {chunk_size}, {cores} core(s) \
+         available{}",
+        if cores == 1 {
+            ""
+        } else {
+            " (pin with `taskset -c 0` for the one-core figures)"
+        }
     );
+    println!("  bare batch verify       {bare_rate:>10.0} records/s");
+    for (what, d) in [
+        ("ingest per chunk   ", ingest),
+        ("ingest_chunks      ", pipelined),
+    ] {
+        println!(
+            "  {what}     {:>10.0} records/s  ({:.0}% of bare)",
+            rate(d),
+            100.0 * rate(d) / bare_rate
+        );
+    }
+}
+
+fn fresh_store(fed: &SampleFederation) -> (tempfile::TempDir, Store, Ledger) {
+    let dir = tempfile::tempdir().unwrap();
+    let store = Store::open(&dir.path().join("bench.redb")).unwrap();
+    store.init_genesis(&fed.genesis_record).unwrap();
+    let ledger = Ledger::new(&fed.genesis_record).unwrap();
+    (dir, store, ledger)
 }
 
 async fn bench_catchup(n: u64) {

@@ -79,6 +79,27 @@ struct Batch {
     conflicts: Vec<(SignedRecord, EquivocationProof)>,
 }
 
+/// A validated chunk waiting for its commit, and what its report will say.
+struct Prepared {
+    batch: Batch,
+    report: IngestReport,
+}
+
+impl Prepared {
+    fn chunk(&self) -> Chunk<'_> {
+        Chunk {
+            appends: self.batch.appends.iter().collect(),
+            equivocations: self.batch.conflicts.iter().map(|(r, p)| (r, p)).collect(),
+        }
+    }
+}
+
+/// Where `offer` finds a record already holding a slot: the store, or a chunk in flight.
+struct Context<'a> {
+    store: &'a Store,
+    in_flight: &'a [SignedRecord],
+}
+
 impl Ledger {
     pub fn new(genesis_record: &SignedRecord) -> Result<Ledger, LedgerError> {
         let Body::Genesis(genesis) = genesis_record.body() else {
@@ -196,6 +217,61 @@ impl Ledger {
 
     /// Ingests one chunk of envelopes from a peer (or from this node itself) and commits it.
     pub fn ingest(&mut self, store: &Store, raw: Vec<Vec<u8>>) -> Result<IngestReport, StoreError> {
+        let prepared = self.prepare(store, raw, &[]);
+        let committed = store.commit_chunk(&prepared.chunk());
+        self.finish(store, prepared, committed)
+    }
+
+    /// Ingests consecutive chunks, writing each in its own durable transaction, in order, like
+    /// `ingest` called once per chunk, but with the commit (page writes and fsync) of chunk n
+    /// running on a helper thread while chunk n+1 is decoded, verified and validated. The
+    /// fsync is mostly waiting on the disk, so this hides it without a second core.
+    ///
+    /// `on_commit` gets each chunk's report once that chunk's transaction committed, so
+    /// everything it reports is durable. A failed commit rebuilds the ledger from the store
+    /// (the chunk after it was validated against records that never became durable), stops,
+    /// and returns the error; chunks after it are not ingested.
+    pub fn ingest_chunks<I>(
+        &mut self,
+        store: &Store,
+        chunks: I,
+        mut on_commit: impl FnMut(IngestReport),
+    ) -> Result<(), StoreError>
+    where
+        I: IntoIterator<Item = Vec<Vec<u8>>>,
+    {
+        let mut chunks = chunks.into_iter();
+        let Some(first) = chunks.next() else {
+            return Ok(());
+        };
+        let mut current = self.prepare(store, first, &[]);
+        loop {
+            let raw = chunks.next();
+            let (committed, next) = std::thread::scope(|s| {
+                let writer = s.spawn(|| store.commit_chunk(&current.chunk()));
+                let next = raw.map(|raw| self.prepare(store, raw, &current.batch.appends));
+                let committed = writer
+                    .join()
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+                (committed, next)
+            });
+            on_commit(self.finish(store, current, committed)?);
+            match next {
+                Some(n) => current = n,
+                None => return Ok(()),
+            }
+        }
+    }
+
+    /// Decodes, verifies and validates one chunk, moving the validators past its appends.
+    /// `in_flight` holds the appends of a chunk still being committed (for equivocation
+    /// evidence, which must quote the record already in the slot).
+    fn prepare(
+        &mut self,
+        store: &Store,
+        raw: Vec<Vec<u8>>,
+        in_flight: &[SignedRecord],
+    ) -> Prepared {
         let mut report = IngestReport::default();
         let mut decoded = Vec::with_capacity(raw.len());
         for bytes in raw {
@@ -212,22 +288,30 @@ impl Ledger {
         let preverified = self.preverify(&decoded);
 
         let mut batch = Batch::default();
+        let ctx = Context { store, in_flight };
         for (rec, pre) in decoded.into_iter().zip(preverified) {
-            self.offer(store, rec, pre, &mut batch, &mut report);
+            self.offer(&ctx, rec, pre, &mut batch, &mut report);
         }
-        self.drain_pending(store, &mut batch, &mut report);
+        self.drain_pending(&ctx, &mut batch, &mut report);
+        Prepared { batch, report }
+    }
 
-        let chunk = Chunk {
-            appends: batch.appends.iter().collect(),
-            equivocations: batch.conflicts.iter().map(|(r, p)| (r, p)).collect(),
-        };
-        if let Err(e) = store.commit_chunk(&chunk) {
-            // The validators moved past records that are not durable: rebuild from the store.
+    /// Completes a prepared chunk once its commit returned: the report on success; on
+    /// failure the validators moved past records that are not durable, so they are rebuilt
+    /// from the store.
+    fn finish(
+        &mut self,
+        store: &Store,
+        prepared: Prepared,
+        committed: Result<(), StoreError>,
+    ) -> Result<IngestReport, StoreError> {
+        if let Err(e) = committed {
             if let Ok(fresh) = Ledger::load(store, &self.genesis_record) {
                 *self = fresh;
             }
             return Err(e);
         }
+        let Prepared { batch, mut report } = prepared;
         report.equivocations = batch.conflicts.into_iter().map(|(_, p)| p).collect();
         report.appended = batch.appends;
         Ok(report)
@@ -250,8 +334,16 @@ impl Ledger {
                         _ => None,
                     }),
                 };
-                if let Body::KeyRotate(rot) = r.body() {
-                    rotated.insert(h.lab, (h.seq + 1, rot.new_key));
+                // Keys that take effect inside the chunk: a certificate's key for the rest of a
+                // new feed (a fresh node's first chunk of every lab), a rotation's new key.
+                match r.body() {
+                    Body::KeyRotate(rot) => {
+                        rotated.insert(h.lab, (h.seq + 1, rot.new_key));
+                    }
+                    Body::LabCert(c) if h.seq == 0 && from_feed.is_none() => {
+                        rotated.insert(h.lab, (1, c.lab_key));
+                    }
+                    _ => {}
                 }
                 key
             })
@@ -273,7 +365,7 @@ impl Ledger {
 
     fn offer(
         &mut self,
-        store: &Store,
+        ctx: &Context<'_>,
         rec: SignedRecord,
         pre: Option<PublicKey>,
         batch: &mut Batch,
@@ -334,9 +426,10 @@ impl Ledger {
                 let existing_bytes = batch
                     .appends
                     .iter()
+                    .chain(ctx.in_flight)
                     .find(|r| r.id() == existing)
                     .map(|r| r.bytes().to_vec())
-                    .or_else(|| store.get(&h.lab, seq).ok().flatten());
+                    .or_else(|| ctx.store.get(&h.lab, seq).ok().flatten());
                 let Some(existing_bytes) = existing_bytes else {
                     report.rejected.push(Rejection {
                         lab: Some(h.lab),
@@ -428,7 +521,7 @@ impl Ledger {
         }
     }
 
-    fn drain_pending(&mut self, store: &Store, batch: &mut Batch, report: &mut IngestReport) {
+    fn drain_pending(&mut self, ctx: &Context<'_>, batch: &mut Batch, report: &mut IngestReport) {
         loop {
             let ready: Vec<SignedRecord> = self
                 .pending
@@ -448,7 +541,7 @@ impl Ledger {
             }
             for rec in ready {
                 report.buffered = report.buffered.saturating_sub(1);
-                self.offer(store, rec, None, batch, report);
+                self.offer(ctx, rec, None, batch, report);
             }
         }
         let unbound = std::mem::take(&mut self.unbound_proofs);
@@ -490,5 +583,91 @@ impl Ledger {
                     .is_none_or(|f| !f.revoked_at(r.header().seq))
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rb2_protocol::body::Body;
+    use rb2_protocol::sample::{SampleFederation, T0, method};
+
+    use super::*;
+
+    fn store(dir: &tempfile::TempDir, fed: &SampleFederation) -> Store {
+        let store = Store::open(&dir.path().join("s.redb")).unwrap();
+        store.init_genesis(&fed.genesis_record).unwrap();
+        store
+    }
+
+    #[test]
+    fn ingest_chunks_commits_what_ingest_per_chunk_commits() {
+        let fed = SampleFederation::new();
+        let (mut a, cert) = fed.lab(10, "org-a");
+        let mut raw = vec![cert.bytes().to_vec()];
+        for i in 0..300 {
+            let r = a
+                .append(
+                    Body::MethodRegister(method(&format!("m{i}"))),
+                    T0 + 2000 + i,
+                )
+                .unwrap();
+            raw.push(r.bytes().to_vec());
+        }
+        let chunks: Vec<Vec<Vec<u8>>> = raw.chunks(64).map(<[Vec<u8>]>::to_vec).collect();
+
+        let (d1, d2) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        let (s1, s2) = (store(&d1, &fed), store(&d2, &fed));
+        let mut one = Ledger::new(&fed.genesis_record).unwrap();
+        for c in chunks.clone() {
+            one.ingest(&s1, c).unwrap();
+        }
+        let mut many = Ledger::new(&fed.genesis_record).unwrap();
+        let mut reports = Vec::new();
+        many.ingest_chunks(&s2, chunks, |r| reports.push(r))
+            .unwrap();
+
+        assert_eq!(reports.len(), 5);
+        assert_eq!(reports.iter().map(|r| r.appended.len()).sum::<usize>(), 301);
+        // The first chunk's records after the certificate were batch-verified, not strictly.
+        assert!(reports.iter().all(|r| r.rejected.is_empty()));
+        assert_eq!(s2.len().unwrap(), 301);
+        assert_eq!(s2.heads().unwrap(), s1.heads().unwrap());
+        assert_eq!(many.heads(), one.heads());
+        assert_eq!(s2.heads().unwrap(), many.heads());
+    }
+
+    #[test]
+    fn a_fork_of_a_record_still_in_flight_is_proven() {
+        let fed = SampleFederation::new();
+        let (mut a, cert) = fed.lab(10, "org-a");
+        let (mut twin, _) = fed.lab(10, "org-a");
+        let r1 = a
+            .append(Body::MethodRegister(method("m")), T0 + 2000)
+            .unwrap();
+        let fork = twin
+            .append(Body::MethodRegister(method("n")), T0 + 2000)
+            .unwrap();
+        assert_eq!(fork.header().seq, r1.header().seq);
+
+        let dir = tempfile::tempdir().unwrap();
+        let s = store(&dir, &fed);
+        let mut ledger = Ledger::new(&fed.genesis_record).unwrap();
+        let mut reports = Vec::new();
+        let chunks = vec![
+            vec![cert.bytes().to_vec(), r1.bytes().to_vec()],
+            vec![fork.bytes().to_vec()],
+        ];
+        ledger
+            .ingest_chunks(&s, chunks, |r| reports.push(r))
+            .unwrap();
+        assert_eq!(reports[0].appended.len(), 2);
+        assert_eq!(
+            reports[1].equivocations.len(),
+            1,
+            "{:?}",
+            reports[1].rejected
+        );
+        assert_eq!(ledger.equivocators(), vec![(a.lab(), r1.header().seq)]);
+        assert_eq!(s.proofs().unwrap().len(), 1);
     }
 }

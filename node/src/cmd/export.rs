@@ -136,11 +136,14 @@ pub fn import(args: ImportArgs) -> anyhow::Result<()> {
     let mut ledger = Ledger::load(&store, &ex.genesis)?;
     let mut appended = 0;
     let mut rejected = 0;
-    for chunk in ex.records.chunks(1024) {
-        let r = ledger.ingest(&store, chunk.iter().map(|r| r.bytes().to_vec()).collect())?;
+    let chunks = ex
+        .records
+        .chunks(1024)
+        .map(|chunk| chunk.iter().map(|r| r.bytes().to_vec()).collect());
+    ledger.ingest_chunks(&store, chunks, |r| {
         appended += r.appended.len();
         rejected += r.rejected.len();
-    }
+    })?;
     for p in &ex.proofs {
         ledger.ingest(&store, vec![p.first.clone(), p.second.clone()])?;
     }
