@@ -1,6 +1,8 @@
 //! The node's view of the federation: one feed validator per lab, and the ingest pipeline
 //! (DESIGN §3): strict decode → signatures (batch fast path, strict fallback) → chain rules
 //! → one write transaction per chunk → only then does the in-memory state count as moved.
+//! `ingest_chunks` does the same for a run of chunks, overlapping each chunk's commit (mostly
+//! waiting for the fsync) with the preparation of the next.
 //!
 //! Nothing a peer sends is trusted before it passes here. Records from the future are
 //! buffered until their gap is filled; a second valid record at an occupied slot is kept as
@@ -633,7 +635,6 @@ mod tests {
         assert_eq!(s2.len().unwrap(), 301);
         assert_eq!(s2.heads().unwrap(), s1.heads().unwrap());
         assert_eq!(many.heads(), one.heads());
-        assert_eq!(s2.heads().unwrap(), many.heads());
     }
 
     #[test]

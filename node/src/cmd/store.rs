@@ -9,7 +9,7 @@ use crate::store::{Store, check_and_repair};
 
 #[derive(Debug, Subcommand)]
 pub enum StoreCommand {
-    /// Verify every record (strict signatures) and rebuild the derived indexes.
+    /// Verify every record (strict signatures) and repair the derived heads index.
     Check(CheckArgs),
 }
 

@@ -1,4 +1,4 @@
-//! `rb2 store check`: verify every stored record and rebuild the derived indexes.
+//! `rb2 store check`: verify every stored record and rebuild the derived heads index.
 //!
 //! The records table is the truth; `heads` is recomputed from it and compared with what is
 //! stored, and the retired `ids` table of older stores is dropped. Signatures are checked strictly (never batched) by replaying every
