@@ -354,6 +354,37 @@ pub async fn ingest(shared: &Arc<Shared>, raw: Vec<Vec<u8>>) -> anyhow::Result<I
         Ok::<_, anyhow::Error>(st.ledger.ingest(&s.store, raw)?)
     })
     .await??;
+    after_ingest(shared, &report).await;
+    Ok(report)
+}
+
+/// Like [`ingest`] for a run of chunks (a range fetched from a peer), through
+/// `Ledger::ingest_chunks`; returns each chunk's report, all of them durable.
+pub async fn ingest_chunks(
+    shared: &Arc<Shared>,
+    chunks: Vec<Vec<Vec<u8>>>,
+) -> anyhow::Result<Vec<IngestReport>> {
+    let s = shared.clone();
+    let reports = tokio::task::spawn_blocking(move || {
+        let mut st = s
+            .state
+            .lock()
+            .map_err(|_| anyhow::anyhow!("node state poisoned"))?;
+        let mut reports = Vec::new();
+        st.ledger
+            .ingest_chunks(&s.store, chunks, |r| reports.push(r))?;
+        Ok::<_, anyhow::Error>(reports)
+    })
+    .await??;
+    for r in &reports {
+        after_ingest(shared, r).await;
+    }
+    Ok(reports)
+}
+
+/// What follows an ingested chunk: log rejections, re-derive the board, fetch gaps, and
+/// publish proofs of new equivocations in the node's own feed.
+async fn after_ingest(shared: &Arc<Shared>, report: &IngestReport) {
     for r in &report.rejected {
         tracing::warn!(lab = ?r.lab.map(|l| l.short()), seq = ?r.seq, reason = %r.reason, "record rejected");
     }
@@ -378,5 +409,4 @@ pub async fn ingest(shared: &Arc<Shared>, raw: Vec<Vec<u8>>) -> anyhow::Result<I
             tracing::error!(error = %e, "could not publish equivocation proof");
         }
     }
-    Ok(report)
 }

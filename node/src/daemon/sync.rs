@@ -341,7 +341,10 @@ pub async fn pull_round(shared: &Arc<Shared>) -> anyhow::Result<usize> {
     Ok(appended)
 }
 
-/// Fetches `from..to` of `lab` from `node`, ingesting chunk by chunk as replies arrive.
+/// Fetches `from..to` of `lab` from `node`: gathers the reply chunks, then ingests them in
+/// one `ingest_chunks` run (each chunk its own durable transaction, overlapped with the
+/// preparation of the next). The replies are gathered first so the ledger lock is never held
+/// while waiting on the network.
 async fn fetch_range(
     shared: &Arc<Shared>,
     node: &LabId,
@@ -356,14 +359,17 @@ async fn fetch_range(
         .timeout(QUERY_TIMEOUT)
         .await
         .map_err(zerr)?;
-    let mut appended = 0;
+    let mut chunks = Vec::new();
     while let Ok(reply) = replies.recv_async().await {
         let Ok(sample) = reply.result() else { continue };
         let recs = wire::decode_chunk(&sample.payload().to_bytes());
-        if recs.is_empty() {
-            continue;
+        if !recs.is_empty() {
+            chunks.push(recs);
         }
-        appended += super::ingest(shared, recs).await?.appended.len();
     }
-    Ok(appended)
+    if chunks.is_empty() {
+        return Ok(0);
+    }
+    let reports = super::ingest_chunks(shared, chunks).await?;
+    Ok(reports.iter().map(|r| r.appended.len()).sum())
 }
