@@ -58,7 +58,8 @@ pub struct LabProfile {
     pub object_mass_scale: f64,
     /// Actions are applied this many control steps (1/30 s each) after they are sent.
     pub latency_steps: u32,
-    /// Multiplies the PD gains of the joint controller (1.0 = nominal).
+    /// Gain error of the joint controller (1.0 = nominal): multiplies its stiffness, and its
+    /// damping by the square root (the damping ratio stays nominal, see `sim::ArmConfig`).
     pub gain_scale: f64,
     /// Standard deviation of the joint position reading noise (rad).
     pub joint_noise_std: f64,

@@ -11,9 +11,13 @@
 //! Measured success on the full training grids (`rollout::success::
 //! full_training_success_rate`, 2026-12-13, with the world's 2 solver iterations): under
 //! lab-a pouring 135/135, scooping 125/126 (99.2 %, mean metric 0.875; the one miss is a
-//! rice scoop of 0.48), zipping 60/60, insertion 63/63. Under lab-c insertion drops to 25/63
-//! (latency and stiffer gains jam many blocks on the lid's edge) — solvable, but the expert
-//! does not compensate for latency; scooping under lab-c stays at 126/126 (mean 0.904).
+//! rice scoop of 0.48), zipping 60/60, insertion 63/63. Under lab-c insertion was 25/63
+//! until the gain error stopped scaling damping by the full factor: at ×1.2 damping the
+//! explicit PD fell into a 120 Hz limit cycle on joints 1 and 3 (a numerical artefact, see
+//! `sim::ArmConfig::gain_scale`) that walked the block onto the lid's edge. With damping
+//! scaled by the square root (2026-12-13): insertion lab-c 62/63, lab-b 62/63; zipping
+//! lab-b and lab-c 60/60. lab-a is bit-identical (gain 1). Scooping under lab-c was 126/126
+//! (mean 0.904) before that change and has not been re-measured since.
 
 pub mod insertion;
 pub mod pouring;

@@ -268,8 +268,9 @@ mod success {
 
     #[test]
     fn profiles_change_raw_scores_while_staying_solvable() {
-        // Insertion: the reference lab solves every sampled instance; lab C (two steps of
-        // latency, stiffer gains, lighter and slipperier objects) solves some but not all.
+        // Insertion: both the reference lab and lab C (two steps of latency, stiffer gains,
+        // lighter and slipperier objects) solve the sampled instances (full grids: 63/63 and
+        // 62/63, see the module docs of `expert`).
         let insts = sample(Task::Insertion, 6);
         let rate = |p: &LabProfile| {
             insts
@@ -277,11 +278,11 @@ mod success {
                 .filter(|i| run_expert(i, p, 1).unwrap().success)
                 .count()
         };
-        let (a, c) = (rate(&LabProfile::lab_a()), rate(&LabProfile::lab_c()));
-        assert_eq!(a, insts.len());
-        assert!(c >= 1 && c < a, "lab-c solved {c} of {}", insts.len());
-        // Zipping, same truncated pull under two labs: different friction and contents mass
-        // leave the slider at different places; both labs are solvable by the full expert.
+        assert_eq!(rate(&LabProfile::lab_a()), insts.len());
+        assert!(rate(&LabProfile::lab_c()) + 1 >= insts.len());
+        // Zipping, same truncated pull under three labs: different friction, contents mass,
+        // gains and latency leave the slider at different places; every lab is solvable by
+        // the full expert.
         let inst = &sample(Task::Zipping, 1)[0];
         let truncated = |p: &LabProfile| {
             run_with(inst, p, 1, |q0, s| {
@@ -294,15 +295,21 @@ mod success {
             .unwrap()
             .metric
         };
-        let (za, zb) = (
-            truncated(&LabProfile::lab_a()),
-            truncated(&LabProfile::lab_b()),
-        );
-        assert!(
-            za > 0.2 && zb > 0.2 && (za - zb).abs() > 1e-4,
-            "{za} vs {zb}"
-        );
-        assert!(run_expert(inst, &LabProfile::lab_b(), 1).unwrap().success);
+        let labs = [
+            LabProfile::lab_a(),
+            LabProfile::lab_b(),
+            LabProfile::lab_c(),
+        ];
+        let z: Vec<f64> = labs.iter().map(truncated).collect();
+        for (i, a) in z.iter().enumerate() {
+            assert!(*a > 0.2, "{z:?}");
+            for b in &z[i + 1..] {
+                assert!((a - b).abs() > 1e-4, "{z:?}");
+            }
+        }
+        for p in &labs[1..] {
+            assert!(run_expert(inst, p, 1).unwrap().success, "{}", p.name);
+        }
     }
 
     #[test]

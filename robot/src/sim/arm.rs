@@ -32,7 +32,12 @@ pub struct ArmConfig {
     pub kp: [f64; DOF],
     /// Damping per joint (N·m·s/rad).
     pub kd: [f64; DOF],
-    /// Multiplies both gains (a lab's gain error; 1.0 nominal).
+    /// A lab's gain error (1.0 nominal): stiffness is multiplied by it and damping by its
+    /// square root, so the damping ratio stays nominal. (Scaling damping by the full factor
+    /// put the explicit PD past its stability limit at 240 Hz for stiffer labs: at ×1.2 joints
+    /// 1 and 3 fell into a 120 Hz limit cycle, torques saturated at ±87 N·m in opposite
+    /// directions, and the TCP wandered by ~8 mm, a numerical artefact rather than a lab
+    /// property.)
     pub gain_scale: f64,
     /// Policy control rate (Hz): targets arrive this often.
     pub control_hz: u32,
@@ -227,7 +232,7 @@ impl SimArm {
             fingers: [fingers[0], fingers[1]],
             colliders,
             kp: config.kp.map(|k| k * g),
-            kd: config.kd.map(|k| k * g),
+            kd: config.kd.map(|k| k * g.sqrt()),
             interp: TargetInterpolator::new(*q0, ticks, period),
             last_torques: [0.0; DOF],
         };
@@ -601,12 +606,16 @@ mod tests {
             };
             let mut arm = SimArm::build(&mut world, &franka::HOME, &config).unwrap();
             let mut target = franka::HOME;
-            target[1] += 0.3;
+            // Small enough that no torque saturates: the gains alone set the response.
+            target[1] += 0.05;
             arm.set_joint_targets(target).unwrap();
-            for _ in 0..36 {
+            // Integrated absolute error over half a second: softer gains are slower.
+            let mut sum = 0.0;
+            for _ in 0..120 {
                 arm.step(&mut world).unwrap();
+                sum += (arm.joint_positions(&world)[1] - target[1]).abs() * world.dt();
             }
-            (arm.joint_positions(&world)[1] - target[1]).abs()
+            sum
         };
         let (soft, stiff) = (lag(0.6), lag(1.4));
         assert!(soft > stiff * 1.2, "soft {soft} stiff {stiff}");
