@@ -341,10 +341,11 @@ pub async fn pull_round(shared: &Arc<Shared>) -> anyhow::Result<usize> {
     Ok(appended)
 }
 
-/// Fetches `from..to` of `lab` from `node`: gathers the reply chunks, then ingests them in
-/// one `ingest_chunks` run (each chunk its own durable transaction, overlapped with the
-/// preparation of the next). The replies are gathered first so the ledger lock is never held
-/// while waiting on the network.
+/// Fetches `from..to` of `lab` from `node`. Reply chunks are gathered into windows of
+/// `WINDOW` chunks; each window is ingested with `ingest_chunks` (each chunk its own durable
+/// transaction, overlapped with the preparation of the next) while the next window arrives,
+/// and windows are ingested in order. The ledger lock is held only while a window is
+/// processed, never while waiting on the network.
 async fn fetch_range(
     shared: &Arc<Shared>,
     node: &LabId,
@@ -352,6 +353,7 @@ async fn fetch_range(
     from: u64,
     to: u64,
 ) -> anyhow::Result<usize> {
+    const WINDOW: usize = 4;
     let replies = shared
         .session
         .get(shared.keys.feed(node, lab, from, to))
@@ -359,17 +361,39 @@ async fn fetch_range(
         .timeout(QUERY_TIMEOUT)
         .await
         .map_err(zerr)?;
-    let mut chunks = Vec::new();
-    while let Ok(reply) = replies.recv_async().await {
-        let Ok(sample) = reply.result() else { continue };
-        let recs = wire::decode_chunk(&sample.payload().to_bytes());
-        if !recs.is_empty() {
-            chunks.push(recs);
+    let mut appended = 0;
+    let mut window = Vec::new();
+    let mut in_flight: Option<JoinHandle<anyhow::Result<usize>>> = None;
+    loop {
+        let reply = replies.recv_async().await;
+        let done = reply.is_err();
+        if let Ok(sample) = reply.as_ref().map(|r| r.result()) {
+            if let Ok(sample) = sample {
+                let recs = wire::decode_chunk(&sample.payload().to_bytes());
+                if !recs.is_empty() {
+                    window.push(recs);
+                }
+            }
+            if window.len() < WINDOW {
+                continue;
+            }
+        }
+        if let Some(h) = in_flight.take() {
+            appended += h.await??;
+        }
+        if !window.is_empty() {
+            let (s, w) = (shared.clone(), std::mem::take(&mut window));
+            in_flight = Some(tokio::spawn(async move {
+                let reports = super::ingest_chunks(&s, w).await?;
+                Ok(reports.iter().map(|r| r.appended.len()).sum())
+            }));
+        }
+        if done {
+            break;
         }
     }
-    if chunks.is_empty() {
-        return Ok(0);
+    if let Some(h) = in_flight {
+        appended += h.await??;
     }
-    let reports = super::ingest_chunks(shared, chunks).await?;
-    Ok(reports.iter().map(|r| r.appended.len()).sum())
+    Ok(appended)
 }
