@@ -16,8 +16,9 @@
 //! explicit PD fell into a 120 Hz limit cycle on joints 1 and 3 (a numerical artefact, see
 //! `sim::ArmConfig::gain_scale`) that walked the block onto the lid's edge. With damping
 //! scaled by the square root (2026-12-13): insertion lab-c 62/63, lab-b 62/63; zipping
-//! lab-b and lab-c 60/60. lab-a is bit-identical (gain 1). Scooping under lab-c was 126/126
-//! (mean 0.904) before that change and has not been re-measured since.
+//! lab-b and lab-c 60/60; scooping lab-c 124/126 (mean 0.891; 126/126, mean 0.904, before);
+//! pouring lab-c 135/135.
+//! lab-a is bit-identical (gain 1).
 
 pub mod insertion;
 pub mod pouring;
