@@ -17,3 +17,24 @@ fn expert_episode_160x120(bencher: divan::Bencher, task: Task) {
     let mut env = SimEnv::sim(LabProfile::lab_a(), EnvConfig::default()).unwrap();
     bencher.bench_local(|| expert_episode(&mut env, &instance, 1).unwrap().meta.metric);
 }
+
+/// Scooping per bowl material (the first training instance of each of the three the protocol
+/// uses): grain size, count and shape differ, so the per-task figure above (lentils) is not
+/// the worst case.
+#[divan::bench(args = ["lentils", "rice", "beans"], sample_count = 3, sample_size = 1)]
+fn scooping_by_material(bencher: divan::Bencher, material: &str) {
+    let index = ["lentils", "rice", "beans", "pasta"]
+        .iter()
+        .position(|m| *m == material)
+        .unwrap() as u16;
+    let Some(instance) = Task::Scooping
+        .protocol()
+        .instances(Split::Train, 0)
+        .into_iter()
+        .find(|i| i.object.material == index)
+    else {
+        return;
+    };
+    let mut env = SimEnv::sim(LabProfile::lab_a(), EnvConfig::default()).unwrap();
+    bencher.bench_local(|| expert_episode(&mut env, &instance, 1).unwrap().meta.metric);
+}
