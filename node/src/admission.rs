@@ -20,9 +20,7 @@
 
 use ed25519_dalek::{Signature, Signer, SigningKey};
 use rb2_protocol::author::{Author, CertRequest, cosign, root_index};
-use rb2_protocol::body::{
-    Body, CertError, Cosignature, Genesis, KeyRotate, LabCert, check_name, verify_cosignatures,
-};
+use rb2_protocol::body::{Body, CertError, Cosignature, Genesis, KeyRotate, LabCert, check_name};
 use rb2_protocol::ids::{FederationId, LabId};
 use rb2_protocol::keys::PublicKey;
 use rb2_protocol::record::{BuildError, SignedRecord};
@@ -468,9 +466,14 @@ impl Request {
 
     /// k valid cosignatures, or why not.
     fn approved(&self, genesis: &SignedRecord) -> Result<(), AdmissionError> {
-        self.approval(genesis)?;
-        verify_cosignatures(genesis_of(genesis)?, &self.message(), &self.cosignatures)
-            .map_err(AdmissionError::NotApproved)
+        let a = self.approval(genesis)?;
+        if a.complete {
+            return Ok(());
+        }
+        Err(AdmissionError::NotApproved(CertError::BelowThreshold {
+            got: a.signed_by.len(),
+            need: usize::from(a.threshold),
+        }))
     }
 
     /// Lab side of admission: the approved certificate as record 0 of the lab's feed,

@@ -84,6 +84,55 @@ impl Default for SyncSection {
     }
 }
 
+/// Network settings given on the command line: `rb2 node`'s overrides of `rb2.toml`, and
+/// the values `rb2 lab init` writes into it. Flags left out keep what the config has.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct NetworkArgs {
+    /// Zenoh mode: `peer` or `client`.
+    #[arg(long)]
+    pub mode: Option<String>,
+    /// Zenoh endpoint to listen on (repeatable; replaces the configured list).
+    #[arg(long)]
+    pub listen: Vec<String>,
+    /// Zenoh endpoint of a peer or router (repeatable; replaces the configured list).
+    #[arg(long)]
+    pub connect: Vec<String>,
+    /// HTTP address of the leaderboard and API, e.g. 127.0.0.1:8080.
+    #[arg(long)]
+    pub http: Option<String>,
+    /// Period of the pull round that repairs anything the live push missed, in milliseconds.
+    #[arg(long)]
+    pub sync_interval_ms: Option<u64>,
+}
+
+impl NetworkArgs {
+    /// Writes the given settings into `cfg`, refusing a mode or interval the node cannot use.
+    pub fn apply(self, cfg: &mut Config) -> anyhow::Result<()> {
+        if let Some(m) = self.mode {
+            if !matches!(m.as_str(), "peer" | "client") {
+                anyhow::bail!("--mode must be peer or client, got {m:?}");
+            }
+            cfg.zenoh.mode = m;
+        }
+        if !self.listen.is_empty() {
+            cfg.zenoh.listen = self.listen;
+        }
+        if !self.connect.is_empty() {
+            cfg.zenoh.connect = self.connect;
+        }
+        if let Some(h) = self.http {
+            cfg.http.listen = Some(h);
+        }
+        if let Some(i) = self.sync_interval_ms {
+            if i == 0 {
+                anyhow::bail!("--sync-interval-ms must be at least 1");
+            }
+            cfg.sync.interval_ms = i;
+        }
+        Ok(())
+    }
+}
+
 /// Paths inside a lab directory.
 #[derive(Debug, Clone)]
 pub struct LabDir(pub PathBuf);

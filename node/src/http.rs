@@ -91,15 +91,9 @@ async fn heads(State(shared): State<Arc<Shared>>) -> ApiResult {
 
 /// The node's whole log as an export file (what `rb2 export` writes).
 async fn export(State(shared): State<Arc<Shared>>) -> Result<Vec<u8>, (StatusCode, String)> {
-    let s = shared.clone();
-    tokio::task::spawn_blocking(move || {
-        let st = s
-            .state
-            .lock()
-            .map_err(|_| anyhow::anyhow!("state poisoned"))?;
-        Ok::<_, anyhow::Error>(crate::export::snapshot(&s.store, &st.ledger)?.to_bytes())
+    crate::daemon::with_state(&shared, |st, store| {
+        Ok(crate::export::snapshot(store, &st.ledger)?.to_bytes())
     })
     .await
-    .map_err(|e| (StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?
     .map_err(|e| (StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")))
 }

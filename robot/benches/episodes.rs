@@ -6,6 +6,7 @@ use rb2_protocol::task::{Split, Task};
 use rb2_robot::campaign::expert_episode;
 use rb2_robot::env::{EnvConfig, SimEnv};
 use rb2_robot::profile::LabProfile;
+use rb2_robot::tasks::granular::SCOOPING;
 
 fn main() {
     divan::main();
@@ -23,10 +24,10 @@ fn expert_episode_160x120(bencher: divan::Bencher, task: Task) {
 /// the worst case.
 #[divan::bench(args = ["lentils", "rice", "beans"], sample_count = 3, sample_size = 1)]
 fn scooping_by_material(bencher: divan::Bencher, material: &str) {
-    let index = ["lentils", "rice", "beans", "pasta"]
+    let index = SCOOPING
         .iter()
-        .position(|m| *m == material)
-        .unwrap() as u16;
+        .position(|m| m.name == material)
+        .expect("a scooping material") as u16;
     let Some(instance) = Task::Scooping
         .protocol()
         .instances(Split::Train, 0)

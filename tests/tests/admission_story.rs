@@ -27,7 +27,7 @@ async fn rb2<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> (bool, String, String) {
     rb2_tests::cli(BIN, args).await
 }
 
-async fn rb2_ok(args: &[&str]) -> String {
+async fn rb2_ok<S: AsRef<std::ffi::OsStr> + std::fmt::Debug>(args: &[S]) -> String {
     let (ok, out, err) = rb2(args).await;
     assert!(ok, "rb2 {args:?} failed:\n{out}\n{err}");
     out
@@ -138,6 +138,22 @@ fn pending(board: &Board) -> Vec<String> {
         .collect()
 }
 
+/// One root key holder's `rb2 federation admit --json` of `request`; returns the approval.
+async fn admit(request: &Path, genesis: &Path, root_key: &Path) -> Value {
+    let out = rb2_ok(&[
+        "federation",
+        "admit",
+        s(request),
+        "--genesis",
+        s(genesis),
+        "--root-key",
+        s(root_key),
+        "--json",
+    ])
+    .await;
+    serde_json::from_str(&out).unwrap()
+}
+
 /// Founds the federation and admits labs a, b, c through the CLI, as three institutions
 /// and two root key holders would.
 async fn admit_three_labs(work: &Path) -> Vec<LabDir> {
@@ -191,25 +207,13 @@ async fn admit_three_labs(work: &Path) -> Vec<LabDir> {
                 args.push(format!("tcp/127.0.0.1:{}", p.0));
             }
         }
-        let args: Vec<&str> = args.iter().map(String::as_str).collect();
         rb2_ok(&args).await;
         let lab = LabDir(dir.clone());
         assert!(!lab.load_config().unwrap().zenoh.multicast_scouting);
         let request: PathBuf = dir.join("cert-request.json");
 
         // Root holder 1 signs on their machine; one signature of the required two admits nobody.
-        let out = rb2_ok(&[
-            "federation",
-            "admit",
-            s(&request),
-            "--genesis",
-            s(&genesis),
-            "--root-key",
-            s(&root.join("root-1.key")),
-            "--json",
-        ])
-        .await;
-        let approval: Value = serde_json::from_str(&out).unwrap();
+        let approval = admit(&request, &genesis, &root.join("root-1.key")).await;
         assert_eq!(approval["complete"], Value::Bool(false));
         assert_eq!(approval["org"], format!("org-{name}"));
         let (ok, _, err) = rb2(&["lab", "install-cert", "--dir", s(&dir)]).await;
@@ -220,18 +224,7 @@ async fn admit_three_labs(work: &Path) -> Vec<LabDir> {
         );
 
         // Root holder 3 receives the file and adds theirs.
-        let out = rb2_ok(&[
-            "federation",
-            "admit",
-            s(&request),
-            "--genesis",
-            s(&genesis),
-            "--root-key",
-            s(&root.join("root-3.key")),
-            "--json",
-        ])
-        .await;
-        let approval: Value = serde_json::from_str(&out).unwrap();
+        let approval = admit(&request, &genesis, &root.join("root-3.key")).await;
         assert_eq!(approval["complete"], Value::Bool(true));
         assert_eq!(approval["signed_by"].as_array().unwrap().len(), 2);
         rb2_ok(&["lab", "install-cert", "--dir", s(&dir)]).await;

@@ -70,12 +70,12 @@ async fn a_revoked_key_signs_nothing_from_its_effective_point() {
     };
     // One root key of the two required is refused before anything is written.
     let args = revoke_args(&["root-1.key"]);
-    let (ok, _, err) = rb2(&args.iter().map(String::as_str).collect::<Vec<_>>()).await;
+    let (ok, _, err) = rb2(&args).await;
     assert!(!ok && err.contains("requires 2"), "{err}");
     assert!(!root.join("root-feed").exists());
 
     let args = revoke_args(&["root-1.key", "root-3.key"]);
-    let (ok, out, err) = rb2(&args.iter().map(String::as_str).collect::<Vec<_>>()).await;
+    let (ok, out, err) = rb2(&args).await;
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(

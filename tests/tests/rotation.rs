@@ -64,7 +64,7 @@ async fn a_rotated_key_takes_over_and_the_retired_one_signs_nothing() {
         ]
     };
     let a = admit("root-2.key");
-    let (ok, out, err) = rb2(&a.iter().map(String::as_str).collect::<Vec<_>>()).await;
+    let (ok, out, err) = rb2(&a).await;
     assert!(ok && out.contains("new signing key"), "{out}{err}");
     let (ok, _, err) = rb2(&["lab", "install-key", "--dir", &s(&lab1.0)]).await;
     assert!(!ok && err.contains("requires 2"), "{err}");
@@ -72,7 +72,7 @@ async fn a_rotated_key_takes_over_and_the_retired_one_signs_nothing() {
 
     // A second root approves; the lab installs it.
     let a = admit("root-3.key");
-    let (ok, _, err) = rb2(&a.iter().map(String::as_str).collect::<Vec<_>>()).await;
+    let (ok, _, err) = rb2(&a).await;
     assert!(ok, "{err}");
     let (ok, out, err) = rb2(&["lab", "install-key", "--dir", &s(&lab1.0), "--json"]).await;
     assert!(ok, "{err}");

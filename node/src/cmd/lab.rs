@@ -15,7 +15,7 @@ use rb2_protocol::author::CertRequest;
 use rb2_protocol::keys::{PublicKey, generate_signing_key};
 
 use crate::admission::Request;
-use crate::config::{Config, HttpSection, LabDir, SyncSection, ZenohSection};
+use crate::config::{Config, HttpSection, LabDir, NetworkArgs, SyncSection, ZenohSection};
 use crate::daemon::read_record;
 use crate::{fsutil, keyfile};
 
@@ -68,21 +68,9 @@ pub struct InitArgs {
     /// Requested validity of the certificate, in days from now.
     #[arg(long, default_value_t = 730)]
     pub valid_days: u64,
-    /// Zenoh mode: `peer` or `client`.
-    #[arg(long, default_value = "peer")]
-    pub mode: String,
-    /// Zenoh endpoints to listen on (repeat).
-    #[arg(long)]
-    pub listen: Vec<String>,
-    /// Zenoh endpoints of peers or routers (repeat).
-    #[arg(long)]
-    pub connect: Vec<String>,
-    /// HTTP address of the leaderboard and API, e.g. 127.0.0.1:8080.
-    #[arg(long)]
-    pub http: Option<String>,
-    /// Period of the pull round that repairs anything the live push missed.
-    #[arg(long, default_value_t = SyncSection::default().interval_ms)]
-    pub sync_interval_ms: u64,
+    /// Network settings written into rb2.toml (defaults: peer mode, no endpoints, no HTTP).
+    #[command(flatten)]
+    pub network: NetworkArgs,
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
@@ -114,15 +102,16 @@ fn init(args: InitArgs) -> anyhow::Result<()> {
     if dir.key().exists() {
         bail!("{} already has a lab key", args.dir.display());
     }
-    if !matches!(args.mode.as_str(), "peer" | "client") {
-        bail!("--mode must be peer or client, got {:?}", args.mode);
-    }
-    if args.sync_interval_ms == 0 {
-        bail!("--sync-interval-ms must be at least 1");
-    }
     if args.valid_days == 0 {
         bail!("--valid-days must be at least 1");
     }
+    let mut cfg = Config {
+        lab_name: args.name.clone(),
+        zenoh: ZenohSection::default(),
+        http: HttpSection::default(),
+        sync: SyncSection::default(),
+    };
+    args.network.apply(&mut cfg)?;
     let genesis = read_record(&args.genesis)?;
     if !matches!(genesis.body(), rb2_protocol::body::Body::Genesis(_)) {
         bail!("{} is not a genesis record", args.genesis.display());
@@ -142,19 +131,7 @@ fn init(args: InitArgs) -> anyhow::Result<()> {
     )?;
     keyfile::write_new(&dir.key(), &key)?;
     fsutil::write_atomic(&dir.genesis(), genesis.bytes())?;
-    dir.write_config(&Config {
-        lab_name: args.name.clone(),
-        zenoh: ZenohSection {
-            mode: args.mode,
-            listen: args.listen,
-            connect: args.connect,
-            multicast_scouting: false,
-        },
-        http: HttpSection { listen: args.http },
-        sync: SyncSection {
-            interval_ms: args.sync_interval_ms,
-        },
-    })?;
+    dir.write_config(&cfg)?;
     let request_path = args.dir.join(REQUEST_FILE);
     fsutil::write_atomic(&request_path, request.to_json().as_bytes())?;
     if args.json {

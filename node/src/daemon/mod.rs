@@ -308,20 +308,29 @@ impl NodeHandle {
     }
 }
 
+/// Runs `f` with the node's state locked, on the blocking pool (ingest and signing do disk
+/// I/O and CPU work that must not stall the async runtime).
+pub(crate) async fn with_state<T: Send + 'static>(
+    shared: &Arc<Shared>,
+    f: impl FnOnce(&mut State, &Store) -> anyhow::Result<T> + Send + 'static,
+) -> anyhow::Result<T> {
+    let s = shared.clone();
+    tokio::task::spawn_blocking(move || {
+        let mut st = s
+            .state
+            .lock()
+            .map_err(|_| anyhow::anyhow!("node state poisoned"))?;
+        f(&mut st, &s.store)
+    })
+    .await?
+}
+
 /// Commits records of the node's own feed, then pushes them live.
 pub async fn author_and_publish(
     shared: &Arc<Shared>,
     bodies: Vec<Body>,
 ) -> anyhow::Result<Vec<SignedRecord>> {
-    let s = shared.clone();
-    let recs = tokio::task::spawn_blocking(move || {
-        let mut st = s
-            .state
-            .lock()
-            .map_err(|_| anyhow::anyhow!("node state poisoned"))?;
-        st.author(&s.store, bodies)
-    })
-    .await??;
+    let recs = with_state(shared, move |st, store| st.author(store, bodies)).await?;
     shared.board_dirty.notify_one();
     for r in &recs {
         sync::publish(shared, r).await;
@@ -345,15 +354,7 @@ pub async fn ingest_and_publish(
 
 /// Ingests records from peers; publishes new equivocation proofs in the node's own feed.
 pub async fn ingest(shared: &Arc<Shared>, raw: Vec<Vec<u8>>) -> anyhow::Result<IngestReport> {
-    let s = shared.clone();
-    let report = tokio::task::spawn_blocking(move || {
-        let mut st = s
-            .state
-            .lock()
-            .map_err(|_| anyhow::anyhow!("node state poisoned"))?;
-        Ok::<_, anyhow::Error>(st.ledger.ingest(&s.store, raw)?)
-    })
-    .await??;
+    let report = with_state(shared, move |st, store| Ok(st.ledger.ingest(store, raw)?)).await?;
     after_ingest(shared, &report).await;
     Ok(report)
 }
@@ -364,18 +365,13 @@ pub async fn ingest_chunks(
     shared: &Arc<Shared>,
     chunks: Vec<Vec<Vec<u8>>>,
 ) -> anyhow::Result<Vec<IngestReport>> {
-    let s = shared.clone();
-    let reports = tokio::task::spawn_blocking(move || {
-        let mut st = s
-            .state
-            .lock()
-            .map_err(|_| anyhow::anyhow!("node state poisoned"))?;
+    let reports = with_state(shared, move |st, store| {
         let mut reports = Vec::new();
         st.ledger
-            .ingest_chunks(&s.store, chunks, |r| reports.push(r))?;
-        Ok::<_, anyhow::Error>(reports)
+            .ingest_chunks(store, chunks, |r| reports.push(r))?;
+        Ok(reports)
     })
-    .await??;
+    .await?;
     for r in &reports {
         after_ingest(shared, r).await;
     }

@@ -367,16 +367,14 @@ async fn fetch_range(
     loop {
         let reply = replies.recv_async().await;
         let done = reply.is_err();
-        if let Ok(sample) = reply.as_ref().map(|r| r.result()) {
-            if let Ok(sample) = sample {
-                let recs = wire::decode_chunk(&sample.payload().to_bytes());
-                if !recs.is_empty() {
-                    window.push(recs);
-                }
+        if let Ok(Ok(sample)) = reply.as_ref().map(|r| r.result()) {
+            let recs = wire::decode_chunk(&sample.payload().to_bytes());
+            if !recs.is_empty() {
+                window.push(recs);
             }
-            if window.len() < WINDOW {
-                continue;
-            }
+        }
+        if !done && window.len() < WINDOW {
+            continue;
         }
         if let Some(h) = in_flight.take() {
             appended += h.await??;

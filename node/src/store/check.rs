@@ -97,42 +97,46 @@ pub fn check_and_repair(store: &Store) -> Result<CheckReport, StoreError> {
 #[cfg(test)]
 mod tests {
     use rb2_protocol::body::Body;
+    use rb2_protocol::record::SignedRecord;
     use rb2_protocol::sample::{SampleFederation, T0, method};
 
     use super::*;
 
-    #[test]
-    fn damaged_heads_are_rebuilt_from_the_records() {
+    /// A store holding lab 10's certificate and `n` method registrations (in `recs`, the
+    /// certificate first), ingested through the ledger.
+    fn store_with_feed(n: u64) -> (tempfile::TempDir, Store, LabId, Vec<SignedRecord>) {
         let dir = tempfile::tempdir().unwrap();
         let store = Store::open(&dir.path().join("s.redb")).unwrap();
         let fed = SampleFederation::new();
         store.init_genesis(&fed.genesis_record).unwrap();
         let mut ledger = Ledger::new(&fed.genesis_record).unwrap();
         let (mut a, cert) = fed.lab(10, "org-a");
-        let r1 = a
-            .append(Body::MethodRegister(method("m")), T0 + 2000)
-            .unwrap();
-        let r2 = a
-            .append(Body::MethodRegister(method("n")), T0 + 3000)
-            .unwrap();
+        let mut recs = vec![cert];
+        for i in 0..n {
+            let m = method(&format!("m{i}"));
+            recs.push(
+                a.append(Body::MethodRegister(m), T0 + 2000 + 1000 * i)
+                    .unwrap(),
+            );
+        }
         let report = ledger
-            .ingest(
-                &store,
-                vec![
-                    cert.bytes().to_vec(),
-                    r1.bytes().to_vec(),
-                    r2.bytes().to_vec(),
-                ],
-            )
+            .ingest(&store, recs.iter().map(|r| r.bytes().to_vec()).collect())
             .unwrap();
-        assert_eq!(report.appended.len(), 3);
+        assert_eq!(report.appended.len(), recs.len());
+        (dir, store, a.lab(), recs)
+    }
+
+    #[test]
+    fn damaged_heads_are_rebuilt_from_the_records() {
+        let (_dir, store, lab, recs) = store_with_feed(2);
+        let cert = &recs[0];
         let heads = store.heads().unwrap();
 
         // Damage: point the head at seq 0, add a bogus head, and leave a legacy ids table.
         let txn = store.db().begin_write().unwrap();
         {
             let mut h = txn.open_table(HEADS).unwrap();
-            h.insert(&a.lab().as_bytes()[..], &head_value(0, &cert.id())[..])
+            h.insert(&lab.as_bytes()[..], &head_value(0, &cert.id())[..])
                 .unwrap();
             h.insert(&[7u8; 32][..], &head_value(3, &cert.id())[..])
                 .unwrap();
@@ -153,25 +157,15 @@ mod tests {
 
     #[test]
     fn records_are_found_by_id_from_the_records_alone() {
-        let dir = tempfile::tempdir().unwrap();
-        let store = Store::open(&dir.path().join("s.redb")).unwrap();
-        let fed = SampleFederation::new();
-        store.init_genesis(&fed.genesis_record).unwrap();
-        let mut ledger = Ledger::new(&fed.genesis_record).unwrap();
-        let (mut a, cert) = fed.lab(10, "org-a");
-        let r1 = a
-            .append(Body::MethodRegister(method("m")), T0 + 2000)
-            .unwrap();
-        ledger
-            .ingest(&store, vec![cert.bytes().to_vec(), r1.bytes().to_vec()])
-            .unwrap();
-        assert_eq!(store.locate(&r1.id()).unwrap(), Some((a.lab(), 1)));
+        let (_dir, store, lab, recs) = store_with_feed(1);
+        let (cert, r1) = (&recs[0], &recs[1]);
+        assert_eq!(store.locate(&r1.id()).unwrap(), Some((lab, 1)));
         assert_eq!(
             store.locate(&rb2_protocol::ids::RecordId([7; 32])).unwrap(),
             None
         );
         let index = store.id_index().unwrap();
         assert_eq!(index.len(), 2);
-        assert_eq!(index[&cert.id()], (a.lab(), 0));
+        assert_eq!(index[&cert.id()], (lab, 0));
     }
 }
