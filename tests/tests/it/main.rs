@@ -1,0 +1,14 @@
+//! The federation's multi-node integration tests, one module per story, linked into one test
+//! binary: each module needs the whole node (Zenoh, redb, the robot layer), and one link of
+//! that instead of nine keeps a cold CI build short. nextest still runs every test in its own
+//! process, so the stories stay isolated from each other.
+
+mod admission_story;
+mod adversary;
+mod catchup;
+mod crash;
+mod federation;
+mod import;
+mod revocation;
+mod rotation;
+mod strangers;
