@@ -8,7 +8,7 @@ use rand_core::SeedableRng;
 use rb2_protocol::task::{Split, Task};
 use rb2_robot::franka::{self, IkOptions};
 use rb2_robot::profile::LabProfile;
-use rb2_robot::render::{DEFAULT_HEIGHT, DEFAULT_WIDTH, Renderer};
+use rb2_robot::render::{DEFAULT_HEIGHT, DEFAULT_WIDTH, Renderer, StaticLayer};
 use rb2_robot::sim::{ArmConfig, SimArm, World};
 
 fn main() {
@@ -49,10 +49,8 @@ fn render_120x160_arm_and_table(bencher: Bencher) {
     bencher.bench_local(|| black_box(renderer.render(&world)));
 }
 
-/// One 120×160 frame of each task's first training scene (pouring and scooping hold hundreds
-/// of grains).
-#[divan::bench(args = ["pouring", "scooping", "zipping", "insertion"])]
-fn render_120x160_task_scene(bencher: Bencher, task: &str) {
+/// Each task's first training scene under lab-a, as an episode starts (grains not settled).
+fn task_scene(task: &str) -> (World, Renderer) {
     let task: Task = task.parse().unwrap();
     let profile = LabProfile::lab_a();
     let instance = task.protocol().instances(Split::Train, 0)[0].clone();
@@ -64,7 +62,27 @@ fn render_120x160_task_scene(bencher: Bencher, task: &str) {
         rb2_robot::tasks::build_scene(&mut world, &arm, &instance, &profile, &mut rng).unwrap();
     world.refresh_queries();
     let renderer = Renderer::new(&profile, DEFAULT_WIDTH, DEFAULT_HEIGHT).unwrap();
+    (world, renderer)
+}
+
+/// One 120×160 frame of each task's first training scene, every ray cast (pouring and
+/// scooping hold hundreds of grains).
+#[divan::bench(args = ["pouring", "scooping", "zipping", "insertion"])]
+fn render_120x160_task_scene(bencher: Bencher, task: &str) {
+    let (world, renderer) = task_scene(task);
     bencher.bench_local(|| black_box(renderer.render(&world)));
+}
+
+/// One 120×160 episode frame: what an episode pays per observation, i.e. the layered render
+/// (fixed bodies cast once per episode, kept in the static layer) plus sensor noise.
+#[divan::bench(args = ["pouring", "scooping", "zipping", "insertion"])]
+fn episode_frame_120x160(bencher: Bencher, task: &str) {
+    let (world, renderer) = task_scene(task);
+    let mut layer = StaticLayer::default();
+    let mut noise = ChaCha8Rng::seed_from_u64(1);
+    renderer.render_layered_noisy(&world, &mut layer, &mut noise);
+    bencher
+        .bench_local(|| black_box(renderer.render_layered_noisy(&world, &mut layer, &mut noise)));
 }
 
 /// Forward kinematics to the TCP.

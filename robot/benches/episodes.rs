@@ -19,19 +19,19 @@ fn expert_episode_160x120(bencher: divan::Bencher, task: Task) {
     bencher.bench_local(|| expert_episode(&mut env, &instance, 1).unwrap().meta.metric);
 }
 
-/// Scooping per bowl material (the first training instance of each of the three the protocol
-/// uses): grain size, count and shape differ, so the per-task figure above (lentils) is not
-/// the worst case.
-#[divan::bench(args = ["lentils", "rice", "beans"], sample_count = 3, sample_size = 1)]
+/// Scooping per bowl material (the first instance of each: lentils, rice and beans are the
+/// training materials, pasta the test one): grain size, count and shape differ, so the
+/// per-task figure above (lentils) is not the worst case.
+#[divan::bench(args = ["lentils", "rice", "beans", "pasta"], sample_count = 3, sample_size = 1)]
 fn scooping_by_material(bencher: divan::Bencher, material: &str) {
     let index = SCOOPING
         .iter()
         .position(|m| m.name == material)
         .expect("a scooping material") as u16;
-    let Some(instance) = Task::Scooping
-        .protocol()
-        .instances(Split::Train, 0)
+    let protocol = Task::Scooping.protocol();
+    let Some(instance) = [Split::Train, Split::Test]
         .into_iter()
+        .flat_map(|split| protocol.instances(split, 0))
         .find(|i| i.object.material == index)
     else {
         return;

@@ -189,11 +189,11 @@ impl Camera {
 }
 
 /// What the fixed bodies of one world look like through one renderer's camera: per pixel,
-/// the distance to the nearest fixed surface and its shaded linear colour. Filled by the
-/// first [`Renderer::render_layered`] call.
+/// the distance to the nearest fixed surface and its final 8-bit colour. Filled by the first
+/// [`Renderer::render_layered`] call.
 #[derive(Debug, Clone, Default)]
 pub struct StaticLayer {
-    pixels: Vec<(f32, [f32; 3])>,
+    pixels: Vec<(f32, [u8; 3])>,
 }
 
 /// Renders a [`World`] as a lab's camera sees it.
@@ -205,7 +205,8 @@ pub struct Renderer {
     ambient: f32,
     tint: [f32; 3],
     background: [f32; 3],
-    noise_std: f32,
+    /// Sensor noise offset by the sum of four random bytes (empty: no noise), see [`add_noise`].
+    noise_offsets: Vec<i32>,
 }
 
 impl Renderer {
@@ -224,7 +225,7 @@ impl Renderer {
             ambient: l.ambient as f32,
             tint: l.tint.map(|t| t as f32),
             background: profile.background.map(|t| t as f32),
-            noise_std: profile.image_noise_std as f32,
+            noise_offsets: noise_offsets(profile.image_noise_std as f32),
         })
     }
 
@@ -276,7 +277,8 @@ impl Renderer {
                     let ray = Ray::new(cam.eye, *dir);
                     let hit = qp.cast_ray_and_get_normal(&ray, MAX_DISTANCE, true);
                     let toi = hit.map_or(MAX_DISTANCE, |(_, i)| i.time_of_impact);
-                    (toi, self.shade(world, dir, hit.map(|(h, i)| (h, i.normal))))
+                    let linear = self.shade(world, dir, hit.map(|(h, i)| (h, i.normal)));
+                    (toi, self.encode_pixel(linear))
                 })
                 .collect();
         }
@@ -307,11 +309,11 @@ impl Renderer {
             } else {
                 None
             };
-            let linear = match hit {
-                Some((h, i)) => self.shade(world, dir, Some((h, i.normal))),
+            let pixel = match hit {
+                Some((h, i)) => self.encode_pixel(self.shade(world, dir, Some((h, i.normal)))),
                 None => fixed,
             };
-            self.push_pixel(&mut rgb, linear);
+            rgb.extend_from_slice(&pixel);
         }
         self.image(rgb)
     }
@@ -336,9 +338,12 @@ impl Renderer {
     }
 
     fn push_pixel(&self, rgb: &mut Vec<u8>, linear: [f32; 3]) {
-        for (l, t) in linear.iter().zip(self.tint) {
-            rgb.push(encode(l * t));
-        }
+        rgb.extend_from_slice(&self.encode_pixel(linear));
+    }
+
+    /// A shaded linear colour as the camera's 8-bit output, white balance applied.
+    fn encode_pixel(&self, linear: [f32; 3]) -> [u8; 3] {
+        [0, 1, 2].map(|k| encode(linear[k] * self.tint[k]))
     }
 
     fn image(&self, rgb: Vec<u8>) -> Image {
@@ -357,18 +362,14 @@ impl Renderer {
         rng: &mut ChaCha8Rng,
     ) -> Image {
         let mut img = self.render_layered(world, layer);
-        if self.noise_std > 0.0 {
-            add_noise(&mut img.rgb, self.noise_std, rng);
-        }
+        add_noise(&mut img.rgb, &self.noise_offsets, rng);
         img
     }
 
     /// Renders and adds the profile's sensor noise, drawn from `rng`.
     pub fn render_noisy(&self, world: &World, rng: &mut ChaCha8Rng) -> Image {
         let mut img = self.render(world);
-        if self.noise_std > 0.0 {
-            add_noise(&mut img.rgb, self.noise_std, rng);
-        }
+        add_noise(&mut img.rgb, &self.noise_offsets, rng);
         img
     }
 }
@@ -383,18 +384,35 @@ fn encode(v: f32) -> u8 {
     (v.sqrt() * 255.0 + 0.5) as u8
 }
 
-/// Adds approximately Gaussian noise (sum of four uniforms, standard deviation `std` of full
-/// scale) to every byte.
-fn add_noise(bytes: &mut [u8], std: f32, rng: &mut ChaCha8Rng) {
-    // Sum of 4 uniforms on [-0.5, 0.5] has variance 4/12 = 1/3.
+/// The noise offsets of [`add_noise`] for a standard deviation of `std` of full scale: the
+/// noise of one byte is a function of the sum (0..=1020) of four uniform random bytes, so it
+/// is tabulated once rather than computed per byte. Empty when there is no noise.
+fn noise_offsets(std: f32) -> Vec<i32> {
+    if !(std > 0.0 && std.is_finite()) {
+        return Vec::new();
+    }
+    // The sum of 4 uniforms on [-0.5, 0.5] has variance 4/12 = 1/3.
     let scale = std * 255.0 * 3.0f32.sqrt();
+    (0..=1020u16)
+        .map(|s| {
+            ((f32::from(s) / 255.0 - 2.0) * scale)
+                .round()
+                .clamp(-1024.0, 1024.0) as i32
+        })
+        .collect()
+}
+
+/// Adds approximately Gaussian noise (the sum of four uniforms, scaled by `offsets` from
+/// [`noise_offsets`]) to every byte, one `u32` of `rng` per byte; nothing when `offsets` is
+/// empty.
+fn add_noise(bytes: &mut [u8], offsets: &[i32], rng: &mut ChaCha8Rng) {
+    if offsets.len() != 1021 {
+        return;
+    }
     for b in bytes.iter_mut() {
         let r = rng.next_u32();
-        let s: f32 = (0..4)
-            .map(|k| f32::from(((r >> (8 * k)) & 0xff) as u8) / 255.0 - 0.5)
-            .sum();
-        let v = f32::from(*b) + s * scale;
-        *b = v.round().clamp(0.0, 255.0) as u8;
+        let s = (r & 0xff) + ((r >> 8) & 0xff) + ((r >> 16) & 0xff) + (r >> 24);
+        *b = (i32::from(*b) + offsets[s as usize]).clamp(0, 255) as u8;
     }
 }
 
@@ -505,7 +523,7 @@ mod tests {
     fn noise_has_roughly_the_requested_spread() {
         let mut bytes = vec![128u8; 30_000];
         let mut rng = ChaCha8Rng::seed_from_u64(9);
-        add_noise(&mut bytes, 0.02, &mut rng);
+        add_noise(&mut bytes, &noise_offsets(0.02), &mut rng);
         let mean = bytes.iter().map(|&b| f64::from(b)).sum::<f64>() / bytes.len() as f64;
         let var = bytes
             .iter()

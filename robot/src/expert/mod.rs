@@ -18,7 +18,10 @@
 //! scaled by the square root (2026-12-13): insertion lab-c 62/63, lab-b 62/63; zipping
 //! lab-b and lab-c 60/60; scooping lab-c 124/126 (mean 0.891; 126/126, mean 0.904, before);
 //! pouring lab-c 135/135.
-//! lab-a is bit-identical (gain 1).
+//! lab-a is bit-identical (gain 1). Rice became round grains with rolling resistance
+//! (`tasks::granular`, 2026-12-13): its 42 training instances then scooped 42/42 under lab-a
+//! (mean 0.927) and lab-c (mean 0.956); lentil and beans episodes are unchanged, so lab-a
+//! scooping is 126/126.
 
 pub mod insertion;
 pub mod pouring;

@@ -361,7 +361,8 @@ mod success {
     }
 
     /// The full training-grid success rate of each task's expert (RB2_TASK to pick one,
-    /// RB2_PROFILE, default lab-a), failing below the task's bar; prints every failure.
+    /// RB2_PROFILE, default lab-a; RB2_OBJECT to keep only objects whose name contains it,
+    /// e.g. `rice`), failing below the task's bar; prints every failure.
     /// Slow (minutes per task): run with `--ignored` and record the figures in the module
     /// docs.
     #[test]
@@ -375,10 +376,19 @@ mod success {
             if only.is_some_and(|t| t != task) {
                 continue;
             }
-            let insts = task.protocol().instances(Split::Train, 0);
+            let only_object = std::env::var("RB2_OBJECT").unwrap_or_default();
+            // Seeded by the index in the whole grid, so a filtered run repeats its episodes.
+            let insts: Vec<_> = task
+                .protocol()
+                .instances(Split::Train, 0)
+                .into_iter()
+                .enumerate()
+                .filter(|(_, inst)| inst.object.name.contains(&only_object))
+                .collect();
             let mut ok = 0;
             let mut sum = 0.0;
-            for (i, inst) in insts.iter().enumerate() {
+            for (i, inst) in &insts {
+                let i = *i;
                 let r = run_expert(inst, &profile, i as u64).unwrap();
                 ok += usize::from(r.success);
                 sum += r.metric;

@@ -1,11 +1,19 @@
 //! Granular materials: almonds for pouring, the four scooping materials.
 //!
 //! A material is simulated as many small rigid bodies (balls or capsules) with the
-//! material's grain size, density and friction. Grain sizes are those of real
-//! kitchen materials scaled up so that a bowl holds 75–220 grains rather than thousands:
-//! DESIGN §9 measured 500 balls at 1.3 ms per step, and an episode is ~2400 steps, so the
-//! counts here are what keeps an episode under 3 s of CPU. What differs between materials —
-//! how many grains a scoop holds, how they flow, roll and pile — is kept.
+//! material's grain size, density, friction and rolling resistance. Grain sizes are those
+//! of real kitchen materials scaled up so that a bowl holds 75–220 grains rather than
+//! thousands: DESIGN §9 measured 500 balls at 1.3 ms per step, and an episode is ~2400
+//! steps, so the counts here are what keeps an episode under 3 s of CPU. What differs
+//! between materials — how many grains a scoop holds, how they flow, roll and pile — is
+//! kept.
+//!
+//! Rice is round grains with a high rolling resistance, not capsules: as in discrete-element
+//! practice, rolling resistance stands in for the elongated shape (grains that slide and
+//! interlock instead of rolling). A bowl of 220 capsules had 1.7× the contacts of a bowl of
+//! balls and, rocking on their ends, never fell asleep while settled; its episode took 4.0 s
+//! against 2.6 s for lentils (BENCHMARKS.md). Pasta, the test material, keeps capsules: its
+//! bowls hold half as many grains.
 
 use std::f64::consts::PI;
 
@@ -56,6 +64,9 @@ pub struct Material {
     pub density: f64,
     pub friction: f64,
     pub restitution: f64,
+    /// Angular damping of a grain (1/s): how strongly it resists rolling. Round grains of a
+    /// material that does not roll (rice) get a high value.
+    pub rolling_resistance: f64,
     /// Bulk packing fraction (solid volume / bulk volume) used for capacities.
     pub packing: f64,
 }
@@ -79,6 +90,7 @@ pub const ALMONDS: Material = Material {
     density: 1000.0,
     friction: 0.45,
     restitution: 0.05,
+    rolling_resistance: 0.5,
     packing: 0.6,
 };
 
@@ -93,17 +105,16 @@ pub const SCOOPING: [Material; 4] = [
         density: 1350.0,
         friction: 0.5,
         restitution: 0.05,
+        rolling_resistance: 0.5,
         packing: 0.6,
     },
     Material {
         name: "rice",
-        grain: Grain::Capsule {
-            radius: 0.005,
-            half_length: 0.006,
-        },
+        grain: Grain::Ball { radius: 0.0068 },
         density: 1450.0,
         friction: 0.6,
         restitution: 0.05,
+        rolling_resistance: 5.0,
         packing: 0.58,
     },
     Material {
@@ -112,6 +123,7 @@ pub const SCOOPING: [Material; 4] = [
         density: 1250.0,
         friction: 0.35,
         restitution: 0.1,
+        rolling_resistance: 0.5,
         packing: 0.62,
     },
     Material {
@@ -123,6 +135,7 @@ pub const SCOOPING: [Material; 4] = [
         density: 1100.0,
         friction: 0.7,
         restitution: 0.05,
+        rolling_resistance: 0.5,
         packing: 0.5,
     },
 ];

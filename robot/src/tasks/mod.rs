@@ -217,7 +217,7 @@ pub fn spawn_grains(
                 RigidBodyBuilder::dynamic()
                     .pose(pose_to_rapier(&pose))
                     .linear_damping(0.05)
-                    .angular_damping(0.5),
+                    .angular_damping(material.rolling_resistance as f32),
             );
             let shape = match material.grain {
                 granular::Grain::Ball { radius } => SharedShape::ball(radius as f32),
@@ -236,4 +236,38 @@ pub fn spawn_grains(
             body
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_core::SeedableRng;
+
+    /// Mean horizontal distance from the column's axis of `count` grains of `material`
+    /// dropped as a column onto the table, after `seconds` of settling.
+    fn heap_spread(material: &granular::Material, count: usize, seconds: f64) -> f64 {
+        let profile = LabProfile::lab_a();
+        let mut world = World::new();
+        world.add_table(&profile);
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let column = granular::lattice_fill(&material.grain, count, 0.0, 1.0, &|_| 0.03, &mut rng);
+        let at: Vec<[f64; 3]> = column.iter().map(|p| [0.5 + p[0], p[1], p[2]]).collect();
+        let grains = spawn_grains(&mut world, material, &at, &profile, Colour::GREY, &mut rng);
+        for _ in 0..(seconds / world.dt()) as usize {
+            world.step().unwrap();
+        }
+        let states = grain_states(&world, &grains);
+        states
+            .iter()
+            .map(|g| ((g.position[0] - 0.5).powi(2) + g.position[1].powi(2)).sqrt())
+            .sum::<f64>()
+            / states.len() as f64
+    }
+
+    #[test]
+    fn rice_resists_rolling_and_heaps_where_lentils_spread() {
+        let [lentils, rice, ..] = granular::SCOOPING;
+        let (l, r) = (heap_spread(&lentils, 60, 1.5), heap_spread(&rice, 60, 1.5));
+        assert!(r < 0.8 * l, "rice spreads {r:.3} m, lentils {l:.3} m");
+    }
 }

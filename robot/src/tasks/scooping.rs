@@ -123,8 +123,9 @@ impl TaskScene for Scooping {
         );
         // Grains are spawned on a loose lattice reaching above the rim and settle into the
         // bowl during the first second, before the spoon arrives. The lattice's pitch is a
-        // grain's bounding sphere, so long grains (rice) need a column several bowl depths
-        // tall to spawn the full count (with 2.5 depths, rice bowls got 108–148 of 220).
+        // grain's bounding sphere, so long grains (capsules) need a column several bowl
+        // depths tall to spawn the full count (with 2.5 depths, bowls of 220 capsules got
+        // 108–148).
         let count =
             (material.grains_in(FILL_FRACTION * bowl.volume()) as usize).min(MAX_BOWL_GRAINS);
         let local = granular::lattice_fill(
