@@ -384,6 +384,9 @@ fn encode(v: f32) -> u8 {
     (v.sqrt() * 255.0 + 0.5) as u8
 }
 
+/// Possible sums of four random bytes, 0..=1020: the length of a noise table.
+const NOISE_SUMS: usize = 4 * 255 + 1;
+
 /// The noise offsets of [`add_noise`] for a standard deviation of `std` of full scale: the
 /// noise of one byte is a function of the sum (0..=1020) of four uniform random bytes, so it
 /// is tabulated once rather than computed per byte. Empty when there is no noise.
@@ -393,9 +396,9 @@ fn noise_offsets(std: f32) -> Vec<i32> {
     }
     // The sum of 4 uniforms on [-0.5, 0.5] has variance 4/12 = 1/3.
     let scale = std * 255.0 * 3.0f32.sqrt();
-    (0..=1020u16)
+    (0..NOISE_SUMS)
         .map(|s| {
-            ((f32::from(s) / 255.0 - 2.0) * scale)
+            ((s as f32 / 255.0 - 2.0) * scale)
                 .round()
                 .clamp(-1024.0, 1024.0) as i32
         })
@@ -406,7 +409,7 @@ fn noise_offsets(std: f32) -> Vec<i32> {
 /// [`noise_offsets`]) to every byte, one `u32` of `rng` per byte; nothing when `offsets` is
 /// empty.
 fn add_noise(bytes: &mut [u8], offsets: &[i32], rng: &mut ChaCha8Rng) {
-    if offsets.len() != 1021 {
+    if offsets.len() != NOISE_SUMS {
         return;
     }
     for b in bytes.iter_mut() {
