@@ -21,7 +21,8 @@
 //! lab-a is bit-identical (gain 1). Rice became round grains with rolling resistance
 //! (`tasks::granular`, 2026-12-13): its 42 training instances then scooped 42/42 under lab-a
 //! (mean 0.927) and lab-c (mean 0.956); lentil and beans episodes are unchanged, so lab-a
-//! scooping is 126/126.
+//! scooping is 126/126. Full scooping grids after the change: lab-b 126/126 (mean 0.928),
+//! lab-c 126/126 (mean 0.974).
 
 pub mod insertion;
 pub mod pouring;
