@@ -246,10 +246,8 @@ impl Renderer {
         for dir in &self.camera.dirs {
             let ray = Ray::new(self.camera.eye, *dir);
             let hit = qp.cast_ray_and_get_normal(&ray, MAX_DISTANCE, true);
-            self.push_pixel(
-                &mut rgb,
-                self.shade(world, dir, hit.map(|(h, i)| (h, i.normal))),
-            );
+            let linear = self.shade(world, dir, hit.map(|(h, i)| (h, i.normal)));
+            rgb.extend_from_slice(&self.encode_pixel(linear));
         }
         self.image(rgb)
     }
@@ -335,10 +333,6 @@ impl Renderer {
             }
             None => self.background,
         }
-    }
-
-    fn push_pixel(&self, rgb: &mut Vec<u8>, linear: [f32; 3]) {
-        rgb.extend_from_slice(&self.encode_pixel(linear));
     }
 
     /// A shaded linear colour as the camera's 8-bit output, white balance applied.

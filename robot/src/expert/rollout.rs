@@ -369,6 +369,7 @@ mod success {
     #[ignore]
     fn full_training_success_rate() {
         let only: Option<Task> = std::env::var("RB2_TASK").ok().and_then(|t| t.parse().ok());
+        let only_object = std::env::var("RB2_OBJECT").unwrap_or_default();
         let profile =
             LabProfile::named(&std::env::var("RB2_PROFILE").unwrap_or_else(|_| "lab-a".into()))
                 .unwrap();
@@ -376,7 +377,6 @@ mod success {
             if only.is_some_and(|t| t != task) {
                 continue;
             }
-            let only_object = std::env::var("RB2_OBJECT").unwrap_or_default();
             // Seeded by the index in the whole grid, so a filtered run repeats its episodes.
             let insts: Vec<_> = task
                 .protocol()
@@ -387,8 +387,7 @@ mod success {
                 .collect();
             let mut ok = 0;
             let mut sum = 0.0;
-            for (i, inst) in &insts {
-                let i = *i;
+            for &(i, ref inst) in &insts {
                 let r = run_expert(inst, &profile, i as u64).unwrap();
                 ok += usize::from(r.success);
                 sum += r.metric;

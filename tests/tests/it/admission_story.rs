@@ -16,7 +16,7 @@ use rb2_node::config::LabDir;
 use rb2_node::daemon::NodeHandle;
 use rb2_protocol::author::BASELINES;
 use rb2_protocol::task::Task;
-use rb2_ranker::board::{Board, MethodState, MethodStatus};
+use rb2_ranker::board::{Board, MethodState, MethodStatus, ScopeBoard};
 use rb2_tests::{eventually, record_count, results};
 use serde_json::Value;
 
@@ -100,11 +100,16 @@ fn method<'a>(board: &'a Board, label: &str) -> &'a MethodStatus {
         .unwrap_or_else(|| panic!("{label} is not on the board"))
 }
 
-fn suggested(board: &Board) -> Vec<String> {
-    board
+/// The pouring board, where the story's methods are ranked.
+fn pouring(board: &Board) -> &ScopeBoard {
+    &board
         .task(Task::Pouring)
-        .unwrap()
+        .expect("the board has a pouring task")
         .board
+}
+
+fn suggested(board: &Board) -> Vec<String> {
+    pouring(board)
         .suggested
         .iter()
         .map(|s| s.label.clone())
@@ -112,10 +117,7 @@ fn suggested(board: &Board) -> Vec<String> {
 }
 
 fn ranked(board: &Board) -> Vec<(String, MethodState)> {
-    board
-        .task(Task::Pouring)
-        .unwrap()
-        .board
+    pouring(board)
         .ranking
         .as_ref()
         .map(|r| {
@@ -128,10 +130,7 @@ fn ranked(board: &Board) -> Vec<(String, MethodState)> {
 }
 
 fn pending(board: &Board) -> Vec<String> {
-    board
-        .task(Task::Pouring)
-        .unwrap()
-        .board
+    pouring(board)
         .pending
         .iter()
         .map(|p| p.label.clone())
