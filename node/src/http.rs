@@ -48,7 +48,7 @@ type ApiResult = Result<Json<serde_json::Value>, (StatusCode, String)>;
 
 async fn submit(State(shared): State<Arc<Shared>>, body: axum::body::Bytes) -> ApiResult {
     let results =
-        crate::submit::parse(&body).map_err(|e| (StatusCode::BAD_REQUEST, format!("{e:#}")))?;
+        rb2_store::submit::parse(&body).map_err(|e| (StatusCode::BAD_REQUEST, format!("{e:#}")))?;
     let bodies = {
         let st = shared.state.lock().map_err(|_| {
             (
@@ -56,7 +56,7 @@ async fn submit(State(shared): State<Arc<Shared>>, body: axum::body::Bytes) -> A
                 "state poisoned".to_string(),
             )
         })?;
-        crate::submit::bodies_for(&results, &st.ledger)
+        rb2_store::submit::bodies_for(&results, &st.ledger)
     };
     let recs = crate::daemon::author_and_publish(&shared, bodies)
         .await
@@ -71,7 +71,7 @@ async fn records(State(shared): State<Arc<Shared>>, body: axum::body::Bytes) -> 
     let report = crate::daemon::ingest_and_publish(&shared, vec![body.to_vec()])
         .await
         .map_err(|e| (StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")))?;
-    Ok(Json(crate::cmd::publish::report_json(&report)))
+    Ok(Json(report.to_json()))
 }
 
 async fn heads(State(shared): State<Arc<Shared>>) -> ApiResult {
@@ -92,7 +92,7 @@ async fn heads(State(shared): State<Arc<Shared>>) -> ApiResult {
 /// The node's whole log as an export file (what `rb2 export` writes).
 async fn export(State(shared): State<Arc<Shared>>) -> Result<Vec<u8>, (StatusCode, String)> {
     crate::daemon::with_state(&shared, |st, store| {
-        Ok(crate::export::snapshot(store, &st.ledger)?.to_bytes())
+        Ok(rb2_store::export::snapshot(store, &st.ledger)?.to_bytes())
     })
     .await
     .map_err(|e| (StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")))

@@ -234,6 +234,7 @@ impl Author {
 }
 
 /// A signing key from a 32-byte seed (deterministic; for tests and golden vectors).
+#[cfg(any(test, feature = "test-support"))]
 pub fn key_from_seed(seed: u8) -> SigningKey {
     SigningKey::from_bytes(&[seed; 32])
 }

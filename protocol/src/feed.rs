@@ -13,6 +13,7 @@ use crate::body::{Body, CertError, Equivocation, EquivocationProof, Genesis, Lab
 use crate::ids::{FederationId, LabId, RecordId};
 use crate::keys::PublicKey;
 use crate::record::SignedRecord;
+use crate::schedule::KeySchedule;
 
 /// Why a record is refused outright.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -86,13 +87,11 @@ pub struct FeedValidator {
     genesis: Genesis,
     lab: LabId,
     cert: Option<LabCert>,
-    /// `(from_seq, key)`: the key signs records `from_seq..` until the next entry.
-    keys: Vec<(u64, PublicKey)>,
+    /// Which key signs which seqs, and root revocations (the one shared implementation).
+    keys: KeySchedule,
     /// `ids[seq]` for every appended record.
     ids: Vec<RecordId>,
     last_time_ms: u64,
-    /// `(key, effective_seq)` root revocations.
-    revoked: Vec<(PublicKey, u64)>,
     frozen: Option<Equivocation>,
 }
 
@@ -104,10 +103,9 @@ impl FeedValidator {
             genesis,
             lab,
             cert: None,
-            keys: Vec::new(),
+            keys: KeySchedule::new(),
             ids: Vec::new(),
             last_time_ms: 0,
-            revoked: Vec::new(),
             frozen: None,
         }
     }
@@ -126,7 +124,7 @@ impl FeedValidator {
             genesis.clone(),
             genesis_record.header().lab,
         );
-        v.keys.push((0, *signer));
+        v.keys.set_first(*signer);
         v.ids.push(genesis_record.id());
         v.last_time_ms = genesis_record.header().time_ms;
         Some(v)
@@ -155,17 +153,13 @@ impl FeedValidator {
         self.frozen.as_ref()
     }
     pub fn revocations(&self) -> &[(PublicKey, u64)] {
-        &self.revoked
+        self.keys.revocations()
     }
 
     /// The key that must have signed the record at `seq`, as far as this feed knows.
     /// `None` at seq 0 of a lab feed (the key comes from the record itself).
     pub fn key_for(&self, seq: u64) -> Option<PublicKey> {
-        self.keys
-            .iter()
-            .rev()
-            .find(|(from, _)| *from <= seq)
-            .map(|(_, k)| *k)
+        self.keys.key_for(seq)
     }
 
     /// Decides what to do with `rec`; pure.
@@ -217,7 +211,8 @@ impl FeedValidator {
         }
         let key = self.signing_key(rec)?;
         if let Some(&(_, effective_seq)) = self
-            .revoked
+            .keys
+            .revocations()
             .iter()
             .find(|(k, from)| *k == key && h.seq >= *from)
         {
@@ -263,11 +258,11 @@ impl FeedValidator {
         match rec.body() {
             Body::LabCert(cert) => {
                 if self.keys.is_empty() {
-                    self.keys.push((0, cert.lab_key));
+                    self.keys.set_first(cert.lab_key);
                 }
                 self.cert = Some(cert.clone());
             }
-            Body::KeyRotate(rot) => self.keys.push((h.seq + 1, rot.new_key)),
+            Body::KeyRotate(rot) => self.keys.rotate(h.seq, rot.new_key),
             _ => {}
         }
         self.ids.push(rec.id());
@@ -285,20 +280,13 @@ impl FeedValidator {
 
     /// Honors a root revocation (the caller verified it with `Revoke::verify`).
     pub fn revoke(&mut self, key: PublicKey, effective_seq: u64) {
-        if !self.revoked.contains(&(key, effective_seq)) {
-            self.revoked.push((key, effective_seq));
-            self.revoked.sort_by_key(|(k, s)| (*k.as_bytes(), *s));
-        }
+        self.keys.revoke(key, effective_seq);
     }
 
     /// True when the record at `seq` (already appended) was signed by a key revoked at or
     /// before it: such records stay stored but no longer count.
     pub fn revoked_at(&self, seq: u64) -> bool {
-        self.key_for(seq).is_some_and(|key| {
-            self.revoked
-                .iter()
-                .any(|(k, from)| *k == key && seq >= *from)
-        })
+        self.keys.revoked_at(seq)
     }
 
     fn is_root(&self) -> bool {

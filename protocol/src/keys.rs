@@ -145,11 +145,6 @@ pub(crate) mod sig_hex {
     }
 }
 
-/// A fresh signing key from the operating system's entropy.
-pub fn generate_signing_key() -> SigningKey {
-    SigningKey::generate(&mut rand_core::OsRng)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -2,18 +2,28 @@
 //!
 //! Wire types live only here (ARCHITECTURE.md): the signed record envelope and its bodies
 //! (`record`, `body`), their canonical encoding (`codec`), ids (`ids`), keys and signature
-//! rules (`keys`, `verify`), the feed validator (`feed`), and the task protocols that make
-//! results from different labs comparable (`task`). The byte layout is specified in
-//! `protocol/SPEC.md`.
+//! rules (`keys`, `verify`), the one key schedule (`schedule`), the feed validator (`feed`), the task protocols that make
+//! results from different labs comparable (`task`), and every other format two programs
+//! exchange: sync chunks and heads (`sync`), the board document (`board`), the export file (`export`), the admission and
+//! rotation request file (`admission`) and the results file (`results`). The byte layout of
+//! each is specified in `protocol/SPEC.md`.
 
+pub mod admission;
 pub mod author;
+pub mod board;
 pub mod body;
 pub mod codec;
+pub mod export;
 pub mod feed;
 pub mod ids;
 pub mod keys;
 pub mod record;
+pub mod results;
+/// A deterministic sample federation (fixed seeds) for tests, benchmarks and golden vectors.
+#[cfg(any(test, feature = "test-support"))]
 pub mod sample;
+pub mod schedule;
+pub mod sync;
 pub mod task;
 pub mod verify;
 

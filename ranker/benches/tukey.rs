@@ -32,17 +32,15 @@ fn prepared_cdf(bencher: divan::Bencher, args: (u32, f64)) {
 /// Five methods x 10 trials of a success fraction, deterministic pseudo-data.
 fn paper_sized() -> Vec<MethodTrials> {
     let names = ["BC-Open", "NDP", "BC-Closed", "BC-LSTM", "MOReL"];
-    let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     names
         .iter()
         .enumerate()
         .map(|(m, name)| {
             let values = (0..10)
                 .map(|_| {
-                    state = state
-                        .wrapping_mul(6_364_136_223_846_793_005)
-                        .wrapping_add(1);
-                    let u = (state >> 11) as f64 / (1u64 << 53) as f64;
+                    let u: f64 = rng.r#gen();
                     (0.9 - 0.2 * m as f64 + 0.2 * (u - 0.5)).clamp(0.0, 1.0)
                 })
                 .collect();

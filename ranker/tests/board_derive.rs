@@ -30,17 +30,12 @@ fn federation() -> Fed {
     fed
 }
 
-/// A permutation from a seed (Fisher-Yates with a fixed LCG; no RNG crate needed).
+/// A permutation from a seed.
 fn shuffled<T: Clone>(v: &[T], seed: u64) -> Vec<T> {
+    use rand::SeedableRng;
+    use rand::seq::SliceRandom;
     let mut out = v.to_vec();
-    let mut s = seed;
-    for i in (1..out.len()).rev() {
-        s = s
-            .wrapping_mul(6_364_136_223_846_793_005)
-            .wrapping_add(1_442_695_040_888_963_407);
-        let j = (s >> 33) as usize % (i + 1);
-        out.swap(i, j);
-    }
+    out.shuffle(&mut rand_chacha::ChaCha8Rng::seed_from_u64(seed));
     out
 }
 

@@ -16,7 +16,6 @@ pub mod franka;
 pub mod interp;
 pub mod profile;
 pub mod render;
-pub mod results;
 pub mod scene;
 pub mod sim;
 pub mod tasks;
@@ -24,5 +23,7 @@ pub mod tasks;
 pub use env::{Action, Env, EnvConfig, Observation, SimEnv, StepOutcome};
 pub use error::RobotError;
 pub use profile::LabProfile;
+/// The results file lives in `rb2-protocol` (the node signs it without linking the simulator).
+pub use rb2_protocol::results;
 pub use scene::{PrivilegedState, SceneFactory, TaskScene};
 pub use sim::{SimArm, World};

@@ -4,10 +4,10 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use rb2_node::cmd::dev_federation::{DevFederationArgs, create, use_free_ports};
-use rb2_node::config::LabDir;
+use rb2::cmd::federation::dev::{DevFederationArgs, create, use_free_ports};
 use rb2_node::daemon::NodeHandle;
-use rb2_robot::results::EvalResults;
+use rb2_protocol::results::EvalResults;
+use rb2_store::lab::LabDir;
 
 /// Creates a federation of `n` labs under `dir`, each on its own free Zenoh and HTTP port.
 pub fn federation(dir: &Path, n: u16, sync_interval_ms: u64) -> Vec<LabDir> {
@@ -44,12 +44,12 @@ pub async fn eventually(timeout: Duration, mut cond: impl FnMut() -> bool) -> bo
 }
 
 /// A results file for `method` on `task` (the demo's seeded skill model).
-pub use rb2_node::demo::synthetic_results as results;
+pub use rb2::cmd::federation::demo::synthetic_results as results;
 
 /// The record bodies `rb2 submit` would append for `r` on `node`.
 pub fn submission(node: &NodeHandle, r: &EvalResults) -> Vec<rb2_protocol::body::Body> {
     let st = node.shared.state.lock().unwrap();
-    rb2_node::submit::bodies_for(r, &st.ledger)
+    rb2_store::submit::bodies_for(r, &st.ledger)
 }
 
 /// The current board digest of a node ("" until derived).

@@ -3,7 +3,7 @@
 use clap::Parser;
 
 fn main() -> std::process::ExitCode {
-    match rb2_node::cmd::run(rb2_node::cmd::Cli::parse()) {
+    match rb2::cmd::run(rb2::cmd::Cli::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");

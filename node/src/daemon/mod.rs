@@ -7,7 +7,6 @@
 
 mod keyexpr;
 mod sync;
-pub mod wire;
 
 pub use keyexpr::KeyExprs;
 
@@ -15,19 +14,16 @@ use std::sync::{Arc, Mutex, RwLock};
 use std::time::Duration;
 
 use anyhow::{Context, bail};
-use ed25519_dalek::SigningKey;
-use rb2_protocol::author::Author;
 use rb2_protocol::body::Body;
 use rb2_protocol::ids::LabId;
-use rb2_protocol::keys::PublicKey;
 use rb2_protocol::record::SignedRecord;
 use tokio::sync::{Notify, watch};
 use tokio::task::JoinHandle;
 
-use crate::boards::DerivedBoard;
-use crate::config::{Config, LabDir};
-use crate::ledger::{IngestReport, Ledger};
-use crate::store::Store;
+use rb2_store::board::DerivedBoard;
+use rb2_store::db::Store;
+use rb2_store::lab::{Config, LabDir, OpenedLab, State, open_lab};
+use rb2_store::ledger::IngestReport;
 
 /// Everything the node's tasks share.
 pub struct Shared {
@@ -45,152 +41,12 @@ pub struct Shared {
     pub first_board: Arc<rb2_ranker::board::Board>,
 }
 
-/// The ledger and this lab's own feed writer.
-pub struct State {
-    pub ledger: Ledger,
-    pub author: Author,
-    key: SigningKey,
-    last_time_ms: u64,
-}
-
 /// A running node.
 pub struct NodeHandle {
     pub shared: Arc<Shared>,
     stop: watch::Sender<bool>,
     tasks: Vec<JoinHandle<()>>,
     http_addr: Option<std::net::SocketAddr>,
-}
-
-/// Opens the lab's store, seeds it from the lab directory on first start, and rebuilds
-/// the ledger. Used by the daemon and by offline commands (submit without a daemon).
-/// A lab directory opened for signing: its store and ledger, the key in force, its lab id.
-pub struct OpenedLab {
-    pub store: Store,
-    pub ledger: Ledger,
-    pub key: SigningKey,
-    /// From the certificate (record 0): a lab keeps its id across key rotations.
-    pub lab: LabId,
-}
-
-impl OpenedLab {
-    /// The store and a signing state for the lab's own feed (for work without the daemon).
-    pub fn into_state(self) -> (Store, State) {
-        (self.store, State::new(self.ledger, self.key, self.lab))
-    }
-}
-
-pub fn open_lab(dir: &LabDir) -> anyhow::Result<OpenedLab> {
-    let genesis = read_record(&dir.genesis())?;
-    let cert = read_record(&dir.cert())?;
-    let lab = cert.header().lab;
-    let store =
-        Store::open(&dir.store()).with_context(|| format!("opening {}", dir.store().display()))?;
-    store.init_genesis(&genesis)?;
-    let mut ledger = Ledger::load(&store, &genesis)?;
-    if ledger.feed(&lab).and_then(|f| f.head()).is_none() {
-        let report = ledger.ingest(&store, vec![cert.bytes().to_vec()])?;
-        if report.appended.is_empty() {
-            bail!(
-                "{}: the certificate was not accepted: {:?}",
-                dir.cert().display(),
-                report.rejected
-            );
-        }
-    }
-    let key = key_in_force(dir, &ledger, &lab)?;
-    Ok(OpenedLab {
-        store,
-        ledger,
-        key,
-        lab,
-    })
-}
-
-/// `lab.key`, once it is the key the feed expects next. A rotation commits its `KeyRotate`
-/// before it switches the key files; if it stopped in between, the switch is finished here.
-fn key_in_force(dir: &LabDir, ledger: &Ledger, lab: &LabId) -> anyhow::Result<SigningKey> {
-    let key = crate::keyfile::read(&dir.key())?;
-    let Some(feed) = ledger.feed(lab) else {
-        return Ok(key);
-    };
-    let want = feed.key_for(feed.next_seq());
-    if want.is_none_or(|w| w == PublicKey::from(&key)) {
-        return Ok(key);
-    }
-    if dir.next_key().exists() {
-        let next = crate::keyfile::read(&dir.next_key())?;
-        if want == Some(PublicKey::from(&next)) {
-            dir.promote_next_key(feed.next_seq().saturating_sub(1))?;
-            tracing::info!(lab = %lab.short(), "finished a key rotation: lab.key is the new key");
-            return Ok(next);
-        }
-    }
-    bail!(
-        "{} is not the key in force for lab {} (expected public key {})",
-        dir.key().display(),
-        lab,
-        want.map(|k| hex::encode(k.as_bytes())).unwrap_or_default()
-    )
-}
-
-pub fn read_record(path: &std::path::Path) -> anyhow::Result<SignedRecord> {
-    let bytes = crate::cmd::record::read_record_bytes(path)?;
-    SignedRecord::decode(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
-}
-
-impl State {
-    pub fn new(ledger: Ledger, key: SigningKey, lab: LabId) -> State {
-        let head = ledger.feed(&lab).and_then(|f| f.head());
-        let author = Author::resume(ledger.federation(), lab, key.clone(), head);
-        State {
-            ledger,
-            author,
-            key,
-            last_time_ms: 0,
-        }
-    }
-
-    /// Signs `bodies` as the next records of this lab's feed and commits them.
-    pub fn author(
-        &mut self,
-        store: &Store,
-        bodies: Vec<Body>,
-    ) -> anyhow::Result<Vec<SignedRecord>> {
-        let mut recs = Vec::with_capacity(bodies.len());
-        for body in bodies {
-            let now = crate::clock::now_ms().max(self.last_time_ms);
-            match self.author.append(body, now) {
-                Ok(r) => {
-                    self.last_time_ms = now;
-                    recs.push(r);
-                }
-                Err(e) => {
-                    self.resync_author();
-                    bail!("cannot sign the record: {e}");
-                }
-            }
-        }
-        let report = self
-            .ledger
-            .ingest(store, recs.iter().map(|r| r.bytes().to_vec()).collect());
-        match report {
-            Ok(r) if r.appended.len() == recs.len() => Ok(r.appended),
-            Ok(r) => {
-                self.resync_author();
-                bail!("own records refused: {:?}", r.rejected)
-            }
-            Err(e) => {
-                self.resync_author();
-                Err(e.into())
-            }
-        }
-    }
-
-    fn resync_author(&mut self) {
-        let me = self.author.lab();
-        let head = self.ledger.feed(&me).and_then(|f| f.head());
-        self.author = Author::resume(self.ledger.federation(), me, self.key.clone(), head);
-    }
 }
 
 /// Builds the Zenoh configuration from the lab's config.
@@ -233,7 +89,7 @@ impl NodeHandle {
         } = tokio::task::block_in_place(|| open_lab(dir))?;
         let keys = KeyExprs::new(&ledger.federation());
         let first = tokio::task::block_in_place(|| {
-            crate::boards::derive_from(&ledger, store.all_records().unwrap_or_default())
+            rb2_store::board::derive_from(&ledger, store.all_records().unwrap_or_default())
         });
         let Some(first_board) = first.board.clone() else {
             bail!(
@@ -263,7 +119,7 @@ impl NodeHandle {
             Duration::from_millis(cfg.sync.interval_ms.max(50)),
         )
         .await?;
-        tasks.push(tokio::spawn(crate::boards::run(
+        tasks.push(tokio::spawn(crate::refresh::run(
             shared.clone(),
             stop_rx.clone(),
         )));

@@ -17,7 +17,7 @@ use zenoh::qos::CongestionControl;
 use zenoh::query::ConsolidationMode;
 
 use super::Shared;
-use super::wire::{self, Heads, MAX_CHUNK, MAX_RANGE};
+use rb2_protocol::sync::{self, Heads, MAX_CHUNK, MAX_RANGE};
 
 /// Live records buffered between the subscriber and the ingest loop; beyond it records are
 /// dropped (and fetched by the next pull round).
@@ -165,7 +165,7 @@ async fn serve_heads(shared: Arc<Shared>, q: QueryRx, mut stop: watch::Receiver<
             Err(_) => break,
         };
         let key = shared.keys.heads_of(&shared.me);
-        if let Err(e) = query.reply(key, wire::encode_heads(&heads)).await {
+        if let Err(e) = query.reply(key, sync::encode_heads(&heads)).await {
             tracing::debug!(error = %e, "heads reply failed");
         }
     }
@@ -205,7 +205,7 @@ async fn serve_feed(shared: Arc<Shared>, q: QueryRx, mut stop: watch::Receiver<b
             }
             at += recs.len() as u64;
             if query
-                .reply(key.clone(), wire::encode_chunk(&recs))
+                .reply(key.clone(), sync::encode_chunk(&recs))
                 .await
                 .is_err()
             {
@@ -293,7 +293,7 @@ pub async fn pull_round(shared: &Arc<Shared>) -> anyhow::Result<usize> {
         let Ok(sample) = reply.result() else { continue };
         let (Some(node), Some(heads)) = (
             shared.keys.node_of(sample.key_expr().as_str()),
-            wire::decode_heads(&sample.payload().to_bytes()),
+            sync::decode_heads(&sample.payload().to_bytes()),
         ) else {
             continue;
         };
@@ -368,7 +368,7 @@ async fn fetch_range(
         let reply = replies.recv_async().await;
         let done = reply.is_err();
         if let Ok(Ok(sample)) = reply.as_ref().map(|r| r.result()) {
-            let recs = wire::decode_chunk(&sample.payload().to_bytes());
+            let recs = sync::decode_chunk(&sample.payload().to_bytes());
             if !recs.is_empty() {
                 window.push(recs);
             }

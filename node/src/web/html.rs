@@ -1,14 +1,15 @@
 //! The leaderboard page: one self-contained HTML document (inline CSS and SVG, no scripts,
 //! no external assets), so it renders the same from a lab's node, a saved file or an
-//! air-gapped machine. Every record-derived string is escaped.
+//! air-gapped machine. Every record-derived string comes from other labs' signed records, so
+//! the page is built with maud, which escapes every interpolated value by construction:
+//! markup can only come from the templates below.
 
-use std::fmt::Write;
-
+use maud::{DOCTYPE, Markup, PreEscaped, html};
 use rb2_ranker::board::{
     Board, LocalTable, MethodState, MethodStatus, RankingRow, RankingTable, ScopeBoard,
 };
 
-use super::escape::{esc, interval, num, utc};
+use super::format::{interval, num, utc};
 
 const STYLE: &str = r#"
 :root { --fg:#1d232b; --muted:#5b6673; --line:#d9dee4; --bg:#f6f7f9; --card:#fff;
@@ -42,351 +43,301 @@ code { font:12px ui-monospace,SFMono-Regular,Menlo,monospace; word-break:break-a
 .err { color:var(--pend); }
 "#;
 
-fn pill(s: MethodState) -> String {
+fn pill(s: MethodState) -> Markup {
     let class = match s {
         MethodState::Baseline => "baseline",
         MethodState::Verified => "verified",
         MethodState::AwaitingSecondLab => "awaiting_second_lab",
         MethodState::Pending => "pending",
     };
-    format!("<span class=\"pill {class}\">{}</span>", esc(s.as_str()))
+    html! { span class={ "pill " (class) } { (s.as_str()) } }
 }
 
 /// A rank-interval strip: the track spans ranks 1..=n, the bar the bootstrap interval, the
 /// dot the board rank.
-fn rank_svg(e: &RankingRow, n: usize) -> String {
+fn rank_svg(e: &RankingRow, n: usize) -> Markup {
     let (w, h, pad) = (140.0, 14.0, 6.0);
     let n = n.max(2) as f64;
     let x = |r: u32| pad + (f64::from(r) - 1.0) / (n - 1.0) * (w - 2.0 * pad);
-    let mut s = format!(
-        "<svg width=\"{w}\" height=\"{h}\" viewBox=\"0 0 {w} {h}\" role=\"img\" aria-label=\"rank interval\">\
-         <line x1=\"{pad}\" y1=\"7\" x2=\"{}\" y2=\"7\" stroke=\"#d9dee4\" stroke-width=\"2\"/>",
-        w - pad
-    );
-    if let (Some(lo), Some(hi)) = (e.rank_lower, e.rank_upper) {
-        let _ = write!(
-            s,
-            "<line x1=\"{:.1}\" y1=\"7\" x2=\"{:.1}\" y2=\"7\" stroke=\"#7d93c4\" stroke-width=\"6\" stroke-linecap=\"round\"/>",
-            x(lo),
-            x(hi)
-        );
+    let f = |v: f64| format!("{v:.1}");
+    html! {
+        svg width=(w) height=(h) viewBox={ "0 0 " (w) " " (h) } role="img" aria-label="rank interval" {
+            line x1=(pad) y1="7" x2=(w - pad) y2="7" stroke="#d9dee4" stroke-width="2" {}
+            @if let (Some(lo), Some(hi)) = (e.rank_lower, e.rank_upper) {
+                line x1=(f(x(lo))) y1="7" x2=(f(x(hi))) y2="7" stroke="#7d93c4"
+                    stroke-width="6" stroke-linecap="round" {}
+            }
+            circle cx=(f(x(e.statistical_rank))) cy="7" r="4" fill="#20293a" {}
+        }
     }
-    let _ = write!(
-        s,
-        "<circle cx=\"{:.1}\" cy=\"7\" r=\"4\" fill=\"#20293a\"/></svg>",
-        x(e.statistical_rank)
-    );
-    s
 }
 
-fn ranking_table(r: &RankingTable) -> String {
+fn ranking_table(r: &RankingTable) -> Markup {
     let n = r.entries.len();
-    let mut s = String::from(
-        "<table><thead><tr><th class=\"n\">Rank</th><th>Method</th><th>State</th>\
-         <th>Rank interval (bootstrap)</th><th></th><th class=\"n\">Worth</th>\
-         <th class=\"n\">Log-worth ± SE</th><th class=\"n\">Quasi-SE</th>\
-         <th class=\"n\">Local rankings</th></tr></thead><tbody>",
-    );
-    for e in &r.entries {
-        let held = e.state == MethodState::AwaitingSecondLab;
-        let rank = if e.rank == e.statistical_rank {
-            e.rank.to_string()
-        } else {
-            format!(
-                "{} <span class=\"muted small\" title=\"statistical rank\">({})</span>",
-                e.rank, e.statistical_rank
-            )
-        };
-        let _ = write!(
-            s,
-            "<tr{}><td class=\"n\">{rank}</td><td class=\"m\">{}</td><td>{}</td><td>{}</td><td>{}</td>\
-             <td class=\"n\">{}</td><td class=\"n\">{} ± {}</td><td class=\"n\">{}</td><td class=\"n\">{}</td></tr>",
-            if held { " class=\"held\"" } else { "" },
-            esc(&e.label),
-            pill(e.state),
-            esc(&interval(e.rank_lower, e.rank_upper)),
-            rank_svg(e, n),
-            num(e.worth, 3),
-            num(e.log_worth, 3),
-            num(e.log_worth_se, 3),
-            num(e.quasi_se, 3),
-            e.n_local_rankings
-        );
-    }
-    let _ = write!(
-        s,
-        "</tbody></table><p class=\"muted small\">{} local rankings from {} labs · npseudo {} · \
-         {} bootstrap replicates ({} failed){}. Rank = 1 + the number of methods significantly \
-         better (Holm-adjusted Wald tests).</p>",
-        r.n_local_rankings,
-        r.labs.len(),
-        r.npseudo,
-        r.bootstrap_replicates,
-        r.bootstrap_failed,
-        if r.standard_errors {
-            ""
-        } else {
-            " · information singular: no standard errors"
+    html! {
+        table {
+            thead { tr {
+                th.n { "Rank" } th { "Method" } th { "State" } th { "Rank interval (bootstrap)" }
+                th {} th.n { "Worth" } th.n { "Log-worth ± SE" } th.n { "Quasi-SE" }
+                th.n { "Local rankings" }
+            } }
+            tbody {
+                @for e in &r.entries {
+                    tr class=[(e.state == MethodState::AwaitingSecondLab).then_some("held")] {
+                        td.n {
+                            (e.rank)
+                            @if e.rank != e.statistical_rank {
+                                " " span.muted.small title="statistical rank" { "(" (e.statistical_rank) ")" }
+                            }
+                        }
+                        td.m { (e.label) }
+                        td { (pill(e.state)) }
+                        td { (interval(e.rank_lower, e.rank_upper)) }
+                        td { (rank_svg(e, n)) }
+                        td.n { (num(e.worth, 3)) }
+                        td.n { (num(e.log_worth, 3)) " ± " (num(e.log_worth_se, 3)) }
+                        td.n { (num(e.quasi_se, 3)) }
+                        td.n { (e.n_local_rankings) }
+                    }
+                }
+            }
         }
-    );
-    s
+        p.muted.small {
+            (r.n_local_rankings) " local rankings from " (r.labs.len()) " labs · npseudo "
+            (r.npseudo) " · " (r.bootstrap_replicates) " bootstrap replicates ("
+            (r.bootstrap_failed) " failed)"
+            @if !r.standard_errors { " · information singular: no standard errors" }
+            ". Rank = 1 + the number of methods significantly better (Holm-adjusted Wald tests)."
+        }
+    }
 }
 
-fn scope(s: &ScopeBoard) -> String {
-    let mut out = String::new();
-    match (&s.ranking, &s.error) {
-        (Some(r), _) => out.push_str(&ranking_table(r)),
-        (None, Some(e)) => {
-            let _ = write!(out, "<p class=\"err\">No ranking: {}</p>", esc(e));
-        }
-        (None, None) => out.push_str(
-            "<p class=\"muted\">No ranking yet: no local ranking compares two verified methods.</p>",
-        ),
-    }
-    if !s.suggested.is_empty() {
-        out.push_str("<h3>Suggested baselines</h3><div class=\"sugg\">");
-        for (i, x) in s.suggested.iter().enumerate() {
-            let _ = write!(
-                out,
-                "<div><b>{}. {}</b> {}</div>",
-                i + 1,
-                esc(&x.label),
-                pill(x.state)
-            );
-        }
-        out.push_str("</div>");
-    }
-    if !s.pending.is_empty() {
-        out.push_str(
-            "<h3>Not on the board</h3><table><thead><tr><th>Method</th><th>State</th><th>Why</th></tr></thead><tbody>",
-        );
-        for p in &s.pending {
-            let _ = write!(
-                out,
-                "<tr><td class=\"m\">{}</td><td>{}</td><td>{}</td></tr>",
-                esc(&p.label),
-                pill(p.state),
-                esc(&p.reason)
-            );
-        }
-        out.push_str("</tbody></table>");
-    }
-    out
-}
-
-fn local(l: &LocalTable) -> String {
-    let mut s = format!(
-        "<div class=\"local\"><b>{}</b> <span class=\"muted\">· {}</span>\
-         <table><thead><tr><th class=\"n\">Rank</th><th>Method</th><th>Group</th>\
-         <th class=\"n\">Mean [CI]</th><th class=\"n\">n</th></tr></thead><tbody>",
-        esc(&l.lab_name),
-        esc(&l.campaign)
-    );
-    for e in &l.entries {
-        let _ = write!(
-            s,
-            "<tr><td class=\"n\">{}</td><td class=\"m\">{}{}</td><td><code>{}</code></td>\
-             <td class=\"n\">{:.3} <span class=\"muted small\">[{}, {}]</span></td><td class=\"n\">{}</td></tr>",
-            e.rank,
-            esc(&e.label),
-            if e.state == MethodState::Pending {
-                " <span class=\"muted small\">(pending)</span>"
-            } else {
-                ""
+fn scope(s: &ScopeBoard) -> Markup {
+    html! {
+        @match (&s.ranking, &s.error) {
+            (Some(r), _) => (ranking_table(r)),
+            (None, Some(e)) => p.err { "No ranking: " (e) },
+            (None, None) => p.muted {
+                "No ranking yet: no local ranking compares two verified methods."
             },
-            esc(&e.letters),
-            e.mean,
-            num(e.ci_lower, 3),
-            num(e.ci_upper, 3),
-            e.n
-        );
+        }
+        @if !s.suggested.is_empty() {
+            h3 { "Suggested baselines" }
+            div.sugg {
+                @for (i, x) in s.suggested.iter().enumerate() {
+                    div { b { (i + 1) ". " (x.label) } " " (pill(x.state)) }
+                }
+            }
+        }
+        @if !s.pending.is_empty() {
+            h3 { "Not on the board" }
+            table {
+                thead { tr { th { "Method" } th { "State" } th { "Why" } } }
+                tbody {
+                    @for p in &s.pending {
+                        tr { td.m { (p.label) } td { (pill(p.state)) } td { (p.reason) } }
+                    }
+                }
+            }
+        }
     }
-    s.push_str("</tbody></table></div>");
-    s
 }
 
-fn method_row(m: &MethodStatus) -> String {
-    let proposer = if m.proposer.is_some() {
-        format!(
-            "{} <span class=\"muted\">({})</span>",
-            esc(&m.proposer_name),
-            esc(&m.proposer_org)
-        )
-    } else {
-        esc(&m.proposer_name)
-    };
-    let verifiers: Vec<String> = m
-        .verifiers
-        .iter()
-        .map(|v| {
-            let tasks: Vec<&str> = v.tasks.iter().map(|t| t.name()).collect();
-            format!(
-                "{} <span class=\"muted\">({}; {})</span>",
-                esc(&v.lab_name),
-                esc(&v.org),
-                tasks.join(", ")
-            )
-        })
-        .collect();
-    let reasons: Vec<String> = m.reasons.iter().map(|r| esc(r)).collect();
-    format!(
-        "<tr><td class=\"m\">{}<br><code class=\"muted\" title=\"{}\">{}</code></td><td>{}</td><td>{}</td>\
-         <td class=\"small\">{}</td><td>{}</td><td class=\"small\">{}</td></tr>",
-        esc(&m.label),
-        esc(&m.method.to_hex()),
-        esc(&m.method.short()),
-        pill(m.state),
-        proposer,
-        if m.registered_ms == 0 {
-            "genesis".to_string()
-        } else {
-            utc(m.registered_ms) + " UTC"
-        },
-        if verifiers.is_empty() {
-            "–".to_string()
-        } else {
-            verifiers.join("<br>")
-        },
-        reasons.join("<br>")
-    )
+fn local(l: &LocalTable) -> Markup {
+    html! {
+        div.local {
+            b { (l.lab_name) } " " span.muted { "· " (l.campaign) }
+            table {
+                thead { tr {
+                    th.n { "Rank" } th { "Method" } th { "Group" } th.n { "Mean [CI]" } th.n { "n" }
+                } }
+                tbody {
+                    @for e in &l.entries {
+                        tr {
+                            td.n { (e.rank) }
+                            td.m {
+                                (e.label)
+                                @if e.state == MethodState::Pending {
+                                    " " span.muted.small { "(pending)" }
+                                }
+                            }
+                            td { code { (e.letters) } }
+                            td.n {
+                                (format!("{:.3}", e.mean)) " "
+                                span.muted.small { "[" (num(e.ci_lower, 3)) ", " (num(e.ci_upper, 3)) "]" }
+                            }
+                            td.n { (e.n) }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn method_row(m: &MethodStatus) -> Markup {
+    html! {
+        tr {
+            td.m { (m.label) br; code.muted title=(m.method.to_hex()) { (m.method.short()) } }
+            td { (pill(m.state)) }
+            td {
+                (m.proposer_name)
+                @if m.proposer.is_some() { " " span.muted { "(" (m.proposer_org) ")" } }
+            }
+            td.small {
+                @if m.registered_ms == 0 { "genesis" } @else { (utc(m.registered_ms)) " UTC" }
+            }
+            td {
+                @if m.verifiers.is_empty() { "–" }
+                @for (i, v) in m.verifiers.iter().enumerate() {
+                    @if i > 0 { br; }
+                    (v.lab_name) " "
+                    span.muted {
+                        "(" (v.org) "; "
+                        (v.tasks.iter().map(|t| t.name()).collect::<Vec<_>>().join(", ")) ")"
+                    }
+                }
+            }
+            td.small {
+                @for (i, r) in m.reasons.iter().enumerate() {
+                    @if i > 0 { br; }
+                    (r)
+                }
+            }
+        }
+    }
 }
 
 /// The whole page.
 pub fn render_html(board: &Board) -> String {
     let digest = board.digest();
-    let mut s = String::with_capacity(64 * 1024);
-    let _ = write!(
-        s,
-        "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">\
-         <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
-         <title>RB2 leaderboard · {}</title><style>{STYLE}</style></head><body>\
-         <header><h1>RB2 leaderboard · {}</h1><div class=\"meta\">federation <code>{}</code> · \
-         algorithm v{} · α = {} · {} labs · {} counted runs · {} test trials<br>board digest \
-         <code>{}</code></div></header><main>",
-        esc(&board.federation_name),
-        esc(&board.federation_name),
-        esc(&board.federation.short()),
-        board.algorithm_version,
-        board.alpha,
-        board.labs.len(),
-        board.counts.eval_runs,
-        board.counts.test_trials,
-        esc(&digest)
-    );
-
-    s.push_str("<section class=\"card\"><h2>Overall</h2>");
-    s.push_str(&scope(&board.overall));
-    s.push_str("</section>");
-
-    for t in &board.tasks {
-        let _ = write!(
-            s,
-            "<section class=\"card\" id=\"{}\"><h2>{}</h2><p class=\"muted small\">protocol v{} · \
-             an independent lab verifies a method here with at least {} test trials</p>",
-            esc(t.task.name()),
-            esc(t.task.name()),
-            t.protocol_version,
-            t.min_test_trials
-        );
-        s.push_str(&scope(&t.board));
-        if !t.local.is_empty() || !t.local_failures.is_empty() {
-            let _ = write!(
-                s,
-                "<details open><summary>Local rankings per lab ({}) · Tukey-Kramer HSD at α = {}; \
-                 methods sharing a group letter do not differ significantly</summary><div class=\"grid\">",
-                t.local.len(),
-                board.alpha
-            );
-            for l in &t.local {
-                s.push_str(&local(l));
+    let page = html! {
+        (DOCTYPE)
+        html lang="en" {
+            head {
+                meta charset="utf-8";
+                meta name="viewport" content="width=device-width, initial-scale=1";
+                title { "RB2 leaderboard · " (board.federation_name) }
+                style { (PreEscaped(STYLE)) }
             }
-            s.push_str("</div>");
-            for f in &t.local_failures {
-                let _ = write!(
-                    s,
-                    "<p class=\"err small\">No local ranking for {} · {}: {}</p>",
-                    esc(&f.lab.short()),
-                    esc(&f.campaign),
-                    esc(&f.error)
-                );
+            body {
+                header {
+                    h1 { "RB2 leaderboard · " (board.federation_name) }
+                    div.meta {
+                        "federation " code { (board.federation.short()) }
+                        " · algorithm v" (board.algorithm_version) " · α = " (board.alpha)
+                        " · " (board.labs.len()) " labs · " (board.counts.eval_runs)
+                        " counted runs · " (board.counts.test_trials) " test trials"
+                        br; "board digest " code { (digest) }
+                    }
+                }
+                main {
+                    section.card { h2 { "Overall" } (scope(&board.overall)) }
+                    @for t in &board.tasks {
+                        section.card id=(t.task.name()) {
+                            h2 { (t.task.name()) }
+                            p.muted.small {
+                                "protocol v" (t.protocol_version)
+                                " · an independent lab verifies a method here with at least "
+                                (t.min_test_trials) " test trials"
+                            }
+                            (scope(&t.board))
+                            @if !t.local.is_empty() || !t.local_failures.is_empty() {
+                                details open {
+                                    summary {
+                                        "Local rankings per lab (" (t.local.len())
+                                        ") · Tukey-Kramer HSD at α = " (board.alpha)
+                                        "; methods sharing a group letter do not differ significantly"
+                                    }
+                                    div.grid { @for l in &t.local { (local(l)) } }
+                                    @for f in &t.local_failures {
+                                        p.err.small {
+                                            "No local ranking for " (f.lab.short()) " · "
+                                            (f.campaign) ": " (f.error)
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    section.card {
+                        h2 { "Methods" }
+                        table {
+                            thead { tr {
+                                th { "Method" } th { "State" } th { "Proposer" } th { "Registered" }
+                                th { "Verified by" } th { "Why not (yet) on the board" }
+                            } }
+                            tbody { @for m in &board.methods { (method_row(m)) } }
+                        }
+                    }
+                    section.card {
+                        h2 { "Labs" }
+                        table {
+                            thead { tr {
+                                th { "Lab" } th { "Org" } th { "Robot" } th { "Certified" }
+                                th { "Equivocated" } th.n { "Counted runs" }
+                            } }
+                            tbody {
+                                @for l in &board.labs {
+                                    tr {
+                                        td.m {
+                                            @if l.name.is_empty() { "(no certificate)" } @else { (l.name) }
+                                            br; code.muted { (l.lab.short()) }
+                                        }
+                                        td { (l.org) }
+                                        td.small { (l.robot) }
+                                        td { @if l.certified { "yes" } @else { b.err { "no" } } }
+                                        td {
+                                            @match l.equivocated_at {
+                                                Some(q) => b.err { "at seq " (q) },
+                                                None => "–",
+                                            }
+                                        }
+                                        td.n { (l.eval_runs) }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    section.card {
+                        h2 { "Cut and digest" }
+                        p {
+                            "This board is a pure function of the signed records up to this cut and algorithm v"
+                            (board.algorithm_version) "; any peer, or " code { "rb2 reproduce" }
+                            " on an export, derives the same bytes."
+                        }
+                        p {
+                            "board digest " code { (digest) } br;
+                            "cut digest " code { (board.cut.digest) } " · " (board.counts.records)
+                            " records · " (board.cut.heads.len()) " feeds"
+                        }
+                        @if !board.counts.excluded.is_empty() {
+                            h3 { "Left out" }
+                            table { tbody {
+                                @for (why, n) in &board.counts.excluded {
+                                    tr { td { (why) } td.n { (n) } }
+                                }
+                            } }
+                        }
+                        details {
+                            summary { "Feed heads" }
+                            table {
+                                thead { tr { th { "Lab" } th.n { "Seq" } th { "Head record" } } }
+                                tbody {
+                                    @for h in &board.cut.heads {
+                                        tr {
+                                            td { code { (h.lab.to_hex()) } }
+                                            td.n { (h.seq) }
+                                            td { code { (h.id.to_hex()) } }
+                                        }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
             }
-            s.push_str("</details>");
         }
-        s.push_str("</section>");
-    }
-
-    s.push_str(
-        "<section class=\"card\"><h2>Methods</h2><table><thead><tr><th>Method</th><th>State</th>\
-         <th>Proposer</th><th>Registered</th><th>Verified by</th><th>Why not (yet) on the board</th>\
-         </tr></thead><tbody>",
-    );
-    for m in &board.methods {
-        s.push_str(&method_row(m));
-    }
-    s.push_str("</tbody></table></section>");
-
-    s.push_str(
-        "<section class=\"card\"><h2>Labs</h2><table><thead><tr><th>Lab</th><th>Org</th><th>Robot</th>\
-         <th>Certified</th><th>Equivocated</th><th class=\"n\">Counted runs</th></tr></thead><tbody>",
-    );
-    for l in &board.labs {
-        let _ = write!(
-            s,
-            "<tr><td class=\"m\">{}<br><code class=\"muted\">{}</code></td><td>{}</td><td class=\"small\">{}</td>\
-             <td>{}</td><td>{}</td><td class=\"n\">{}</td></tr>",
-            esc(if l.name.is_empty() {
-                "(no certificate)"
-            } else {
-                &l.name
-            }),
-            esc(&l.lab.short()),
-            esc(&l.org),
-            esc(&l.robot),
-            if l.certified {
-                "yes"
-            } else {
-                "<b class=\"err\">no</b>"
-            },
-            l.equivocated_at.map_or("–".to_string(), |q| format!(
-                "<b class=\"err\">at seq {q}</b>"
-            )),
-            l.eval_runs
-        );
-    }
-    s.push_str("</tbody></table></section>");
-
-    let _ = write!(
-        s,
-        "<section class=\"card\"><h2>Cut and digest</h2><p>This board is a pure function of the \
-         signed records up to this cut and algorithm v{}; any peer, or <code>rb2 reproduce</code> \
-         on an export, derives the same bytes.</p><p>board digest <code>{}</code><br>cut digest \
-         <code>{}</code> · {} records · {} feeds</p>",
-        board.algorithm_version,
-        esc(&digest),
-        esc(&board.cut.digest),
-        board.counts.records,
-        board.cut.heads.len()
-    );
-    if !board.counts.excluded.is_empty() {
-        s.push_str("<h3>Left out</h3><table><tbody>");
-        for (why, n) in &board.counts.excluded {
-            let _ = write!(s, "<tr><td>{}</td><td class=\"n\">{n}</td></tr>", esc(why));
-        }
-        s.push_str("</tbody></table>");
-    }
-    s.push_str(
-        "<details><summary>Feed heads</summary><table><thead><tr><th>Lab</th><th class=\"n\">Seq</th>\
-         <th>Head record</th></tr></thead><tbody>",
-    );
-    for h in &board.cut.heads {
-        let _ = write!(
-            s,
-            "<tr><td><code>{}</code></td><td class=\"n\">{}</td><td><code>{}</code></td></tr>",
-            esc(&h.lab.to_hex()),
-            h.seq,
-            esc(&h.id.to_hex())
-        );
-    }
-    s.push_str("</tbody></table></details></section></main></body></html>\n");
-    s
+    };
+    page.into_string() + "\n"
 }

@@ -6,7 +6,7 @@
 //! decides when to re-derive and hands boards in through `BoardSource`, so the router can be
 //! tested with a fixed board and no store, zenoh or clock.
 
-mod escape;
+mod format;
 pub mod html;
 pub mod text;
 

@@ -8,7 +8,6 @@ use rb2_protocol::record::SignedRecord;
 use rb2_protocol::sample::{SampleFederation, T0};
 use rb2_protocol::task::{Split, Task};
 use rb2_ranker::board::{Board, BoardDocument, BoardInput, derive};
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
 
 use super::{BoardSource, render_html, render_text, router};
 
@@ -89,21 +88,25 @@ impl BoardSource for Fixed {
     }
 }
 
-/// A minimal HTTP/1.1 GET over a tokio TcpStream: (status line, headers, body).
-async fn get(addr: std::net::SocketAddr, path: &str) -> (String, String, Vec<u8>) {
-    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
-    let req = format!("GET {path} HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n");
-    s.write_all(req.as_bytes()).await.unwrap();
-    let mut buf = Vec::new();
-    s.read_to_end(&mut buf).await.unwrap();
-    let split = buf
-        .windows(4)
-        .position(|w| w == b"\r\n\r\n")
-        .expect("a header block");
-    let head = String::from_utf8(buf[..split].to_vec()).unwrap();
-    let body = buf[split + 4..].to_vec();
-    let (status, headers) = head.split_once("\r\n").unwrap_or((&head, ""));
-    (status.to_string(), headers.to_ascii_lowercase(), body)
+/// GET through ureq on the blocking pool: (status code, headers as `name: value` lines, body).
+async fn get(addr: std::net::SocketAddr, path: &str) -> (u16, String, Vec<u8>) {
+    let url = format!("http://{addr}{path}");
+    tokio::task::spawn_blocking(move || {
+        let agent: ureq::Agent = ureq::Agent::config_builder()
+            .http_status_as_error(false)
+            .build()
+            .into();
+        let mut resp = agent.get(&url).call().unwrap();
+        let headers: String = resp
+            .headers()
+            .iter()
+            .map(|(k, v)| format!("{}: {}\n", k, v.to_str().unwrap_or("")))
+            .collect();
+        let body = resp.body_mut().read_to_vec().unwrap();
+        (resp.status().as_u16(), headers.to_ascii_lowercase(), body)
+    })
+    .await
+    .unwrap()
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -115,7 +118,7 @@ async fn serves_the_board_json_with_its_digest_and_the_page() {
     let server = tokio::spawn(async move { axum::serve(listener, app).await });
 
     let (status, headers, body) = get(addr, "/api/board").await;
-    assert_eq!(status, "HTTP/1.1 200 OK");
+    assert_eq!(status, 200);
     assert!(
         headers.contains("content-type: application/json"),
         "{headers}"
@@ -132,13 +135,13 @@ async fn serves_the_board_json_with_its_digest_and_the_page() {
     assert_eq!(inner.as_bytes(), board.canonical_bytes().as_slice());
 
     let (status, headers, body) = get(addr, "/").await;
-    assert_eq!(status, "HTTP/1.1 200 OK");
+    assert_eq!(status, 200);
     assert!(headers.contains("content-type: text/html"), "{headers}");
     let page = String::from_utf8(body).unwrap();
     assert!(page.contains(&board.digest()));
 
     let (status, _, _) = get(addr, "/nope").await;
-    assert_eq!(status, "HTTP/1.1 404 Not Found");
+    assert_eq!(status, 404);
     server.abort();
 }
 

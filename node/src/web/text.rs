@@ -5,7 +5,7 @@
 
 use rb2_ranker::board::{Board, LocalTable, MethodState, RankingTable, ScopeBoard};
 
-use super::escape::{interval, num, utc};
+use super::format::{interval, num, utc};
 
 /// Replaces control characters (escape sequences, newlines) with '?'.
 fn clean(s: &str) -> String {

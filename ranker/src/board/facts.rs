@@ -14,6 +14,7 @@ use rb2_protocol::body::{Body, Genesis, LabCert, MethodDescriptor};
 use rb2_protocol::ids::{FederationId, LabId, MethodId, RecordId};
 use rb2_protocol::keys::PublicKey;
 use rb2_protocol::record::SignedRecord;
+use rb2_protocol::schedule::KeySchedule;
 use rb2_protocol::task::Task;
 
 use super::types::{Counts, Cut, CutHead};
@@ -39,6 +40,9 @@ pub(crate) struct LabFacts {
     pub rotations: Vec<(u64, PublicKey)>,
     /// Verified revocations: (key, effective seq).
     pub revocations: Vec<(PublicKey, u64)>,
+    /// The key schedule built from the valid first certificate, the rotations and the
+    /// revocations: the same rules the feed validator applies (`rb2_protocol::schedule`).
+    pub keys: KeySchedule,
     pub eval_runs: u64,
     /// Listed on the board (has a certificate, a registration or a run).
     pub listed: bool,
@@ -57,30 +61,9 @@ impl LabFacts {
         self.certs.iter().any(|c| c.cert.valid_at(time_ms))
     }
 
-    /// The key that signs record `seq` of this lab's feed.
-    fn key_at(&self, lab: &LabId, seq: u64) -> Option<PublicKey> {
-        let rotated = self
-            .rotations
-            .iter()
-            .filter(|(s, _)| *s < seq)
-            .max_by_key(|(s, _)| *s)
-            .map(|(_, k)| *k);
-        rotated.or_else(|| {
-            self.certs
-                .iter()
-                .map(|c| c.cert.lab_key)
-                .find(|k| k.lab_id() == *lab)
-        })
-    }
-
     /// Whether record `seq` is signed with a key revoked from before it.
-    pub fn revoked_at(&self, lab: &LabId, seq: u64) -> bool {
-        let Some(key) = self.key_at(lab, seq) else {
-            return false;
-        };
-        self.revocations
-            .iter()
-            .any(|(k, eff)| *k == key && seq >= *eff)
+    pub fn revoked_at(&self, seq: u64) -> bool {
+        self.keys.revoked_at(seq)
     }
 
     pub fn equivocated_by(&self, seq: u64) -> bool {
@@ -108,7 +91,7 @@ pub(crate) struct CountedRun {
 }
 
 #[derive(Debug, Clone)]
-pub(crate) struct Ledger {
+pub(crate) struct TrustFacts {
     pub federation: FederationId,
     pub labs: BTreeMap<LabId, LabFacts>,
     pub methods: BTreeMap<MethodId, MethodFacts>,
@@ -166,7 +149,7 @@ fn make_cut(records: &[&SignedRecord], given: &[rb2_protocol::body::Head]) -> Cu
 }
 
 /// Reads every record into a ledger.
-pub(crate) fn ledger(input: &BoardInput) -> Result<Ledger, BoardError> {
+pub(crate) fn ledger(input: &BoardInput) -> Result<TrustFacts, BoardError> {
     let fed = input.federation;
     let genesis = &input.genesis;
     let mut counts = Counts::default();
@@ -209,7 +192,7 @@ pub(crate) fn ledger(input: &BoardInput) -> Result<Ledger, BoardError> {
     let runs = read_runs(&records, &mut labs, &methods, &mut counts);
     counts.eval_runs = runs.len() as u64;
     counts.test_trials = runs.iter().map(|r| r.test_values.len() as u64).sum();
-    Ok(Ledger {
+    Ok(TrustFacts {
         federation: fed,
         labs,
         methods,
@@ -316,27 +299,33 @@ fn read_keys(
             exclude(counts, "certificate without k valid root signatures");
         }
     }
-    for l in labs.values_mut() {
+    for (lab, l) in labs.iter_mut() {
         l.certs.sort_by_key(|c| (c.seq, c.record_ms));
         l.rotations.sort();
         l.revocations.sort_by_key(|(k, s)| (*k.as_bytes(), *s));
+        let mut keys = KeySchedule::new();
+        if let Some(first) = l.certs.iter().find(|c| c.cert.lab_id() == *lab) {
+            keys.set_first(first.cert.lab_key);
+        }
+        for (seq, key) in &l.rotations {
+            keys.rotate(*seq, *key);
+        }
+        for (key, seq) in &l.revocations {
+            keys.revoke(*key, *seq);
+        }
+        l.keys = keys;
     }
 }
 
 /// Why a lab's record at `seq`, `time_ms` does not count, if it does not.
-fn lab_problem(
-    facts: Option<&LabFacts>,
-    lab: &LabId,
-    seq: u64,
-    time_ms: u64,
-) -> Option<&'static str> {
+fn lab_problem(facts: Option<&LabFacts>, seq: u64, time_ms: u64) -> Option<&'static str> {
     let Some(f) = facts.filter(|f| f.certified()) else {
         return Some("record of a lab without a valid certificate");
     };
     if !f.cert_valid_at(time_ms) {
         return Some("record outside the lab's certificate validity");
     }
-    if f.revoked_at(lab, seq) {
+    if f.revoked_at(seq) {
         return Some("record signed with a revoked key");
     }
     if f.equivocated_by(seq) {
@@ -377,7 +366,7 @@ fn read_methods(
             continue;
         };
         let (lab, seq, time_ms) = (r.header().lab, r.header().seq, r.header().time_ms);
-        if let Some(problem) = lab_problem(labs.get(&lab), &lab, seq, time_ms) {
+        if let Some(problem) = lab_problem(labs.get(&lab), seq, time_ms) {
             exclude(counts, problem);
             continue;
         }
@@ -412,7 +401,7 @@ fn read_runs(
             continue;
         };
         let (lab, seq, time_ms) = (r.header().lab, r.header().seq, r.header().time_ms);
-        if let Some(problem) = lab_problem(labs.get(&lab), &lab, seq, time_ms) {
+        if let Some(problem) = lab_problem(labs.get(&lab), seq, time_ms) {
             exclude(counts, problem);
             continue;
         }

@@ -25,7 +25,7 @@ use rb2_protocol::task::Task;
 pub use tables::{BOOTSTRAP_REPLICATES, LocalCache, OVERALL};
 pub use types::*;
 
-use facts::{Ledger, MethodFacts};
+use facts::{MethodFacts, TrustFacts};
 use tables::{LocalResult, global_fits, local_results, restrict};
 use trust::{TaskVerification, promote, task_state, verify_on_task};
 use types::finite;
@@ -98,7 +98,7 @@ pub fn derive_with_cache(input: &BoardInput, cache: &mut LocalCache) -> Result<B
 
 /// Everything computed once and shared by the scopes.
 struct Context<'a> {
-    ledger: &'a Ledger,
+    ledger: &'a TrustFacts,
     alpha: f64,
     labels: BTreeMap<MethodId, String>,
     /// Tasks each method has counted results on.
@@ -113,7 +113,7 @@ struct Context<'a> {
 }
 
 impl<'a> Context<'a> {
-    fn new(ledger: &'a Ledger, alpha: f64, cache: &mut LocalCache) -> Context<'a> {
+    fn new(ledger: &'a TrustFacts, alpha: f64, cache: &mut LocalCache) -> Context<'a> {
         let labels = labels(&ledger.methods);
         let mut method_tasks: BTreeMap<MethodId, BTreeSet<Task>> = BTreeMap::new();
         for r in &ledger.runs {

@@ -12,7 +12,7 @@ use rand::SeedableRng;
 use rb2_protocol::ids::{LabId, MethodId};
 use rb2_protocol::task::Task;
 
-use super::facts::Ledger;
+use super::facts::TrustFacts;
 use crate::global::{ChaCha8Rng, GlobalOptions, GlobalRanking, Npseudo, global_rankings};
 use crate::local::{LocalRanking, MethodTrials, local_ranking};
 
@@ -75,7 +75,7 @@ fn group_key(
 /// Local rankings of every (task, lab, campaign) group of counted runs, in that order; the
 /// cache keeps exactly the groups of this derivation afterwards.
 pub(crate) fn local_results(
-    ledger: &Ledger,
+    ledger: &TrustFacts,
     alpha: f64,
     cache: &mut LocalCache,
 ) -> Vec<LocalResult> {

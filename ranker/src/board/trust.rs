@@ -30,7 +30,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use rb2_protocol::ids::{LabId, MethodId};
 use rb2_protocol::task::Task;
 
-use super::facts::{LabFacts, Ledger, MethodFacts};
+use super::facts::{LabFacts, MethodFacts, TrustFacts};
 use super::types::MethodState;
 
 /// Why lab B does not count as independent of the proposer of a method.
@@ -109,7 +109,7 @@ impl TaskVerification {
 }
 
 /// Test trials per (method, task, lab) in the counted runs.
-pub(crate) fn tallies(ledger: &Ledger) -> BTreeMap<(MethodId, Task, LabId), u64> {
+pub(crate) fn tallies(ledger: &TrustFacts) -> BTreeMap<(MethodId, Task, LabId), u64> {
     let mut t = BTreeMap::new();
     for r in &ledger.runs {
         *t.entry((r.method, r.task, r.lab)).or_insert(0) += r.test_values.len() as u64;
@@ -118,7 +118,7 @@ pub(crate) fn tallies(ledger: &Ledger) -> BTreeMap<(MethodId, Task, LabId), u64>
 }
 
 /// Short display name of a lab.
-pub(crate) fn lab_name(ledger: &Ledger, lab: &LabId) -> String {
+pub(crate) fn lab_name(ledger: &TrustFacts, lab: &LabId) -> String {
     ledger
         .labs
         .get(lab)
@@ -129,7 +129,7 @@ pub(crate) fn lab_name(ledger: &Ledger, lab: &LabId) -> String {
 
 /// Verification of `method` on `task` (rules 1–4) and, when unverified, the reason.
 pub(crate) fn verify_on_task(
-    ledger: &Ledger,
+    ledger: &TrustFacts,
     tallies: &BTreeMap<(MethodId, Task, LabId), u64>,
     method: &MethodId,
     facts: &MethodFacts,

@@ -303,17 +303,10 @@ impl Board {
         self.labs.iter().find(|l| &l.lab == id)
     }
 
-    /// The JSON document served over HTTP, built around the exact canonical bytes.
+    /// The board document (`rb2_protocol::board`): what HTTP and Zenoh serve, built around
+    /// the exact canonical bytes.
     pub fn document_bytes(&self) -> Vec<u8> {
-        let bytes = self.canonical_bytes();
-        let digest = blake3::hash(&bytes).to_hex();
-        let mut out = Vec::with_capacity(bytes.len() + 96);
-        out.extend_from_slice(b"{\"digest\":\"");
-        out.extend_from_slice(digest.as_bytes());
-        out.extend_from_slice(b"\",\"board\":");
-        out.extend_from_slice(&bytes);
-        out.push(b'}');
-        out
+        rb2_protocol::board::document(&self.canonical_bytes())
     }
 }
 

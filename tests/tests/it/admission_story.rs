@@ -11,12 +11,12 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use rb2_node::cmd::dev_federation::free_port;
-use rb2_node::config::LabDir;
+use rb2::cmd::federation::dev::free_port;
 use rb2_node::daemon::NodeHandle;
 use rb2_protocol::author::BASELINES;
 use rb2_protocol::task::Task;
 use rb2_ranker::board::{Board, MethodState, MethodStatus, ScopeBoard};
+use rb2_store::lab::LabDir;
 use rb2_tests::{eventually, record_count, results};
 use serde_json::Value;
 
@@ -344,7 +344,8 @@ async fn the_a1_a2_story_on_three_nodes() {
 
     // The HTML page a researcher opens shows the same states.
     let http = a.load_config().unwrap().http.listen.unwrap();
-    let page = String::from_utf8(rb2_node::cmd::submit::http_get(&http, "/").unwrap()).unwrap();
+    let page =
+        String::from_utf8(rb2::client::get(&format!("http://{http}"), "/").unwrap()).unwrap();
     assert!(page.contains("A1") && page.contains("lab-a"), "{page}");
     for n in nodes {
         n.shutdown().await;

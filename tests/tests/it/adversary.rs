@@ -39,8 +39,8 @@ async fn a_misbehaving_peer_cannot_inject_and_gets_frozen() {
     let n2 = start(&labs[1]).await;
 
     // Mallory is lab 3: admitted, but runs a hand-written peer instead of a node.
-    let mallory_key = rb2_node::keyfile::read(&labs[2].key()).unwrap();
-    let cert = rb2_node::daemon::read_record(&labs[2].cert()).unwrap();
+    let mallory_key = rb2_store::keyfile::read(&labs[2].key()).unwrap();
+    let cert = rb2_store::lab::read_record(&labs[2].cert()).unwrap();
     let fed = cert.header().federation;
     let keys = KeyExprs::new(&fed);
     let mut cfg = labs[2].load_config().unwrap();
@@ -83,7 +83,7 @@ async fn a_misbehaving_peer_cannot_inject_and_gets_frozen() {
             1,
             lab1_head.1,
             Body::MethodRegister(method("forged")),
-            rb2_node::clock::now_ms(),
+            rb2_store::clock::now_ms(),
         )
         .unwrap();
     push(&session, &keys, &forged).await;
@@ -92,7 +92,7 @@ async fn a_misbehaving_peer_cannot_inject_and_gets_frozen() {
     let m1 = mallory
         .append(
             Body::MethodRegister(method("mallory-net")),
-            rb2_node::clock::now_ms(),
+            rb2_store::clock::now_ms(),
         )
         .unwrap();
     let mut corrupt = m1.bytes().to_vec();
@@ -103,7 +103,7 @@ async fn a_misbehaving_peer_cannot_inject_and_gets_frozen() {
     let m2 = mallory
         .append(
             Body::MethodRegister(method("mallory-net-2")),
-            rb2_node::clock::now_ms(),
+            rb2_store::clock::now_ms(),
         )
         .unwrap();
     push(&session, &keys, &m2).await;
@@ -124,7 +124,7 @@ async fn a_misbehaving_peer_cannot_inject_and_gets_frozen() {
     );
 
     // Equivocation: two different records at seq 3.
-    let now = rb2_node::clock::now_ms();
+    let now = rb2_store::clock::now_ms();
     let a = mallory
         .sign_at(3, m2.id(), Body::MethodRegister(method("fork-a")), now)
         .unwrap();

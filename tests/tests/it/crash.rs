@@ -6,10 +6,10 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
-use rb2_node::ledger::Ledger;
-use rb2_node::store::{Store, check_and_repair};
 use rb2_protocol::ids::RecordId;
 use rb2_protocol::task::Task;
+use rb2_store::db::{Store, check_and_repair};
+use rb2_store::ledger::Ledger;
 use rb2_tests::{federation, results};
 
 fn spawn_node(dir: &std::path::Path) -> Child {
@@ -61,7 +61,9 @@ fn kill_nine_during_ingest_loses_no_acknowledged_record() {
                     "crash",
                 );
                 let body = serde_json::to_vec(&r).unwrap();
-                match rb2_node::cmd::submit::post_json(&a2, "/api/submit", &body) {
+                match rb2::client::post(&format!("http://{a2}"), "/api/submit", &body)
+                    .and_then(|b| Ok(serde_json::from_slice::<serde_json::Value>(&b)?))
+                {
                     Ok(v) => ok.extend(
                         v["records"]
                             .as_array()

@@ -78,19 +78,19 @@ async fn results_submitted_anywhere_reach_every_node_and_boards_agree() {
     // Offline: export lab 2's log after stopping it, reproduce, compare.
     let lab2 = nodes.remove(1);
     lab2.shutdown().await;
-    let store = rb2_node::store::Store::open(&labs[1].store()).unwrap();
+    let store = rb2_store::db::Store::open(&labs[1].store()).unwrap();
     let genesis = store.genesis().unwrap().unwrap();
-    let ledger = rb2_node::ledger::Ledger::load(&store, &genesis).unwrap();
+    let ledger = rb2_store::ledger::Ledger::load(&store, &genesis).unwrap();
     let records = store.all_records().unwrap();
-    let ex = rb2_node::export::Export {
+    let ex = rb2_protocol::export::Export {
         genesis: genesis.clone(),
-        digest: rb2_node::boards::derive_from(&ledger, records.clone()).digest,
+        digest: rb2_store::board::derive_from(&ledger, records.clone()).digest,
         records,
         proofs: store.proofs().unwrap(),
     };
     let bytes = ex.to_bytes();
-    let back = rb2_node::export::Export::from_bytes(&bytes).unwrap();
-    let (_, reproduced) = rb2_node::export::reproduce(&back).unwrap();
+    let back = rb2_protocol::export::Export::from_bytes(&bytes).unwrap();
+    let (_, reproduced) = rb2_store::export::reproduce(&back).unwrap();
     assert_eq!(
         reproduced.digest, live,
         "offline reproduction differs from the live board"

@@ -9,31 +9,34 @@ fn an_imported_log_rebuilds_the_same_board() {
     let tmp = tempfile::tempdir().unwrap();
     let labs = federation(tmp.path(), 3, 1000);
     // Lab 1 signs results offline (no daemon), then exports its store.
-    let (store, mut st) = rb2_node::daemon::open_lab(&labs[0]).unwrap().into_state();
+    let (store, mut st) = rb2_store::lab::open_lab(&labs[0]).unwrap().into_state();
     for (i, m) in ["BC-Open", "NDP", "MOReL"].iter().enumerate() {
         let r = results(Task::Zipping, m, 0.8 - 0.3 * i as f64, i as u64, "c1");
-        let bodies = rb2_node::submit::bodies_for(&r, &st.ledger);
+        let bodies = rb2_store::submit::bodies_for(&r, &st.ledger);
         st.author(&store, bodies).unwrap();
     }
-    let export = rb2_node::export::snapshot(&store, &st.ledger).unwrap();
+    let export = rb2_store::export::snapshot(&store, &st.ledger).unwrap();
     drop(st);
     drop(store);
     let file = tmp.path().join("log.rb2");
     std::fs::write(&file, export.to_bytes()).unwrap();
 
     // Lab 2 has never run: import seeds its store.
-    rb2_node::cmd::export::import(rb2_node::cmd::export::ImportArgs {
-        dir: labs[1].0.clone(),
-        file: file.clone(),
-    })
+    rb2::cmd::node::export::import(
+        rb2::cmd::node::export::ImportArgs {
+            dir: labs[1].0.clone(),
+            file: file.clone(),
+        },
+        false,
+    )
     .unwrap();
-    let store2 = rb2_node::store::Store::open(&labs[1].store()).unwrap();
+    let store2 = rb2_store::db::Store::open(&labs[1].store()).unwrap();
     assert_eq!(store2.len().unwrap(), export.records.len() as u64);
-    let report = rb2_node::store::check_and_repair(&store2).unwrap();
+    let report = rb2_store::db::check_and_repair(&store2).unwrap();
     assert!(report.invalid.is_empty(), "{:?}", report.invalid);
     let genesis = store2.genesis().unwrap().unwrap();
-    let ledger2 = rb2_node::ledger::Ledger::load(&store2, &genesis).unwrap();
-    let again = rb2_node::export::snapshot(&store2, &ledger2).unwrap();
+    let ledger2 = rb2_store::ledger::Ledger::load(&store2, &genesis).unwrap();
+    let again = rb2_store::export::snapshot(&store2, &ledger2).unwrap();
     assert_eq!(
         again.digest, export.digest,
         "the imported store derives a different board"
@@ -44,14 +47,17 @@ fn an_imported_log_rebuilds_the_same_board() {
     let n = bytes.len();
     bytes[n / 2] ^= 0xff;
     std::fs::write(&file, &bytes).unwrap();
-    let r = rb2_node::cmd::export::import(rb2_node::cmd::export::ImportArgs {
-        dir: labs[2].0.clone(),
-        file,
-    });
+    let r = rb2::cmd::node::export::import(
+        rb2::cmd::node::export::ImportArgs {
+            dir: labs[2].0.clone(),
+            file,
+        },
+        false,
+    );
     assert!(r.is_err(), "a damaged export was imported");
     assert!(
         !labs[2].store().exists()
-            || rb2_node::store::Store::open(&labs[2].store())
+            || rb2_store::db::Store::open(&labs[2].store())
                 .unwrap()
                 .is_empty()
                 .unwrap()

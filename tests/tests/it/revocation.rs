@@ -5,11 +5,11 @@
 
 use std::time::Duration;
 
-use rb2_node::keyfile;
 use rb2_protocol::author::Author;
 use rb2_protocol::body::Body;
 use rb2_protocol::keys::PublicKey;
 use rb2_protocol::task::Task;
+use rb2_store::keyfile;
 use rb2_tests::{eventually, federation, record_count, results, start, submission};
 
 const BIN: &str = env!("CARGO_BIN_EXE_rb2-under-test");
@@ -122,7 +122,7 @@ async fn a_revoked_key_signs_nothing_from_its_effective_point() {
     )
     .append(
         submission(&nodes[0], &r).pop().unwrap(),
-        rb2_node::clock::now_ms(),
+        rb2_store::clock::now_ms(),
     )
     .unwrap();
     let forged_path = tmp.path().join("forged.rec");

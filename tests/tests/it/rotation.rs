@@ -6,14 +6,15 @@
 
 use std::time::Duration;
 
-use rb2_node::admission::Request;
-use rb2_node::config::LabDir;
-use rb2_node::daemon::open_lab;
-use rb2_node::keyfile;
+use rb2_protocol::admission::Request;
 use rb2_protocol::author::Author;
 use rb2_protocol::body::Body;
-use rb2_protocol::keys::{PublicKey, generate_signing_key};
+use rb2_protocol::keys::PublicKey;
 use rb2_protocol::task::Task;
+use rb2_store::keyfile;
+use rb2_store::keyfile::generate as generate_signing_key;
+use rb2_store::lab::LabDir;
+use rb2_store::lab::open_lab;
 use rb2_tests::{eventually, federation, record_count, results, start, submission};
 
 const BIN: &str = env!("CARGO_BIN_EXE_rb2-under-test");
@@ -116,7 +117,7 @@ async fn a_rotated_key_takes_over_and_the_retired_one_signs_nothing() {
         submission(&n2, &results(Task::Zipping, "MOReL", 0.2, 3, "c1"))
             .pop()
             .unwrap(),
-        rb2_node::clock::now_ms(),
+        rb2_store::clock::now_ms(),
     )
     .unwrap();
     let path = tmp.path().join("stale.rec");
@@ -161,6 +162,6 @@ fn a_rotation_interrupted_before_the_key_switch_is_finished_on_reopen() {
     // And it signs: the next record goes in with the new key.
     let (store, mut state) = reopened.into_state();
     let r = results(Task::Insertion, "BC-Open", 0.6, 1, "c1");
-    let bodies = rb2_node::submit::bodies_for(&r, &state.ledger);
+    let bodies = rb2_store::submit::bodies_for(&r, &state.ledger);
     assert_eq!(state.author(&store, bodies).unwrap()[0].header().seq, 2);
 }

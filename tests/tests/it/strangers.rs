@@ -2,19 +2,20 @@
 //! in — a self-made certificate, one cosigned by too few roots, one cosigned by keys that are
 //! not the federation's roots — while a properly admitted newcomer does.
 
-use rb2_node::admission::Request;
-use rb2_node::keyfile;
+use rb2_protocol::admission::Request;
 use rb2_protocol::author::{Author, CertRequest};
 use rb2_protocol::body::{Body, Cosignature};
-use rb2_protocol::keys::{PublicKey, generate_signing_key};
+use rb2_protocol::keys::PublicKey;
 use rb2_protocol::record::SignedRecord;
+use rb2_store::keyfile;
+use rb2_store::keyfile::generate as generate_signing_key;
 use rb2_tests::{federation, record_count, start};
 
 const BIN: &str = env!("CARGO_BIN_EXE_rb2-under-test");
 
 /// `rb2 publish` of one record at `lab`; returns (accepted, stderr).
 async fn publish(
-    lab: &rb2_node::config::LabDir,
+    lab: &rb2_store::lab::LabDir,
     rec: &SignedRecord,
     dir: &std::path::Path,
 ) -> (bool, String) {
@@ -51,7 +52,7 @@ async fn a_key_without_a_valid_certificate_is_refused() {
         .genesis_record()
         .clone();
     let fed = genesis.federation();
-    let now = rb2_node::clock::now_ms();
+    let now = rb2_store::clock::now_ms();
     let ask = |key: &ed25519_dalek::SigningKey| {
         Request::cert(
             fed,
@@ -83,7 +84,7 @@ async fn a_key_without_a_valid_certificate_is_refused() {
     let impostors = [generate_signing_key(), generate_signing_key()];
     let mut forged = ask(&stranger);
     let message = match &forged.subject {
-        rb2_node::admission::Subject::Cert(c) => c.signing_message(&fed),
+        rb2_protocol::admission::Subject::Cert(c) => c.signing_message(&fed),
         _ => unreachable!(),
     };
     forged.cosignatures = impostors
@@ -107,7 +108,7 @@ async fn a_key_without_a_valid_certificate_is_refused() {
 /// The request's certificate with whatever cosignatures it has, signed into record 0 by the
 /// lab key: what a stranger would send without waiting for approval.
 fn self_signed(req: &Request, key: &ed25519_dalek::SigningKey, now: u64) -> SignedRecord {
-    let rb2_node::admission::Subject::Cert(cert) = &req.subject else {
+    let rb2_protocol::admission::Subject::Cert(cert) = &req.subject else {
         unreachable!()
     };
     let mut cert = cert.clone();

@@ -1,0 +1,68 @@
+//! `rb2 submit --dir LABDIR RESULTS.json`: sign a results file into the lab's feed.
+//!
+//! With the lab's node running, the file goes to its HTTP API (the daemon owns the store);
+//! otherwise the records are appended to the store directly and reach peers when the node
+//! next starts. Either way the file is validated first, and nothing is half-written: both
+//! records of a submission commit in one transaction.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+
+use rb2_store::lab::LabDir;
+use rb2_store::lab::open_lab;
+
+#[derive(Debug, Args)]
+pub struct SubmitArgs {
+    /// The lab directory.
+    #[arg(long)]
+    pub dir: PathBuf,
+    /// The results file (`rb2 sim eval` writes one).
+    pub results: PathBuf,
+    /// Set from the global `--json`.
+    #[arg(skip)]
+    pub json: bool,
+}
+
+pub fn run(mut args: SubmitArgs, json: bool) -> anyhow::Result<()> {
+    args.json |= json;
+    let bytes = std::fs::read(&args.results)
+        .with_context(|| format!("reading {}", args.results.display()))?;
+    let results = rb2_store::submit::parse(&bytes)
+        .with_context(|| format!("{} is not a valid results file", args.results.display()))?;
+    let dir = LabDir(args.dir);
+    let cfg = dir.load_config()?;
+    let answer = match crate::client::post_to_node(&cfg, "/api/submit", &bytes)? {
+        Some(resp) => resp,
+        None => {
+            let (store, mut state) = open_lab(&dir)
+                .context("the node is not running and its store cannot be opened")?
+                .into_state();
+            let bodies = rb2_store::submit::bodies_for(&results, &state.ledger);
+            let recs = state.author(&store, bodies)?;
+            serde_json::json!({
+                "records": recs.iter().map(|r| serde_json::json!({"id": r.id(), "seq": r.header().seq, "kind": r.kind()})).collect::<Vec<_>>(),
+                "offline": true,
+            })
+        }
+    };
+    if args.json {
+        crate::cmd::print_json(&answer)?;
+    } else {
+        for r in answer["records"].as_array().into_iter().flatten() {
+            outln!(
+                "signed {} seq {} id {}",
+                r["kind"].as_str().unwrap_or("?"),
+                r["seq"],
+                r["id"].as_str().unwrap_or("?")
+            );
+        }
+        if answer["offline"] == true {
+            outln!(
+                "(the node is not running: the records are stored and will sync when it starts)"
+            );
+        }
+    }
+    Ok(())
+}

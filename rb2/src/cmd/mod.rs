@@ -1,0 +1,149 @@
+//! The `rb2` subcommands, nested by area: `rank/` and `stats/` (statistics on your own data),
+//! `sim/` (the bundled simulator, feature `sim`), `lab/` (a lab's keys, admission, submit,
+//! publish), `federation/` (root operations, records, the dev federation and the demo),
+//! `node/` (the daemon, leaderboard, export/import/reproduce, store maintenance). Each
+//! module parses its arguments and calls the libraries; `run` dispatches.
+
+use clap::{Parser, Subcommand};
+
+/// `println!` for command output: a closed stdout (`rb2 … | head`) is an error the command
+/// returns, not a panic; `main` then exits quietly.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($arg)*)?
+    }};
+}
+
+/// `print!` for command output (see `outln!`).
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout().lock(), $($arg)*)?
+    }};
+}
+
+pub mod federation;
+pub mod lab;
+pub mod node;
+pub mod rank;
+#[cfg(feature = "sim")]
+pub mod sim;
+pub mod stats;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "rb2",
+    version,
+    about = "RB2 federation: signed, gossiped, re-derivable robot-learning rankings"
+)]
+pub struct Cli {
+    /// Print results as JSON (for scripts), wherever a command has a result to print.
+    #[arg(long, global = true)]
+    pub json: bool,
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Generate an ed25519 key file.
+    Keygen(lab::keygen::KeygenArgs),
+    /// Federation root operations.
+    #[command(subcommand)]
+    Federation(federation::FederationCommand),
+    /// Lab side of admission: create a lab directory, install its certificate.
+    #[command(subcommand)]
+    Lab(lab::LabCommand),
+    /// Record files.
+    #[command(subcommand)]
+    Record(federation::record::RecordCommand),
+    /// A local multi-lab federation, end to end: sign, gossip, rank, agree, reproduce.
+    Demo(federation::demo::DemoArgs),
+    /// Run the lab node daemon.
+    Node(node::NodeArgs),
+    /// Create a whole local federation (root + N labs on 127.0.0.1) for development.
+    DevFederation(federation::dev::DevFederationArgs),
+    /// Sign a results file into the lab's feed.
+    Submit(lab::submit::SubmitArgs),
+    /// Hand signed records (e.g. a root's revocation) to the lab's node for checking and gossip.
+    Publish(lab::publish::PublishArgs),
+    /// Ask several peers for the leaderboard and check that they agree.
+    Leaderboard(node::leaderboard::LeaderboardArgs),
+    /// Export the lab's signed log (for offline reproduction or seeding a node).
+    Export(node::export::ExportArgs),
+    /// Seed a lab's store from an export file.
+    Import(node::export::ImportArgs),
+    /// Verify an export and rebuild its board offline; prints the digest.
+    Reproduce(node::export::ReproduceArgs),
+    /// Store maintenance.
+    #[command(subcommand)]
+    Store(node::store::StoreCommand),
+    /// Statistics (JSON in, JSON out): Plackett-Luce, Tukey HSD, studentized range.
+    #[command(subcommand)]
+    Stats(stats::StatsCommand),
+    /// RB2 rankings for your own data: local (Tukey HSD) and global (Plackett-Luce).
+    #[command(subcommand)]
+    Rank(rank::RankCommand),
+    /// The bundled simulator: render task scenes, evaluate policies.
+    #[cfg(feature = "sim")]
+    #[command(subcommand)]
+    Sim(sim::SimCommand),
+    /// Record scripted-expert demonstrations on a task's training grid.
+    #[cfg(feature = "sim")]
+    Collect(sim::collect::CollectArgs),
+}
+
+/// Runs one parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    let json = cli.json;
+    match cli.command {
+        Command::Keygen(args) => lab::keygen::run(args, json),
+        Command::Federation(cmd) => federation::run(cmd, json),
+        Command::Lab(cmd) => lab::run(cmd, json),
+        Command::Record(cmd) => federation::record::run(cmd, json),
+        Command::Demo(args) => federation::demo::run(args),
+        Command::Node(args) => node::run(args),
+        Command::DevFederation(args) => federation::dev::run(args, json),
+        Command::Submit(args) => lab::submit::run(args, json),
+        Command::Publish(args) => lab::publish::run(args, json),
+        Command::Leaderboard(args) => node::leaderboard::run(args, json),
+        Command::Export(args) => node::export::export(args, json),
+        Command::Import(args) => node::export::import(args, json),
+        Command::Reproduce(args) => node::export::reproduce_cmd(args, json),
+        Command::Store(cmd) => node::store::run(cmd, json),
+        Command::Stats(cmd) => stats::run(cmd),
+        Command::Rank(cmd) => rank::run(cmd, json),
+        #[cfg(feature = "sim")]
+        Command::Sim(cmd) => sim::run(cmd),
+        #[cfg(feature = "sim")]
+        Command::Collect(args) => sim::collect::run(args),
+    }
+}
+
+/// Prints a JSON value, pretty, as a command's result.
+pub fn print_json<T: serde::Serialize>(value: &T) -> anyhow::Result<()> {
+    outln!("{}", serde_json::to_string_pretty(value)?);
+    Ok(())
+}
+
+/// Whether an error is stdout closed under us (a reader such as `head` went away).
+fn is_broken_pipe(err: &anyhow::Error) -> bool {
+    err.chain().any(|e| {
+        e.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+/// The binary's entry point: parse, run, print an error as sentences, exit non-zero.
+pub fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(err) if is_broken_pipe(&err) => std::process::ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,157 @@
+//! `rb2 export`, `rb2 import`, `rb2 reproduce`: the signed log as a file, and the board
+//! re-derived from it with no network.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, bail};
+use clap::Args;
+
+use rb2_protocol::export::Export;
+use rb2_store::db::Store;
+use rb2_store::export::reproduce;
+use rb2_store::lab::LabDir;
+use rb2_store::ledger::Ledger;
+
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    #[arg(long)]
+    pub dir: PathBuf,
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Set from the global `--json`.
+    #[arg(skip)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ImportArgs {
+    /// The lab directory of the node to seed (its node must not be running).
+    #[arg(long)]
+    pub dir: PathBuf,
+    /// An export file.
+    pub file: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct ReproduceArgs {
+    /// An export file.
+    pub file: PathBuf,
+    /// Set from the global `--json`.
+    #[arg(skip)]
+    pub json: bool,
+}
+
+fn open_store(dir: &LabDir) -> anyhow::Result<(Store, Ledger)> {
+    let store = Store::open(&dir.store())
+        .with_context(|| format!("opening {} (is the node running?)", dir.store().display()))?;
+    let genesis = store
+        .genesis()?
+        .context("the store has no genesis yet: start the node once or import")?;
+    let ledger = Ledger::load(&store, &genesis)?;
+    Ok((store, ledger))
+}
+
+pub fn export(mut args: ExportArgs, json: bool) -> anyhow::Result<()> {
+    args.json |= json;
+    let dir = LabDir(args.dir);
+    // A running node owns the store: ask it; otherwise read the store directly.
+    let cfg = dir.load_config()?;
+    let bytes = match crate::client::node_url(&cfg)
+        .and_then(|base| crate::client::get(&base, "/api/export").ok())
+    {
+        Some(b) => b,
+        None => {
+            let (store, ledger) = open_store(&dir)?;
+            rb2_store::export::snapshot(&store, &ledger)?.to_bytes()
+        }
+    };
+    let ex = Export::from_bytes(&bytes)?;
+    rb2_store::fsutil::write_atomic(&args.out, &bytes)?;
+    let summary = serde_json::json!({"out": args.out, "records": ex.records.len(), "proofs": ex.proofs.len(), "digest": ex.digest});
+    if args.json {
+        crate::cmd::print_json(&summary)?;
+    } else {
+        outln!(
+            "exported {} records ({} proofs) to {}",
+            ex.records.len(),
+            ex.proofs.len(),
+            args.out.display()
+        );
+        outln!("board digest {}", ex.digest);
+    }
+    Ok(())
+}
+
+pub fn reproduce_cmd(mut args: ReproduceArgs, json: bool) -> anyhow::Result<()> {
+    args.json |= json;
+    let bytes =
+        std::fs::read(&args.file).with_context(|| format!("reading {}", args.file.display()))?;
+    let ex = Export::from_bytes(&bytes)
+        .with_context(|| format!("{} is not a valid export", args.file.display()))?;
+    let (_, board) = reproduce(&ex)?;
+    let matches = board.digest == ex.digest;
+    if args.json {
+        let v = serde_json::json!({
+            "digest": board.digest,
+            "export_digest": ex.digest,
+            "matches": matches,
+            "records": ex.records.len(),
+            "board": board.board.as_deref(),
+        });
+        crate::cmd::print_json(&v)?;
+    } else {
+        if let Some(b) = &board.board {
+            out!("{}", rb2_node::web::render_text(b));
+        }
+        outln!(
+            "verified {} records; board digest {}",
+            ex.records.len(),
+            board.digest
+        );
+        outln!(
+            "{}",
+            if matches {
+                "matches the digest recorded at export"
+            } else {
+                "DIFFERS from the digest recorded at export"
+            }
+        );
+    }
+    if !matches {
+        bail!(
+            "reproduced digest {} differs from the export's {}",
+            board.digest,
+            ex.digest
+        );
+    }
+    Ok(())
+}
+
+pub fn import(args: ImportArgs, _json: bool) -> anyhow::Result<()> {
+    let bytes =
+        std::fs::read(&args.file).with_context(|| format!("reading {}", args.file.display()))?;
+    let ex = Export::from_bytes(&bytes)?;
+    let dir = LabDir(args.dir);
+    let store = Store::open(&dir.store())
+        .with_context(|| format!("opening {} (is the node running?)", dir.store().display()))?;
+    store.init_genesis(&ex.genesis)?;
+    let mut ledger = Ledger::load(&store, &ex.genesis)?;
+    let mut appended = 0;
+    let mut rejected = 0;
+    let chunks = ex
+        .records
+        .chunks(1024)
+        .map(|chunk| chunk.iter().map(|r| r.bytes().to_vec()).collect());
+    ledger.ingest_chunks(&store, chunks, |r| {
+        appended += r.appended.len();
+        rejected += r.rejected.len();
+    })?;
+    for p in &ex.proofs {
+        ledger.ingest(&store, vec![p.first.clone(), p.second.clone()])?;
+    }
+    outln!(
+        "imported {appended} records into {} ({rejected} rejected)",
+        dir.store().display()
+    );
+    Ok(())
+}

@@ -1,0 +1,138 @@
+//! `rb2 leaderboard --dir LABDIR [--peers N|all] [--json]`: ask several peers for their
+//! boards over Zenoh, print the board, and say whether their digests agree — and if not,
+//! which peers differ and at which cut.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::bail;
+use clap::Args;
+use rb2_protocol::keys::PublicKey;
+use rb2_store::lab::{LabDir, read_record};
+
+#[derive(Debug, Args)]
+pub struct LeaderboardArgs {
+    /// The lab directory whose node (and its peers) to ask.
+    #[arg(long)]
+    pub dir: PathBuf,
+    /// How many peers to ask: a number (at least 1) or `all`.
+    #[arg(long, default_value = "all", value_parser = parse_peers)]
+    pub peers: Option<usize>,
+    /// Seconds to wait for answers.
+    #[arg(long, default_value_t = 5)]
+    pub timeout: u64,
+    /// Set from the global `--json`.
+    #[arg(skip)]
+    pub json: bool,
+}
+
+/// `--peers`: `all` (None) or a positive number.
+fn parse_peers(s: &str) -> Result<Option<usize>, String> {
+    match s {
+        "all" => Ok(None),
+        n => match n.parse::<usize>() {
+            Ok(n) if n >= 1 => Ok(Some(n)),
+            _ => Err(format!(
+                "expected a number of peers (at least 1) or `all`, not {n:?}"
+            )),
+        },
+    }
+}
+
+/// One peer's answer.
+#[derive(Debug, serde::Serialize)]
+pub struct PeerBoard {
+    pub node: String,
+    pub digest: String,
+    pub cut_digest: Option<String>,
+    pub cut_heads: usize,
+}
+
+pub fn run(mut args: LeaderboardArgs, json: bool) -> anyhow::Result<()> {
+    args.json |= json;
+    let want = args.peers;
+    let dir = LabDir(args.dir.clone());
+    let mut cfg = dir.load_config()?;
+    let me = PublicKey::from(&rb2_store::keyfile::read(&dir.key())?).lab_id();
+    let genesis = read_record(&dir.genesis())?;
+    // A client session that reaches the federation through this lab's own node.
+    cfg.zenoh.mode = "client".into();
+    cfg.zenoh.connect = cfg.zenoh.listen.clone();
+    cfg.zenoh.listen.clear();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    let documents = rt.block_on(rb2_node::query::boards(
+        &cfg,
+        &genesis.federation(),
+        Duration::from_secs(args.timeout),
+    ))?;
+    // A peer's digest is believed only if it is the digest of the board it sent.
+    let mut answers: Vec<(String, serde_json::Value)> = Vec::new();
+    for (node, doc) in documents {
+        match rb2_protocol::board::split(&doc) {
+            Ok((digest, board)) => match serde_json::from_slice::<serde_json::Value>(board) {
+                Ok(board) => answers.push((
+                    node.to_hex(),
+                    serde_json::json!({"digest": digest, "board": board}),
+                )),
+                Err(e) => eprintln!(
+                    "node {}: its board is not JSON ({e}); ignored",
+                    node.short()
+                ),
+            },
+            Err(e) => eprintln!("node {}: {e}; ignored", node.short()),
+        }
+    }
+    if answers.is_empty() {
+        bail!(
+            "no node answered: is the node of {} running?",
+            args.dir.display()
+        );
+    }
+    // This lab's node first, then the others by id; keep the requested number.
+    answers.sort_by_key(|(n, _)| (*n != me.to_hex(), n.clone()));
+    if let Some(n) = want {
+        answers.truncate(n.max(1));
+    }
+    let peers: Vec<PeerBoard> = answers
+        .iter()
+        .map(|(node, v)| PeerBoard {
+            node: node.clone(),
+            digest: v["digest"].as_str().unwrap_or("").to_owned(),
+            cut_digest: v["board"]["cut"]["digest"].as_str().map(str::to_owned),
+            cut_heads: v["board"]["cut"]["heads"].as_array().map_or(0, Vec::len),
+        })
+        .collect();
+    let reference = &peers[0].digest;
+    let agree = peers.iter().all(|p| &p.digest == reference);
+    let board: Option<rb2_ranker::board::Board> =
+        serde_json::from_value(answers[0].1["board"].clone()).ok();
+    if args.json {
+        let v = serde_json::json!({"agree": agree, "digest": reference, "peers": peers, "board": answers[0].1["board"]});
+        crate::cmd::print_json(&v)?;
+        return Ok(());
+    }
+    if let Some(b) = &board {
+        out!("{}", rb2_node::web::render_text(b));
+    }
+    outln!();
+    outln!(
+        "{} peer(s) answered; digests {}",
+        peers.len(),
+        if agree { "AGREE" } else { "DIFFER" }
+    );
+    for p in &peers {
+        let mark = if &p.digest == reference { "=" } else { "≠" };
+        outln!(
+            "  {mark} node {}  digest {}  cut {} ({} heads)",
+            &p.node[..16.min(p.node.len())],
+            &p.digest[..16.min(p.digest.len())],
+            p.cut_digest
+                .as_deref()
+                .map_or("?", |d| &d[..16.min(d.len())]),
+            p.cut_heads
+        );
+    }
+    Ok(())
+}

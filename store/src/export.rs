@@ -1,0 +1,63 @@
+//! Exports of a store and offline reproduction from one. The file format itself is
+//! `rb2_protocol::export` (SPEC.md §Export); this module makes one from a store and replays
+//! one into a fresh ledger with strict signature checks.
+
+use rb2_protocol::export::Export;
+use rb2_protocol::record::SignedRecord;
+
+use crate::board::{DerivedBoard, derive_from};
+use crate::db::{Store, StoreError};
+use crate::ledger::{Ledger, LedgerError};
+
+/// Why an export could not be made or replayed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReproduceError {
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error(transparent)]
+    Ledger(#[from] LedgerError),
+    #[error("record {lab}/{seq} ({id}): {why}")]
+    Record {
+        lab: String,
+        seq: u64,
+        id: String,
+        why: crate::ledger::Rejected,
+    },
+}
+
+/// The export of a store as `ledger` (loaded from it) sees it, with the board digest.
+pub fn snapshot(store: &Store, ledger: &Ledger) -> Result<Export, ReproduceError> {
+    let records = store.all_records()?;
+    let board = derive_from(ledger, records.clone());
+    Ok(Export {
+        genesis: ledger.genesis_record().clone(),
+        records,
+        proofs: store.proofs()?,
+        digest: board.digest,
+    })
+}
+
+/// Rebuilds the ledger from an export with strict signature checks (lab feeds first, the
+/// root feed last, so a later revocation never rejects a record a live node accepted), and
+/// derives the board.
+pub fn reproduce(export: &Export) -> Result<(Ledger, DerivedBoard), ReproduceError> {
+    let mut ledger = Ledger::new(&export.genesis)?;
+    let root = export.genesis.header().lab;
+    let (root_recs, lab_recs): (Vec<&SignedRecord>, Vec<&SignedRecord>) =
+        export.records.iter().partition(|r| r.header().lab == root);
+    for rec in lab_recs.into_iter().chain(root_recs) {
+        ledger
+            .replay_strict(rec.bytes())
+            .map_err(|why| ReproduceError::Record {
+                lab: rec.header().lab.short(),
+                seq: rec.header().seq,
+                id: rec.id().short(),
+                why,
+            })?;
+    }
+    for p in &export.proofs {
+        ledger.bind_proof(p.clone());
+    }
+    let board = derive_from(&ledger, export.records.clone());
+    Ok((ledger, board))
+}

@@ -1,0 +1,305 @@
+//! A lab directory and its `rb2.toml`.
+//!
+//! ```text
+//! LABDIR/rb2.toml     node configuration (below)
+//! LABDIR/lab.key      the lab's secret key in force (rb2 keygen format)
+//! LABDIR/lab.key.next a rotation's new key until it is installed; lab.key.retired-N after
+//! LABDIR/genesis.rec  the federation's genesis record
+//! LABDIR/cert.rec     the lab's root-approved certificate, as record 0 of its feed
+//! LABDIR/store.redb   the store (created by the node)
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, bail};
+use ed25519_dalek::SigningKey;
+use rb2_protocol::author::Author;
+use rb2_protocol::body::Body;
+use rb2_protocol::ids::LabId;
+use rb2_protocol::keys::PublicKey;
+use rb2_protocol::record::SignedRecord;
+use serde::{Deserialize, Serialize};
+
+use crate::db::Store;
+use crate::ledger::Ledger;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    pub lab_name: String,
+    #[serde(default)]
+    pub zenoh: ZenohSection,
+    #[serde(default)]
+    pub http: HttpSection,
+    #[serde(default)]
+    pub sync: SyncSection,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ZenohSection {
+    /// `peer` (labs meshing directly) or `client` (labs behind zenohd routers).
+    #[serde(default = "default_mode")]
+    pub mode: String,
+    /// Endpoints to listen on, e.g. `tcp/127.0.0.1:7447`.
+    #[serde(default)]
+    pub listen: Vec<String>,
+    /// Endpoints of peers or routers to connect to.
+    #[serde(default)]
+    pub connect: Vec<String>,
+    /// UDP multicast scouting. Off by default: peers are named explicitly.
+    #[serde(default)]
+    pub multicast_scouting: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HttpSection {
+    /// Address of the HTTP leaderboard and API, e.g. `127.0.0.1:8080`; none = no HTTP.
+    #[serde(default)]
+    pub listen: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SyncSection {
+    /// Period of the heads round that repairs anything the live push missed.
+    #[serde(default = "default_interval")]
+    pub interval_ms: u64,
+}
+
+fn default_mode() -> String {
+    "peer".into()
+}
+fn default_interval() -> u64 {
+    2000
+}
+
+impl Default for ZenohSection {
+    fn default() -> Self {
+        ZenohSection {
+            mode: default_mode(),
+            listen: Vec::new(),
+            connect: Vec::new(),
+            multicast_scouting: false,
+        }
+    }
+}
+impl Default for SyncSection {
+    fn default() -> Self {
+        SyncSection {
+            interval_ms: default_interval(),
+        }
+    }
+}
+
+/// Paths inside a lab directory.
+#[derive(Debug, Clone)]
+pub struct LabDir(pub PathBuf);
+
+impl LabDir {
+    pub fn config(&self) -> PathBuf {
+        self.0.join("rb2.toml")
+    }
+    pub fn key(&self) -> PathBuf {
+        self.0.join("lab.key")
+    }
+    /// A new key waiting for its rotation to be approved and installed (`rb2 lab rotate-key`).
+    pub fn next_key(&self) -> PathBuf {
+        self.0.join("lab.key.next")
+    }
+    /// Where the key replaced by the rotation at feed position `seq` is kept.
+    pub fn retired_key(&self, seq: u64) -> PathBuf {
+        self.0.join(format!("lab.key.retired-{seq}"))
+    }
+    /// Makes `lab.key.next` the lab key, keeping the old one as `lab.key.retired-<seq>`.
+    pub fn promote_next_key(&self, seq: u64) -> anyhow::Result<()> {
+        std::fs::rename(self.key(), self.retired_key(seq))
+            .with_context(|| format!("retiring {}", self.key().display()))?;
+        std::fs::rename(self.next_key(), self.key())
+            .with_context(|| format!("installing {}", self.next_key().display()))?;
+        crate::fsutil::sync_dir(&self.0)
+    }
+    pub fn genesis(&self) -> PathBuf {
+        self.0.join("genesis.rec")
+    }
+    pub fn cert(&self) -> PathBuf {
+        self.0.join("cert.rec")
+    }
+    pub fn store(&self) -> PathBuf {
+        self.0.join("store.redb")
+    }
+
+    pub fn load_config(&self) -> anyhow::Result<Config> {
+        let path = self.config();
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading {}", path.display()))?;
+        toml::from_str(&text)
+            .with_context(|| format!("{} is not a valid rb2 config", path.display()))
+    }
+
+    pub fn write_config(&self, cfg: &Config) -> anyhow::Result<()> {
+        crate::fsutil::write_atomic(&self.config(), toml::to_string_pretty(cfg)?.as_bytes())
+    }
+}
+
+impl AsRef<Path> for LabDir {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+/// The ledger and this lab's own feed writer.
+pub struct State {
+    pub ledger: Ledger,
+    pub author: Author,
+    key: SigningKey,
+    last_time_ms: u64,
+}
+
+/// A lab directory opened for signing: its store and ledger, the key in force, its lab id.
+pub struct OpenedLab {
+    pub store: Store,
+    pub ledger: Ledger,
+    pub key: SigningKey,
+    /// From the certificate (record 0): a lab keeps its id across key rotations.
+    pub lab: LabId,
+}
+
+impl OpenedLab {
+    /// The store and a signing state for the lab's own feed (for work without the daemon).
+    pub fn into_state(self) -> (Store, State) {
+        (self.store, State::new(self.ledger, self.key, self.lab))
+    }
+}
+
+/// Opens the lab's store, seeds it from the lab directory on first start, and rebuilds
+/// the ledger. Used by the daemon and by offline commands (submit without a daemon).
+pub fn open_lab(dir: &LabDir) -> anyhow::Result<OpenedLab> {
+    let genesis = read_record(&dir.genesis())?;
+    let cert = read_record(&dir.cert())?;
+    let lab = cert.header().lab;
+    let store =
+        Store::open(&dir.store()).with_context(|| format!("opening {}", dir.store().display()))?;
+    store.init_genesis(&genesis)?;
+    let mut ledger = Ledger::load(&store, &genesis)?;
+    if ledger.feed(&lab).and_then(|f| f.head()).is_none() {
+        let report = ledger.ingest(&store, vec![cert.bytes().to_vec()])?;
+        if report.appended.is_empty() {
+            bail!(
+                "{}: the certificate was not accepted: {:?}",
+                dir.cert().display(),
+                report.rejected
+            );
+        }
+    }
+    let key = key_in_force(dir, &ledger, &lab)?;
+    Ok(OpenedLab {
+        store,
+        ledger,
+        key,
+        lab,
+    })
+}
+
+/// `lab.key`, once it is the key the feed expects next. A rotation commits its `KeyRotate`
+/// before it switches the key files; if it stopped in between, the switch is finished here.
+fn key_in_force(dir: &LabDir, ledger: &Ledger, lab: &LabId) -> anyhow::Result<SigningKey> {
+    let key = crate::keyfile::read(&dir.key())?;
+    let Some(feed) = ledger.feed(lab) else {
+        return Ok(key);
+    };
+    let want = feed.key_for(feed.next_seq());
+    if want.is_none_or(|w| w == PublicKey::from(&key)) {
+        return Ok(key);
+    }
+    if dir.next_key().exists() {
+        let next = crate::keyfile::read(&dir.next_key())?;
+        if want == Some(PublicKey::from(&next)) {
+            dir.promote_next_key(feed.next_seq().saturating_sub(1))?;
+            tracing::info!(lab = %lab.short(), "finished a key rotation: lab.key is the new key");
+            return Ok(next);
+        }
+    }
+    bail!(
+        "{} is not the key in force for lab {} (expected public key {})",
+        dir.key().display(),
+        lab,
+        want.map(|k| hex::encode(k.as_bytes())).unwrap_or_default()
+    )
+}
+
+/// Reads a record file: raw bytes, or hex text (whitespace ignored).
+pub fn read_record_bytes(path: &Path) -> anyhow::Result<Vec<u8>> {
+    let raw = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let text: Vec<u8> = raw
+        .iter()
+        .copied()
+        .filter(|b| !b.is_ascii_whitespace())
+        .collect();
+    if !text.is_empty() && text.iter().all(u8::is_ascii_hexdigit) && text.len().is_multiple_of(2) {
+        return Ok(hex::decode(&text)?);
+    }
+    Ok(raw)
+}
+
+/// Reads and strictly decodes a record file (signatures are checked by whoever ingests it).
+pub fn read_record(path: &Path) -> anyhow::Result<SignedRecord> {
+    let bytes = read_record_bytes(path)?;
+    SignedRecord::decode(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}
+
+impl State {
+    pub fn new(ledger: Ledger, key: SigningKey, lab: LabId) -> State {
+        let head = ledger.feed(&lab).and_then(|f| f.head());
+        let author = Author::resume(ledger.federation(), lab, key.clone(), head);
+        State {
+            ledger,
+            author,
+            key,
+            last_time_ms: 0,
+        }
+    }
+
+    /// Signs `bodies` as the next records of this lab's feed and commits them.
+    pub fn author(
+        &mut self,
+        store: &Store,
+        bodies: Vec<Body>,
+    ) -> anyhow::Result<Vec<SignedRecord>> {
+        let mut recs = Vec::with_capacity(bodies.len());
+        for body in bodies {
+            let now = crate::clock::now_ms().max(self.last_time_ms);
+            match self.author.append(body, now) {
+                Ok(r) => {
+                    self.last_time_ms = now;
+                    recs.push(r);
+                }
+                Err(e) => {
+                    self.resync_author();
+                    bail!("cannot sign the record: {e}");
+                }
+            }
+        }
+        let report = self
+            .ledger
+            .ingest(store, recs.iter().map(|r| r.bytes().to_vec()).collect());
+        match report {
+            Ok(r) if r.appended.len() == recs.len() => Ok(r.appended),
+            Ok(r) => {
+                self.resync_author();
+                bail!("own records refused: {:?}", r.rejected)
+            }
+            Err(e) => {
+                self.resync_author();
+                Err(e.into())
+            }
+        }
+    }
+
+    fn resync_author(&mut self) {
+        let me = self.author.lab();
+        let head = self.ledger.feed(&me).and_then(|f| f.head());
+        self.author = Author::resume(self.ledger.federation(), me, self.key.clone(), head);
+    }
+}

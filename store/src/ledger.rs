@@ -1,0 +1,742 @@
+//! The node's view of the federation: one feed validator per lab, and the ingest pipeline
+//! (DESIGN §3): strict decode → signatures (batch fast path, strict fallback) → chain rules
+//! → one write transaction per chunk → only then does the in-memory state count as moved.
+//! `ingest_chunks` does the same for a run of chunks, overlapping each chunk's commit (mostly
+//! waiting for the fsync) with the preparation of the next.
+//!
+//! Nothing a peer sends is trusted before it passes here. Records from the future are
+//! buffered until their gap is filled; a second valid record at an occupied slot is kept as
+//! evidence, its proof stored and published, and the lab frozen.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use rb2_protocol::body::{Body, CertError, EquivocationProof, Genesis, Kind, ProofError};
+use rb2_protocol::feed::{FeedError, FeedValidator, Signature, Verdict};
+use rb2_protocol::ids::{FederationId, LabId, MethodId, RecordId};
+use rb2_protocol::keys::PublicKey;
+use rb2_protocol::record::SignedRecord;
+use rb2_protocol::verify::verify_records;
+use serde::Serialize;
+
+use crate::db::{Chunk, Store, StoreError};
+
+/// Most out-of-order records buffered per lab while their gap is fetched.
+pub const MAX_PENDING_PER_LAB: usize = 20_000;
+
+/// Why a ledger cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum LedgerError {
+    #[error("not a genesis record")]
+    NotGenesis,
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error("stored record {lab}/{seq} no longer validates: {why}")]
+    StoredInvalid {
+        lab: String,
+        seq: u64,
+        why: Rejected,
+    },
+}
+
+/// A record ingest refused, and why.
+#[derive(Debug, Clone, Serialize)]
+pub struct Rejection {
+    pub lab: Option<LabId>,
+    pub seq: Option<u64>,
+    /// Serialized as its sentence, so JSON reports read as before.
+    #[serde(serialize_with = "as_sentence")]
+    pub reason: Rejected,
+}
+
+/// Why ingest (or a strict replay) refused one record.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum Rejected {
+    #[error("undecodable: {0}")]
+    Undecodable(#[from] rb2_protocol::codec::DecodeError),
+    #[error("a genesis of another federation")]
+    ForeignGenesis,
+    #[error("from federation {0}")]
+    OtherFederation(String),
+    #[error("{0}")]
+    Feed(#[from] FeedError),
+    #[error("conflicting record, but the stored one is missing")]
+    ConflictMissing,
+    #[error("a revocation outside the root feed")]
+    RevocationOutsideRoot,
+    #[error("revocation not approved: {0}")]
+    RevocationNotApproved(CertError),
+    #[error("invalid proof: {0}")]
+    InvalidProof(ProofError),
+    #[error("not the next record of its feed ({0})")]
+    OutOfOrder(String),
+}
+
+fn as_sentence<S: serde::Serializer>(r: &Rejected, s: S) -> Result<S::Ok, S::Error> {
+    s.collect_str(r)
+}
+
+/// What one ingested chunk did. Everything in `appended` is durable.
+#[derive(Debug, Default)]
+pub struct IngestReport {
+    pub appended: Vec<SignedRecord>,
+    pub duplicates: usize,
+    pub buffered: usize,
+    pub rejected: Vec<Rejection>,
+    /// New proofs found in this chunk (the node publishes them in its own feed).
+    pub equivocations: Vec<EquivocationProof>,
+}
+
+impl IngestReport {
+    /// The JSON answer of `POST /api/records` and of `rb2 publish`.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "appended": self.appended.iter().map(|rec| serde_json::json!({
+                "lab": rec.header().lab, "seq": rec.header().seq, "id": rec.id(), "kind": rec.kind(),
+            })).collect::<Vec<_>>(),
+            "duplicates": self.duplicates,
+            "buffered": self.buffered,
+            "rejected": self.rejected,
+        })
+    }
+
+    pub fn changed(&self) -> bool {
+        !self.appended.is_empty() || !self.equivocations.is_empty()
+    }
+}
+
+pub struct Ledger {
+    federation: FederationId,
+    genesis_record: SignedRecord,
+    genesis: Genesis,
+    root_lab: LabId,
+    feeds: BTreeMap<LabId, FeedValidator>,
+    /// Verified revocations, applied to a lab's feed whenever it exists.
+    revocations: Vec<(LabId, PublicKey, u64)>,
+    /// Proofs against labs whose feed is not known yet.
+    unbound_proofs: Vec<EquivocationProof>,
+    pending: BTreeMap<LabId, BTreeMap<u64, SignedRecord>>,
+    /// Methods known to the federation: the genesis baselines and every MethodRegister.
+    methods: BTreeSet<MethodId>,
+}
+
+/// The appends and evidence of one chunk, before commit.
+#[derive(Default)]
+struct Batch {
+    appends: Vec<SignedRecord>,
+    conflicts: Vec<(SignedRecord, EquivocationProof)>,
+}
+
+/// A validated chunk waiting for its commit, and what its report will say.
+struct Prepared {
+    batch: Batch,
+    report: IngestReport,
+}
+
+impl Prepared {
+    fn chunk(&self) -> Chunk<'_> {
+        Chunk {
+            appends: self.batch.appends.iter().collect(),
+            equivocations: self.batch.conflicts.iter().map(|(r, p)| (r, p)).collect(),
+        }
+    }
+}
+
+/// Where `offer` finds a record already holding a slot: the store, or a chunk in flight.
+struct Context<'a> {
+    store: &'a Store,
+    in_flight: &'a [SignedRecord],
+}
+
+impl Ledger {
+    pub fn new(genesis_record: &SignedRecord) -> Result<Ledger, LedgerError> {
+        let Body::Genesis(genesis) = genesis_record.body() else {
+            return Err(LedgerError::NotGenesis);
+        };
+        let root = FeedValidator::root(genesis_record).ok_or(LedgerError::NotGenesis)?;
+        let root_lab = root.lab();
+        let mut feeds = BTreeMap::new();
+        feeds.insert(root_lab, root);
+        Ok(Ledger {
+            federation: genesis_record.federation(),
+            genesis_record: genesis_record.clone(),
+            genesis: genesis.clone(),
+            root_lab,
+            feeds,
+            revocations: Vec::new(),
+            unbound_proofs: Vec::new(),
+            pending: BTreeMap::new(),
+            methods: genesis.baselines.iter().map(|m| m.id()).collect(),
+        })
+    }
+
+    /// Rebuilds the ledger from a store: every record re-decoded strictly and re-validated
+    /// in order (signatures were checked before they were stored), proofs re-applied.
+    pub fn load(store: &Store, genesis_record: &SignedRecord) -> Result<Ledger, LedgerError> {
+        let mut ledger = Ledger::new(genesis_record)?;
+        for rec in store.all_records()? {
+            if rec.kind() == Kind::Genesis {
+                continue;
+            }
+            let (lab, seq) = (rec.header().lab, rec.header().seq);
+            let feed = ledger.feed_mut(lab);
+            match feed.check(&rec, Signature::Verified) {
+                Ok(Verdict::Append) => {
+                    feed.apply(&rec);
+                    ledger.after_append(&rec);
+                }
+                Ok(Verdict::Duplicate) => {}
+                Ok(other) => {
+                    return Err(LedgerError::StoredInvalid {
+                        lab: lab.short(),
+                        seq,
+                        why: Rejected::OutOfOrder(verdict_sentence(&other)),
+                    });
+                }
+                Err(e) => {
+                    return Err(LedgerError::StoredInvalid {
+                        lab: lab.short(),
+                        seq,
+                        why: Rejected::Feed(e),
+                    });
+                }
+            }
+        }
+        for proof in store.proofs()? {
+            ledger.bind_proof(proof);
+        }
+        Ok(ledger)
+    }
+
+    pub fn federation(&self) -> FederationId {
+        self.federation
+    }
+    pub fn genesis(&self) -> &Genesis {
+        &self.genesis
+    }
+    pub fn genesis_record(&self) -> &SignedRecord {
+        &self.genesis_record
+    }
+    pub fn feed(&self, lab: &LabId) -> Option<&FeedValidator> {
+        self.feeds.get(lab)
+    }
+    pub fn feeds(&self) -> impl Iterator<Item = &FeedValidator> {
+        self.feeds.values()
+    }
+    /// Whether a method is registered (by the genesis or a MethodRegister record).
+    pub fn knows_method(&self, id: &MethodId) -> bool {
+        self.methods.contains(id)
+    }
+
+    /// `{lab: (seq, id)}` of every known feed with at least one record.
+    pub fn heads(&self) -> BTreeMap<LabId, (u64, RecordId)> {
+        self.feeds
+            .iter()
+            .filter_map(|(l, f)| f.head().map(|h| (*l, h)))
+            .collect()
+    }
+
+    /// The lowest missing seq of each lab with buffered records waiting behind a gap.
+    pub fn gaps(&self) -> BTreeMap<LabId, (u64, u64)> {
+        self.pending
+            .iter()
+            .filter_map(|(lab, p)| {
+                let next = self.feeds.get(lab).map_or(0, FeedValidator::next_seq);
+                let max = *p.keys().next_back()?;
+                Some((*lab, (next, max)))
+            })
+            .collect()
+    }
+
+    /// Labs frozen for equivocation, with the seq of the proven fork.
+    pub fn equivocators(&self) -> Vec<(LabId, u64)> {
+        self.feeds
+            .values()
+            .filter_map(|f| f.frozen().map(|e| (f.lab(), e.seq)))
+            .collect()
+    }
+
+    fn feed_mut(&mut self, lab: LabId) -> &mut FeedValidator {
+        let (federation, genesis) = (self.federation, &self.genesis);
+        let revocations = &self.revocations;
+        self.feeds.entry(lab).or_insert_with(|| {
+            let mut f = FeedValidator::new(federation, genesis.clone(), lab);
+            for (l, key, seq) in revocations {
+                if *l == lab {
+                    f.revoke(*key, *seq);
+                }
+            }
+            f
+        })
+    }
+
+    /// Ingests one chunk of envelopes from a peer (or from this node itself) and commits it.
+    pub fn ingest(&mut self, store: &Store, raw: Vec<Vec<u8>>) -> Result<IngestReport, StoreError> {
+        let prepared = self.prepare(store, raw, &[]);
+        let committed = store.commit_chunk(&prepared.chunk());
+        self.finish(store, prepared, committed)
+    }
+
+    /// Ingests consecutive chunks, writing each in its own durable transaction, in order, like
+    /// `ingest` called once per chunk, but with the commit (page writes and fsync) of chunk n
+    /// running on a helper thread while chunk n+1 is decoded, verified and validated. The
+    /// fsync is mostly waiting on the disk, so this hides it without a second core.
+    ///
+    /// `on_commit` gets each chunk's report once that chunk's transaction committed, so
+    /// everything it reports is durable. A failed commit rebuilds the ledger from the store
+    /// (the chunk after it was validated against records that never became durable), stops,
+    /// and returns the error; chunks after it are not ingested.
+    pub fn ingest_chunks<I>(
+        &mut self,
+        store: &Store,
+        chunks: I,
+        mut on_commit: impl FnMut(IngestReport),
+    ) -> Result<(), StoreError>
+    where
+        I: IntoIterator<Item = Vec<Vec<u8>>>,
+    {
+        let mut chunks = chunks.into_iter();
+        let Some(first) = chunks.next() else {
+            return Ok(());
+        };
+        let mut current = self.prepare(store, first, &[]);
+        loop {
+            let raw = chunks.next();
+            let (committed, next) = std::thread::scope(|s| {
+                let writer = s.spawn(|| store.commit_chunk(&current.chunk()));
+                let next = raw.map(|raw| self.prepare(store, raw, &current.batch.appends));
+                let committed = writer
+                    .join()
+                    .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+                (committed, next)
+            });
+            on_commit(self.finish(store, current, committed)?);
+            match next {
+                Some(n) => current = n,
+                None => return Ok(()),
+            }
+        }
+    }
+
+    /// Decodes, verifies and validates one chunk, moving the validators past its appends.
+    /// `in_flight` holds the appends of a chunk still being committed (for equivocation
+    /// evidence, which must quote the record already in the slot).
+    fn prepare(
+        &mut self,
+        store: &Store,
+        raw: Vec<Vec<u8>>,
+        in_flight: &[SignedRecord],
+    ) -> Prepared {
+        let mut report = IngestReport::default();
+        let mut decoded = Vec::with_capacity(raw.len());
+        for bytes in raw {
+            match SignedRecord::decode(&bytes) {
+                Ok(rec) => decoded.push(rec),
+                Err(e) => report.rejected.push(Rejection {
+                    lab: None,
+                    seq: None,
+                    reason: Rejected::Undecodable(e),
+                }),
+            }
+        }
+        decoded.sort_by_key(|r| (r.header().lab, r.header().seq));
+        let preverified = self.preverify(&decoded);
+
+        let mut batch = Batch::default();
+        let ctx = Context { store, in_flight };
+        for (rec, pre) in decoded.into_iter().zip(preverified) {
+            self.offer(&ctx, rec, pre, &mut batch, &mut report);
+        }
+        self.drain_pending(&ctx, &mut batch, &mut report);
+        Prepared { batch, report }
+    }
+
+    /// Completes a prepared chunk once its commit returned: the report on success; on
+    /// failure the validators moved past records that are not durable, so they are rebuilt
+    /// from the store.
+    fn finish(
+        &mut self,
+        store: &Store,
+        prepared: Prepared,
+        committed: Result<(), StoreError>,
+    ) -> Result<IngestReport, StoreError> {
+        if let Err(e) = committed {
+            if let Ok(fresh) = Ledger::load(store, &self.genesis_record) {
+                *self = fresh;
+            }
+            return Err(e);
+        }
+        let Prepared { batch, mut report } = prepared;
+        report.equivocations = batch.conflicts.into_iter().map(|(_, p)| p).collect();
+        report.appended = batch.appends;
+        Ok(report)
+    }
+
+    /// Batch-verifies every record whose signing key can be predicted from the current
+    /// state (following rotations inside the chunk). `Some(key)` marks a record whose
+    /// signature verified under `key`.
+    fn preverify(&self, recs: &[SignedRecord]) -> Vec<Option<PublicKey>> {
+        let mut rotated: BTreeMap<LabId, (u64, PublicKey)> = BTreeMap::new();
+        let predicted: Vec<Option<PublicKey>> = recs
+            .iter()
+            .map(|r| {
+                let h = r.header();
+                let from_feed = self.feeds.get(&h.lab).and_then(|f| f.key_for(h.seq));
+                let key = match rotated.get(&h.lab) {
+                    Some((from, k)) if h.seq >= *from => Some(*k),
+                    _ => from_feed.or(match r.body() {
+                        Body::LabCert(c) if h.seq == 0 => Some(c.lab_key),
+                        _ => None,
+                    }),
+                };
+                // Keys that take effect inside the chunk: a certificate's key for the rest of a
+                // new feed (a fresh node's first chunk of every lab), a rotation's new key.
+                match r.body() {
+                    Body::KeyRotate(rot) => {
+                        rotated.insert(h.lab, (h.seq + 1, rot.new_key));
+                    }
+                    Body::LabCert(c) if h.seq == 0 && from_feed.is_none() => {
+                        rotated.insert(h.lab, (1, c.lab_key));
+                    }
+                    _ => {}
+                }
+                key
+            })
+            .collect();
+        let pairs: Vec<(usize, (&SignedRecord, &PublicKey))> = predicted
+            .iter()
+            .enumerate()
+            .filter_map(|(i, k)| k.as_ref().map(|k| (i, (&recs[i], k))))
+            .collect();
+        let items: Vec<(&SignedRecord, &PublicKey)> = pairs.iter().map(|(_, p)| *p).collect();
+        let mut out = vec![None; recs.len()];
+        for ((i, (_, key)), ok) in pairs.iter().zip(verify_records(&items)) {
+            if ok.is_ok() {
+                out[*i] = Some(**key);
+            }
+        }
+        out
+    }
+
+    fn offer(
+        &mut self,
+        ctx: &Context<'_>,
+        rec: SignedRecord,
+        pre: Option<PublicKey>,
+        batch: &mut Batch,
+        report: &mut IngestReport,
+    ) {
+        let h = *rec.header();
+        if rec.kind() == Kind::Genesis {
+            if rec.id() == self.genesis_record.id() {
+                report.duplicates += 1;
+            } else {
+                report.rejected.push(Rejection {
+                    lab: Some(h.lab),
+                    seq: Some(0),
+                    reason: Rejected::ForeignGenesis,
+                });
+            }
+            return;
+        }
+        if h.federation != self.federation {
+            report.rejected.push(Rejection {
+                lab: Some(h.lab),
+                seq: Some(h.seq),
+                reason: Rejected::OtherFederation(h.federation.short()),
+            });
+            return;
+        }
+        if !self.feeds.contains_key(&h.lab) && h.seq > 0 {
+            self.buffer(rec, report);
+            return;
+        }
+        let feed = self.feed_mut(h.lab);
+        let expected_key = feed.key_for(h.seq).or(match rec.body() {
+            Body::LabCert(c) if h.seq == 0 => Some(c.lab_key),
+            _ => None,
+        });
+        let sig = if pre.is_some() && pre == expected_key {
+            Signature::Verified
+        } else {
+            Signature::Unchecked
+        };
+        match feed.check(&rec, sig) {
+            Ok(Verdict::Append) => {
+                if let Err(reason) = self.check_federation_rules(&rec) {
+                    report.rejected.push(Rejection {
+                        lab: Some(h.lab),
+                        seq: Some(h.seq),
+                        reason,
+                    });
+                    return;
+                }
+                self.feed_mut(h.lab).apply(&rec);
+                self.after_append(&rec);
+                batch.appends.push(rec);
+            }
+            Ok(Verdict::Duplicate) => report.duplicates += 1,
+            Ok(Verdict::Gap { .. }) => self.buffer(rec, report),
+            Ok(Verdict::Equivocation { seq, existing, key }) => {
+                let existing_bytes = batch
+                    .appends
+                    .iter()
+                    .chain(ctx.in_flight)
+                    .find(|r| r.id() == existing)
+                    .map(|r| r.bytes().to_vec())
+                    .or_else(|| ctx.store.get(&h.lab, seq).ok().flatten());
+                let Some(existing_bytes) = existing_bytes else {
+                    report.rejected.push(Rejection {
+                        lab: Some(h.lab),
+                        seq: Some(seq),
+                        reason: Rejected::ConflictMissing,
+                    });
+                    return;
+                };
+                let proof = EquivocationProof::new(*key, existing_bytes, rec.bytes().to_vec());
+                let feed = self.feed_mut(h.lab);
+                let newly_frozen = feed.frozen().is_none();
+                if feed.freeze(&proof).is_ok() && newly_frozen {
+                    batch.conflicts.push((rec, proof));
+                } else {
+                    report.duplicates += 1;
+                }
+            }
+            Err(e) => report.rejected.push(Rejection {
+                lab: Some(h.lab),
+                seq: Some(h.seq),
+                reason: Rejected::Feed(e),
+            }),
+        }
+    }
+
+    /// Rules that span feeds: revocations only in the root feed and root-approved; proofs
+    /// must prove what they claim.
+    fn check_federation_rules(&self, rec: &SignedRecord) -> Result<(), Rejected> {
+        match rec.body() {
+            Body::Revoke(r) => {
+                if rec.header().lab != self.root_lab {
+                    return Err(Rejected::RevocationOutsideRoot);
+                }
+                r.verify(&self.federation, &self.genesis)
+                    .map_err(Rejected::RevocationNotApproved)
+            }
+            Body::EquivocationProof(p) => p
+                .verify(&self.federation)
+                .map(|_| ())
+                .map_err(Rejected::InvalidProof),
+            _ => Ok(()),
+        }
+    }
+
+    /// State that follows from an appended record: revocations and published proofs.
+    fn after_append(&mut self, rec: &SignedRecord) {
+        match rec.body() {
+            Body::Revoke(r) => {
+                self.revocations.push((r.lab, r.key, r.effective_seq));
+                if let Some(f) = self.feeds.get_mut(&r.lab) {
+                    f.revoke(r.key, r.effective_seq);
+                }
+            }
+            Body::EquivocationProof(p) => self.bind_proof(p.clone()),
+            Body::MethodRegister(m) => {
+                self.methods.insert(m.method.id());
+            }
+            _ => {}
+        }
+    }
+
+    /// Freezes the accused lab if the proof's key is (or was) that lab's key; a proof against
+    /// a lab not known yet is kept until its feed appears.
+    pub fn bind_proof(&mut self, proof: EquivocationProof) {
+        let Ok(eq) = proof.verify(&self.federation) else {
+            return;
+        };
+        match self.feeds.get_mut(&eq.lab) {
+            Some(f) if f.key_for(eq.seq) == Some(proof.key) || proof.key.lab_id() == eq.lab => {
+                let _ = f.freeze(&proof);
+            }
+            Some(_) => {}
+            None => self.unbound_proofs.push(proof),
+        }
+    }
+
+    fn buffer(&mut self, rec: SignedRecord, report: &mut IngestReport) {
+        let p = self.pending.entry(rec.header().lab).or_default();
+        if p.len() < MAX_PENDING_PER_LAB
+            || p.keys()
+                .next_back()
+                .is_some_and(|max| rec.header().seq < *max)
+        {
+            p.insert(rec.header().seq, rec);
+            if p.len() > MAX_PENDING_PER_LAB {
+                p.pop_last();
+            }
+            report.buffered += 1;
+        }
+    }
+
+    fn drain_pending(&mut self, ctx: &Context<'_>, batch: &mut Batch, report: &mut IngestReport) {
+        loop {
+            let ready: Vec<SignedRecord> = self
+                .pending
+                .iter_mut()
+                .filter_map(|(lab, p)| {
+                    let next = self.feeds.get(lab).map_or(0, FeedValidator::next_seq);
+                    // Drop what the feed has already passed, take the next one if buffered.
+                    while p.first_key_value().is_some_and(|(s, _)| *s < next) {
+                        p.pop_first();
+                    }
+                    p.remove(&next)
+                })
+                .collect();
+            self.pending.retain(|_, p| !p.is_empty());
+            if ready.is_empty() {
+                break;
+            }
+            for rec in ready {
+                report.buffered = report.buffered.saturating_sub(1);
+                self.offer(ctx, rec, None, batch, report);
+            }
+        }
+        let unbound = std::mem::take(&mut self.unbound_proofs);
+        for p in unbound {
+            self.bind_proof(p);
+        }
+    }
+
+    /// Re-validates one stored envelope with strict signatures (for `rb2 store check`).
+    pub fn replay_strict(&mut self, bytes: &[u8]) -> Result<SignedRecord, Rejected> {
+        let rec = SignedRecord::decode(bytes)?;
+        if rec.kind() == Kind::Genesis {
+            return if rec.id() == self.genesis_record.id() {
+                Ok(rec)
+            } else {
+                Err(Rejected::ForeignGenesis)
+            };
+        }
+        let feed = self.feed_mut(rec.header().lab);
+        match feed.check(&rec, Signature::Unchecked) {
+            Ok(Verdict::Append) => {
+                self.check_federation_rules(&rec)?;
+                self.feed_mut(rec.header().lab).apply(&rec);
+                self.after_append(&rec);
+                Ok(rec)
+            }
+            Ok(other) => Err(Rejected::OutOfOrder(verdict_sentence(&other))),
+            Err(e) => Err(Rejected::Feed(e)),
+        }
+    }
+
+    /// The records that count for the board: every stored record except those signed with
+    /// a key revoked at or before them.
+    pub fn counted(&self, records: Vec<SignedRecord>) -> Vec<SignedRecord> {
+        records
+            .into_iter()
+            .filter(|r| {
+                self.feeds
+                    .get(&r.header().lab)
+                    .is_none_or(|f| !f.revoked_at(r.header().seq))
+            })
+            .collect()
+    }
+}
+
+/// A verdict other than `Append`, as the sentence a replay error shows.
+fn verdict_sentence(v: &Verdict) -> String {
+    match v {
+        Verdict::Append => "the next record".into(),
+        Verdict::Duplicate => "a duplicate of a record already replayed".into(),
+        Verdict::Gap { next, seq } => format!("seq {seq} while {next} comes next"),
+        Verdict::Equivocation { seq, existing, .. } => {
+            format!(
+                "a second record at seq {seq} (the first is {})",
+                existing.short()
+            )
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rb2_protocol::body::Body;
+    use rb2_protocol::sample::{SampleFederation, T0, method};
+
+    use super::*;
+
+    fn store(dir: &tempfile::TempDir, fed: &SampleFederation) -> Store {
+        let store = Store::open(&dir.path().join("s.redb")).unwrap();
+        store.init_genesis(&fed.genesis_record).unwrap();
+        store
+    }
+
+    #[test]
+    fn ingest_chunks_commits_what_ingest_per_chunk_commits() {
+        let fed = SampleFederation::new();
+        let (mut a, cert) = fed.lab(10, "org-a");
+        let mut raw = vec![cert.bytes().to_vec()];
+        for i in 0..300 {
+            let r = a
+                .append(
+                    Body::MethodRegister(method(&format!("m{i}"))),
+                    T0 + 2000 + i,
+                )
+                .unwrap();
+            raw.push(r.bytes().to_vec());
+        }
+        let chunks: Vec<Vec<Vec<u8>>> = raw.chunks(64).map(<[Vec<u8>]>::to_vec).collect();
+
+        let (d1, d2) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+        let (s1, s2) = (store(&d1, &fed), store(&d2, &fed));
+        let mut one = Ledger::new(&fed.genesis_record).unwrap();
+        for c in chunks.clone() {
+            one.ingest(&s1, c).unwrap();
+        }
+        let mut many = Ledger::new(&fed.genesis_record).unwrap();
+        let mut reports = Vec::new();
+        many.ingest_chunks(&s2, chunks, |r| reports.push(r))
+            .unwrap();
+
+        assert_eq!(reports.len(), 5);
+        assert_eq!(reports.iter().map(|r| r.appended.len()).sum::<usize>(), 301);
+        // The first chunk's records after the certificate were batch-verified, not strictly.
+        assert!(reports.iter().all(|r| r.rejected.is_empty()));
+        assert_eq!(s2.len().unwrap(), 301);
+        assert_eq!(s2.heads().unwrap(), s1.heads().unwrap());
+        assert_eq!(many.heads(), one.heads());
+    }
+
+    #[test]
+    fn a_fork_of_a_record_still_in_flight_is_proven() {
+        let fed = SampleFederation::new();
+        let (mut a, cert) = fed.lab(10, "org-a");
+        let (mut twin, _) = fed.lab(10, "org-a");
+        let r1 = a
+            .append(Body::MethodRegister(method("m")), T0 + 2000)
+            .unwrap();
+        let fork = twin
+            .append(Body::MethodRegister(method("n")), T0 + 2000)
+            .unwrap();
+        assert_eq!(fork.header().seq, r1.header().seq);
+
+        let dir = tempfile::tempdir().unwrap();
+        let s = store(&dir, &fed);
+        let mut ledger = Ledger::new(&fed.genesis_record).unwrap();
+        let mut reports = Vec::new();
+        let chunks = vec![
+            vec![cert.bytes().to_vec(), r1.bytes().to_vec()],
+            vec![fork.bytes().to_vec()],
+        ];
+        ledger
+            .ingest_chunks(&s, chunks, |r| reports.push(r))
+            .unwrap();
+        assert_eq!(reports[0].appended.len(), 2);
+        assert_eq!(
+            reports[1].equivocations.len(),
+            1,
+            "{:?}",
+            reports[1].rejected
+        );
+        assert_eq!(ledger.equivocators(), vec![(a.lab(), r1.header().seq)]);
+        assert_eq!(s.proofs().unwrap().len(), 1);
+    }
+}

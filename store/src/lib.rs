@@ -1,0 +1,22 @@
+//! `rb2-store`: a lab's federation state on disk, with no network (DESIGN §3, §4).
+//!
+//! `db` is the redb file (records, heads, evidence) and its consistency check; `ledger` the
+//! ingest pipeline and per-lab feed state, the one place records are accepted; `board`
+//! derives the board from what the ledger counts; `export` makes an export of a store and
+//! replays one strictly; `submit` turns a results file into the bodies a lab signs; `lab`
+//! is the lab directory (`rb2.toml`, keys, genesis, certificate) and opening it for signing;
+//! `keyfile` the secret key files. The daemon (`rb2-node`) and the `rb2` binary build on
+//! this; neither opens a store file any other way.
+
+pub mod board;
+pub mod clock;
+pub mod db;
+pub mod export;
+pub mod fsutil;
+pub mod keyfile;
+pub mod lab;
+pub mod ledger;
+pub mod submit;
+
+pub use db::{Store, StoreError};
+pub use ledger::{IngestReport, Ledger, Rejected, Rejection};
