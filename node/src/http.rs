@@ -1,6 +1,9 @@
 //! The node's HTTP server: the leaderboard page and board JSON (`web`), plus the lab's own
 //! API (`POST /api/submit`, `POST /api/records`, `GET /api/heads`, `GET /api/export`).
 
+// Parses input a peer, a web page or a file controls: no index or slice may panic.
+#![deny(clippy::indexing_slicing, clippy::string_slice)]
+
 use std::sync::Arc;
 
 use axum::Json;

@@ -6,7 +6,10 @@
 //! the lab's API. It never ranks anything itself and never trusts a peer's board.
 
 pub mod daemon;
+pub mod error;
 pub mod http;
 pub mod query;
 pub mod refresh;
 pub mod web;
+
+pub use error::{NodeError, NodeResult};

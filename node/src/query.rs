@@ -11,20 +11,25 @@ use rb2_store::lab::Config;
 use zenoh::query::ConsolidationMode;
 
 use crate::daemon::{KeyExprs, zenoh_config};
+use crate::error::{NodeError, NodeResult};
 
 /// Every board document that answered within `timeout`, with the answering node.
 pub async fn boards(
     cfg: &Config,
     federation: &FederationId,
     timeout: Duration,
-) -> anyhow::Result<Vec<(LabId, Vec<u8>)>> {
+) -> NodeResult<Vec<(LabId, Vec<u8>)>> {
     let keys = KeyExprs::new(federation);
     let mut zc = zenoh_config(cfg)?;
     zc.insert_json5("connect/timeout_ms", "5000")
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+        .map_err(|e| NodeError::ZenohConfig {
+            key: "connect/timeout_ms".into(),
+            value: "5000".into(),
+            why: e.to_string(),
+        })?;
     let session = zenoh::open(zc)
         .await
-        .map_err(|e| anyhow::anyhow!("cannot reach the lab's node: {e}"))?;
+        .map_err(|e| NodeError::Unreachable(e.to_string()))?;
     // Declarations reach a new session shortly after it connects: ask a few times.
     let mut out = Vec::new();
     for attempt in 0..4 {
@@ -34,7 +39,7 @@ pub async fn boards(
             .consolidation(ConsolidationMode::None)
             .timeout(timeout)
             .await
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+            .map_err(NodeError::from)?;
         while let Ok(reply) = replies.recv_async().await {
             let Ok(sample) = reply.result() else { continue };
             let Some(node) = keys.node_of(sample.key_expr().as_str()) else {

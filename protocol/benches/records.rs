@@ -4,6 +4,13 @@
 //! 15% of bare `verify_strict` of the same bytes; batch verification of 256 records at ≥ 2×
 //! the strict rate. Figures are recorded in BENCHMARKS.md.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
 use divan::{Bencher, black_box};
 use rb2_protocol::author::Author;
 use rb2_protocol::body::{Body, Canonical};

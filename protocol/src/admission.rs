@@ -18,6 +18,9 @@
 //!  "new_key": "<hex>", "new_key_signature": "<hex>", "cosignatures": […]}
 //! ```
 
+// Parses input a peer, a web page or a file controls: no index or slice may panic.
+#![deny(clippy::indexing_slicing, clippy::string_slice)]
+
 use crate::author::{Author, CertRequest, cosign, root_index};
 use crate::body::{Body, CertError, Cosignature, Genesis, KeyRotate, LabCert, check_name};
 use crate::ids::{FederationId, LabId};
@@ -186,7 +189,7 @@ fn parse_cosignatures(list: &[CosignatureJson]) -> Result<Vec<Cosignature>, Admi
             })?,
         });
     }
-    if out.windows(2).any(|w| w[0].root_index >= w[1].root_index) {
+    if !crate::codec::strictly_increasing(&out, |c| c.root_index) {
         return Err(AdmissionError::Format(
             "cosignatures must be sorted by root_index, one per root".into(),
         ));
@@ -344,7 +347,8 @@ impl Request {
                 cosignatures,
             }),
         };
-        text.expect("a request serialises") + "\n"
+        // These structs hold only strings, integers and hex; serde_json cannot fail on them.
+        text.unwrap_or_default() + "\n"
     }
 
     fn check_fields(&self) -> Result<(), AdmissionError> {
@@ -553,6 +557,7 @@ fn genesis_of(rec: &SignedRecord) -> Result<&Genesis, AdmissionError> {
 }
 
 #[cfg(test)]
+#[allow(clippy::indexing_slicing)]
 mod tests {
     use super::*;
     use crate::author::{genesis_body, key_from_seed};

@@ -6,6 +6,9 @@
 //! it without re-serialising anything. The board's own shape is `rb2-ranker`'s; this module
 //! fixes only the framing, which must not depend on a JSON library's key order.
 
+// Parses input a peer, a web page or a file controls: no index or slice may panic.
+#![deny(clippy::indexing_slicing, clippy::string_slice)]
+
 /// The document around `board` (a board's canonical bytes).
 pub fn document(board: &[u8]) -> Vec<u8> {
     let digest = blake3::hash(board).to_hex();
@@ -56,6 +59,7 @@ pub fn split(doc: &[u8]) -> Result<(String, &[u8]), DocumentError> {
 }
 
 #[cfg(test)]
+#[allow(clippy::indexing_slicing)]
 mod tests {
     use super::*;
 

@@ -6,6 +6,9 @@
 //! strict: it rejects anything the writer would not have produced, and every error names the
 //! byte offset and what was expected there, so a damaged file can be diagnosed.
 
+// Parses input a peer, a web page or a file controls: no index or slice may panic.
+#![deny(clippy::indexing_slicing, clippy::string_slice)]
+
 use std::fmt;
 
 /// Why bytes could not be decoded; `offset` is from the start of the outermost buffer.
@@ -165,7 +168,10 @@ impl<'a> Reader<'a> {
                 },
             ));
         }
-        let out = &self.buf[self.pos..self.pos + n];
+        let out = self
+            .buf
+            .get(self.pos..self.pos + n)
+            .ok_or_else(|| self.error(expected, Problem::Truncated { missing: n }))?;
         self.pos += n;
         Ok(out)
     }
@@ -303,10 +309,14 @@ impl<'a> Reader<'a> {
 
 /// True when `items` is strictly increasing by `key`: what the encoder requires of sets.
 pub fn strictly_increasing<T, K: Ord>(items: &[T], key: impl Fn(&T) -> K) -> bool {
-    items.windows(2).all(|w| key(&w[0]) < key(&w[1]))
+    items
+        .iter()
+        .zip(items.iter().skip(1))
+        .all(|(a, b)| key(a) < key(b))
 }
 
 #[cfg(test)]
+#[allow(clippy::indexing_slicing)]
 mod tests {
     use super::*;
 

@@ -10,6 +10,9 @@
 //! Decoding is strict (every record decoded strictly, nothing after the digest); signatures
 //! are checked by whoever replays the records.
 
+// Parses input a peer, a web page or a file controls: no index or slice may panic.
+#![deny(clippy::indexing_slicing, clippy::string_slice)]
+
 use crate::body::{Canonical, EquivocationProof};
 use crate::codec::{DecodeError, Reader, Writer};
 use crate::record::{MAX_BODY, SignedRecord};

@@ -9,6 +9,9 @@
 //! commit a record *before* the validator's state moves past it: a crash in between only
 //! repeats work, it never skips a record.
 
+// Parses input a peer, a web page or a file controls: no index or slice may panic.
+#![deny(clippy::indexing_slicing, clippy::string_slice)]
+
 use crate::body::{Body, CertError, Equivocation, EquivocationProof, Genesis, LabCert};
 use crate::ids::{FederationId, LabId, RecordId};
 use crate::keys::PublicKey;
@@ -186,7 +189,7 @@ impl FeedValidator {
             self.verify(rec, &key, sig)?;
             return Ok(Verdict::Equivocation {
                 seq: h.seq,
-                existing: self.ids[h.seq as usize],
+                existing: self.id_at(h.seq).unwrap_or(RecordId::ZERO),
                 key: Box::new(key),
             });
         }
@@ -197,10 +200,9 @@ impl FeedValidator {
             return Ok(Verdict::Gap { next, seq: h.seq });
         }
         // The next record of the chain.
-        let expected_prev = if next == 0 {
-            RecordId::ZERO
-        } else {
-            self.ids[next as usize - 1]
+        let expected_prev = match next.checked_sub(1) {
+            None => RecordId::ZERO,
+            Some(prev) => self.id_at(prev).unwrap_or(RecordId::ZERO),
         };
         if h.prev != expected_prev {
             return Err(FeedError::BrokenChain {

@@ -21,6 +21,7 @@ pub mod record;
 pub mod results;
 /// A deterministic sample federation (fixed seeds) for tests, benchmarks and golden vectors.
 #[cfg(any(test, feature = "test-support"))]
+#[allow(clippy::expect_used)]
 pub mod sample;
 pub mod schedule;
 pub mod sync;

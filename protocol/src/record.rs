@@ -7,6 +7,9 @@
 //! domain-separate it. A record's id is BLAKE3 of the whole envelope, signature included.
 //! Decoding is strict and ingest-grade: it also re-encodes and requires the same bytes.
 
+// Parses input a peer, a web page or a file controls: no index or slice may panic.
+#![deny(clippy::indexing_slicing, clippy::string_slice)]
+
 use ed25519_dalek::{Signature, Signer, SigningKey};
 use serde::Serialize;
 
@@ -73,8 +76,10 @@ fn encode_unsigned(header: &Header, body: &Body) -> Vec<u8> {
     w.u32(0); // body_len, patched below once the body is written
     body.encode(&mut w);
     let mut bytes = w.into_bytes();
-    let body_len = u32::try_from(bytes.len() - HEADER_LEN).unwrap_or(u32::MAX);
-    bytes[HEADER_LEN - 4..HEADER_LEN].copy_from_slice(&body_len.to_le_bytes());
+    let body_len = u32::try_from(bytes.len().saturating_sub(HEADER_LEN)).unwrap_or(u32::MAX);
+    if let Some(slot) = bytes.get_mut(HEADER_LEN - 4..HEADER_LEN) {
+        slot.copy_from_slice(&body_len.to_le_bytes());
+    }
     bytes
 }
 
@@ -179,7 +184,9 @@ impl SignedRecord {
     }
     /// The bytes the signature covers.
     pub fn signed_bytes(&self) -> &[u8] {
-        &self.bytes[..self.bytes.len() - SIGNATURE_LEN]
+        // A decoded or built record always ends with its signature.
+        let end = self.bytes.len().saturating_sub(SIGNATURE_LEN);
+        self.bytes.get(..end).unwrap_or_default()
     }
     /// The federation this record belongs to (for the genesis: its own id).
     pub fn federation(&self) -> FederationId {

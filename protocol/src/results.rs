@@ -17,6 +17,9 @@
 //! ever reaches a record. [`EvalResults::validate`] checks a file against the task protocol
 //! so a malformed or mismatched file is rejected with a reason instead of being signed.
 
+// Parses input a peer, a web page or a file controls: no index or slice may panic.
+#![deny(clippy::indexing_slicing, clippy::string_slice)]
+
 use crate::task::{METRIC_SCALE, PROTOCOL_VERSION, Split, Task};
 use serde::{Deserialize, Serialize};
 
@@ -214,6 +217,7 @@ pub fn is_success(task: Task, metric: f64) -> bool {
 }
 
 #[cfg(test)]
+#[allow(clippy::indexing_slicing)]
 mod tests {
     use super::*;
 

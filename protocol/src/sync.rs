@@ -3,6 +3,9 @@
 //! Feed replies are *chunks*: records back to back, each behind a `u32` little-endian length,
 //! at most `MAX_CHUNK` bytes per reply. Heads are JSON `{"<lab hex>": [seq, "<id hex>"]}`.
 
+// Parses input a peer, a web page or a file controls: no index or slice may panic.
+#![deny(clippy::indexing_slicing, clippy::string_slice)]
+
 use std::collections::BTreeMap;
 
 use crate::ids::{LabId, RecordId};
@@ -24,13 +27,13 @@ pub fn encode_chunk(records: &[Vec<u8>]) -> Vec<u8> {
 /// Splits a chunk; a malformed tail is dropped (each record is verified on its own anyway).
 pub fn decode_chunk(mut bytes: &[u8]) -> Vec<Vec<u8>> {
     let mut out = Vec::new();
-    while bytes.len() >= 4 {
-        let n = u32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]) as usize;
-        let Some(rec) = bytes.get(4..4 + n) else {
+    while let Some((len, rest)) = bytes.split_first_chunk::<4>() {
+        let n = u32::from_le_bytes(*len) as usize;
+        let (Some(rec), Some(after)) = (rest.get(..n), rest.get(n..)) else {
             break;
         };
         out.push(rec.to_vec());
-        bytes = &bytes[4 + n..];
+        bytes = after;
     }
     out
 }
@@ -46,6 +49,7 @@ pub fn decode_heads(bytes: &[u8]) -> Option<Heads> {
 }
 
 #[cfg(test)]
+#[allow(clippy::indexing_slicing)]
 mod tests {
     use super::*;
 

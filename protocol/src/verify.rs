@@ -11,6 +11,9 @@
 //!   such a signature, batch accepts it with probability about 1/8, and strict never does;
 //!   `strict_only` (used by `rb2 reproduce` and `rb2 store check`) exposes such a lab.
 
+// Parses input a peer, a web page or a file controls: no index or slice may panic.
+#![deny(clippy::indexing_slicing, clippy::string_slice)]
+
 use crate::keys::{PublicKey, SignatureInvalid};
 use crate::record::SignedRecord;
 
@@ -67,6 +70,7 @@ fn r_is_canonical(r: &[u8]) -> bool {
 }
 
 #[cfg(test)]
+#[allow(clippy::indexing_slicing)]
 mod tests {
     use super::r_is_canonical;
 

@@ -1,6 +1,13 @@
 //! Feed validator rules: chaining, duplicates, gaps, equivocation proofs, foreign
 //! federations, certificates, key rotation and revocation.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
 use rb2_protocol::author::{Author, CertRequest, genesis_body, key_from_seed, revoke};
 use rb2_protocol::body::{Body, EquivocationProof, ProofError};
 use rb2_protocol::feed::{FeedError, FeedValidator, Signature, Verdict};

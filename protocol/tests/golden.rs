@@ -3,6 +3,13 @@
 //! fails here; re-bless with `RB2_BLESS=1 cargo test -p rb2-protocol --test golden` only for
 //! a deliberate, versioned format change (and update SPEC.md).
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
 use rb2_protocol::body::{Body, EvalRun, Param, Trial};
 use rb2_protocol::ids::Digest;
 use rb2_protocol::keys::PublicKey;

@@ -4,6 +4,13 @@
 //! values. Re-bless with `RB2_BLESS=1 cargo test -p rb2-protocol --test golden_formats` only
 //! for a deliberate, versioned format change (and update SPEC.md).
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 

@@ -1,6 +1,13 @@
 //! Property tests of the envelope and every body kind: round trips, single-bit and
 //! single-byte damage, non-canonical encodings, and hostile bytes.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
 use proptest::prelude::*;
 use rb2_protocol::author::key_from_seed;
 use rb2_protocol::body::{

@@ -3,6 +3,13 @@
 //! the same records, proofs and digest as `Export::from_bytes` — for the golden vector and
 //! for the committed demo export that the board-digest test reproduces.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -4,6 +4,13 @@
 //!
 //! Run: `cargo bench -p rb2-ranker --bench plackett_luce`.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rb2_ranker::plackett_luce::{PlInput, PlOptions, Rankings, fit};

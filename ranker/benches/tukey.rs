@@ -5,6 +5,13 @@
 //!
 //! Run: `cargo bench -p rb2-ranker --bench tukey`.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
 use rb2_ranker::local::{MethodTrials, local_ranking};
 use rb2_ranker::studentized_range::{StudentizedRange, cdf, quantile};
 

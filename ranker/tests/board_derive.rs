@@ -1,6 +1,13 @@
 //! Board derivation: determinism (same records in any order give the same bytes), the cut,
 //! the JSON round trip, and defined results for degenerate and bad input.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
 mod board_support;
 
 use board_support::{Fed, baseline, baseline_means, eval_body};

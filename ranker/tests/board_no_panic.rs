@@ -2,6 +2,13 @@
 //! method, unregistered methods, same-org labs, every task): `derive` never panics, always
 //! returns a board, and the board does not depend on the record order.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
 mod board_support;
 
 use board_support::{Fed, Lab, baseline_means};

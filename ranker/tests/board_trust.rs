@@ -1,6 +1,13 @@
 //! The trust rules (DESIGN §6, issue 5), one scenario per rule, each with its adversary and a
 //! control that differs only in the rule under test. Every feed is signed for real.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
 mod board_support;
 
 use board_support::{Fed, Lab, baseline_means, ranked_labels, state, suggested_labels};

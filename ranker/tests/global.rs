@@ -1,6 +1,13 @@
 //! Global rankings from local rankings: the `pl_rb2_*` reference fits, the Holm/Wald rank
 //! rule recomputed from R's own covariance, and the seeded lab-cluster bootstrap.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
 use rand::SeedableRng;
 use rb2_ranker::global::{
     ChaCha8Rng, GlobalOptions, GlobalRanking, Npseudo, global_rankings, local_to_groups,

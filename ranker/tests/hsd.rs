@@ -2,6 +2,13 @@
 //! the paper's table (`derived_ranks` / `target_ranks`), degenerate inputs, determinism and
 //! order invariance.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
 use proptest::prelude::*;
 use rb2_ranker::hsd::{Group, HsdError, tukey_hsd};
 use rb2_ranker::local::{MethodTrials, hsd_ranks_and_letters, local_ranking};

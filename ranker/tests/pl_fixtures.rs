@@ -1,6 +1,14 @@
 //! Every Plackett-Luce fixture case (R PlackettLuce 0.4.5 / qvcalc 1.0.2) at its stated
 //! tolerance.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)]
+// tests and benches may panic on a broken fixture and read their fixture files
+
 // `!(err <= tol)` on purpose: a NaN must fail the check.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 

@@ -1,6 +1,13 @@
 //! Plackett-Luce: determinism (bit-identical across runs and input orderings), input
 //! validation, and property tests that arbitrary rankings never panic.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
 use proptest::prelude::*;
 use rb2_ranker::plackett_luce::{PlError, PlFit, PlInput, PlOptions, Rankings, fit, fit_input};
 

@@ -3,6 +3,13 @@
 //! not R's `ptukey`, which is off by up to 1e-4 at df = 2), plus closed-form and
 //! property checks.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
 use proptest::prelude::*;
 use rb2_ranker::studentized_range::{StudentizedRange, cdf, quantile};
 use serde_json::Value;

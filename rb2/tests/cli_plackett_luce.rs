@@ -1,5 +1,7 @@
 //! CLI conformance: `rb2 stats plackett-luce` against the R fixtures, and `rb2 rank global`.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests and benches may panic on a broken fixture
+
 use serde_json::{Value, json};
 use std::process::Command;
 

@@ -1,5 +1,7 @@
 //! The foundation commands as a user runs them: keygen, federation new, record inspect.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests and benches may panic on a broken fixture
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -174,4 +176,89 @@ fn a_damaged_file_gets_an_error_naming_the_offset_and_expectation() {
     std::fs::write(&path, &trailing).unwrap();
     let err = String::from_utf8_lossy(&rb2(&["record", "inspect", s(&path)]).stderr).to_string();
     assert!(err.contains("1 byte(s) follow"), "{err}");
+}
+
+#[test]
+fn no_single_bit_flip_of_a_genesis_passes_inspection() {
+    let bytes = hex::decode(std::fs::read_to_string(golden("genesis")).unwrap().trim()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("flipped.rec");
+    let bits = bytes.len() * 8;
+    let mut passed = Vec::new();
+    // 125 flips spread evenly over header, body and signature.
+    for i in 0..125 {
+        let bit = i * bits / 125;
+        let mut b = bytes.clone();
+        b[bit / 8] ^= 1 << (bit % 8);
+        std::fs::write(&path, &b).unwrap();
+        if rb2(&["record", "inspect", s(&path)]).status.success() {
+            passed.push(bit);
+        }
+    }
+    assert!(passed.is_empty(), "flipped bits {passed:?} still exit 0");
+}
+
+#[test]
+fn inspect_fails_when_it_cannot_check_or_a_key_contradicts_the_record() {
+    // No key for an EvalRun: the JSON is printed, but the signature is unchecked: exit 1.
+    let out = rb2(&["record", "inspect", s(&golden("eval_run"))]);
+    assert!(!out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["checks"]["signature"]["status"], "unchecked");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not checked"));
+
+    // `--key` cannot replace the genesis's own key.
+    let dir = tempfile::tempdir().unwrap();
+    let key = dir.path().join("other.key");
+    ok_json(&["keygen", "--out", s(&key), "--json"]);
+    let out = rb2(&["record", "inspect", s(&golden("genesis")), "--key", s(&key)]);
+    assert!(!out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        v["checks"]["signature"]["key_from"],
+        "the genesis's root keys"
+    );
+    assert!(String::from_utf8_lossy(&out.stderr).contains("is not the key the record names"));
+}
+
+fn fixture() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/demo-export.rb2")
+}
+
+#[test]
+fn a_closed_stdout_is_not_a_panic() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rb2"))
+        .args(["reproduce", s(&fixture()), "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Close the reading end before rb2 writes (what `| head -0` does).
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(out.status.success(), "{err}");
+}
+
+#[test]
+fn errors_read_as_sentences() {
+    use rb2_protocol::export::Export;
+    let mut export = Export::from_bytes(&std::fs::read(fixture()).unwrap()).unwrap();
+    let hole = export
+        .records
+        .iter()
+        .position(|r| r.header().seq == 2)
+        .unwrap();
+    export.records.remove(hole);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("holed.rb2");
+    std::fs::write(&path, export.to_bytes()).unwrap();
+    let out = rb2(&["reproduce", s(&path)]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("seq 3 while 2 comes next"), "{err}");
+    for debug in ["Err(", "Ok(", " { ", "\x1b["] {
+        assert!(!err.contains(debug), "debug formatting {debug:?} in {err}");
+    }
 }

@@ -2,6 +2,8 @@
 //! `rb2 stats studentized-range` (against the ranker's conformance fixtures) and
 //! `rb2 rank local` (the RB2 paper table rows, tables, JSON for `rb2 rank global`, errors).
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests and benches may panic on a broken fixture
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 

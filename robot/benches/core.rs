@@ -2,6 +2,8 @@
 //!
 //! Run with `cargo bench -p rb2-robot --bench core`; figures go to BENCHMARKS.md ("Robot").
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests and benches may panic on a broken fixture
+
 use divan::{Bencher, black_box};
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;

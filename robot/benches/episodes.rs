@@ -2,6 +2,8 @@
 //! observation at the RB2 resolution (160×120): the cost of one demonstration or one test
 //! trial on one core. Goal (issue 6): ≤ 3 s of CPU per episode.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests and benches may panic on a broken fixture
+
 use rb2_protocol::task::{Split, Task};
 use rb2_robot::campaign::expert_episode;
 use rb2_robot::env::{EnvConfig, SimEnv};

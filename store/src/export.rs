@@ -21,7 +21,7 @@ pub enum ReproduceError {
         lab: String,
         seq: u64,
         id: String,
-        why: crate::ledger::Rejected,
+        why: Box<crate::ledger::Rejected>,
     },
 }
 
@@ -52,7 +52,7 @@ pub fn reproduce(export: &Export) -> Result<(Ledger, DerivedBoard), ReproduceErr
                 lab: rec.header().lab.short(),
                 seq: rec.header().seq,
                 id: rec.id().short(),
-                why,
+                why: Box::new(why),
             })?;
     }
     for p in &export.proofs {

@@ -11,7 +11,6 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, bail};
 use ed25519_dalek::SigningKey;
 use rb2_protocol::author::Author;
 use rb2_protocol::body::Body;
@@ -21,6 +20,7 @@ use rb2_protocol::record::SignedRecord;
 use serde::{Deserialize, Serialize};
 
 use crate::db::Store;
+use crate::error::LabError;
 use crate::ledger::Ledger;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -113,11 +113,11 @@ impl LabDir {
         self.0.join(format!("lab.key.retired-{seq}"))
     }
     /// Makes `lab.key.next` the lab key, keeping the old one as `lab.key.retired-<seq>`.
-    pub fn promote_next_key(&self, seq: u64) -> anyhow::Result<()> {
+    pub fn promote_next_key(&self, seq: u64) -> Result<(), LabError> {
         std::fs::rename(self.key(), self.retired_key(seq))
-            .with_context(|| format!("retiring {}", self.key().display()))?;
+            .map_err(LabError::io("retiring", &self.key()))?;
         std::fs::rename(self.next_key(), self.key())
-            .with_context(|| format!("installing {}", self.next_key().display()))?;
+            .map_err(LabError::io("installing", &self.next_key()))?;
         crate::fsutil::sync_dir(&self.0)
     }
     pub fn genesis(&self) -> PathBuf {
@@ -130,15 +130,13 @@ impl LabDir {
         self.0.join("store.redb")
     }
 
-    pub fn load_config(&self) -> anyhow::Result<Config> {
+    pub fn load_config(&self) -> Result<Config, LabError> {
         let path = self.config();
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("reading {}", path.display()))?;
-        toml::from_str(&text)
-            .with_context(|| format!("{} is not a valid rb2 config", path.display()))
+        let text = std::fs::read_to_string(&path).map_err(LabError::io("reading", &path))?;
+        toml::from_str(&text).map_err(|source| LabError::Config { path, source })
     }
 
-    pub fn write_config(&self, cfg: &Config) -> anyhow::Result<()> {
+    pub fn write_config(&self, cfg: &Config) -> Result<(), LabError> {
         crate::fsutil::write_atomic(&self.config(), toml::to_string_pretty(cfg)?.as_bytes())
     }
 }
@@ -175,22 +173,20 @@ impl OpenedLab {
 
 /// Opens the lab's store, seeds it from the lab directory on first start, and rebuilds
 /// the ledger. Used by the daemon and by offline commands (submit without a daemon).
-pub fn open_lab(dir: &LabDir) -> anyhow::Result<OpenedLab> {
+pub fn open_lab(dir: &LabDir) -> Result<OpenedLab, LabError> {
     let genesis = read_record(&dir.genesis())?;
     let cert = read_record(&dir.cert())?;
     let lab = cert.header().lab;
-    let store =
-        Store::open(&dir.store()).with_context(|| format!("opening {}", dir.store().display()))?;
+    let store = Store::open(&dir.store())?;
     store.init_genesis(&genesis)?;
     let mut ledger = Ledger::load(&store, &genesis)?;
     if ledger.feed(&lab).and_then(|f| f.head()).is_none() {
         let report = ledger.ingest(&store, vec![cert.bytes().to_vec()])?;
         if report.appended.is_empty() {
-            bail!(
-                "{}: the certificate was not accepted: {:?}",
-                dir.cert().display(),
-                report.rejected
-            );
+            return Err(LabError::CertRefused {
+                path: dir.cert(),
+                rejected: report.rejected,
+            });
         }
     }
     let key = key_in_force(dir, &ledger, &lab)?;
@@ -204,7 +200,7 @@ pub fn open_lab(dir: &LabDir) -> anyhow::Result<OpenedLab> {
 
 /// `lab.key`, once it is the key the feed expects next. A rotation commits its `KeyRotate`
 /// before it switches the key files; if it stopped in between, the switch is finished here.
-fn key_in_force(dir: &LabDir, ledger: &Ledger, lab: &LabId) -> anyhow::Result<SigningKey> {
+fn key_in_force(dir: &LabDir, ledger: &Ledger, lab: &LabId) -> Result<SigningKey, LabError> {
     let key = crate::keyfile::read(&dir.key())?;
     let Some(feed) = ledger.feed(lab) else {
         return Ok(key);
@@ -221,32 +217,35 @@ fn key_in_force(dir: &LabDir, ledger: &Ledger, lab: &LabId) -> anyhow::Result<Si
             return Ok(next);
         }
     }
-    bail!(
-        "{} is not the key in force for lab {} (expected public key {})",
-        dir.key().display(),
-        lab,
-        want.map(|k| hex::encode(k.as_bytes())).unwrap_or_default()
-    )
+    Err(LabError::NotKeyInForce {
+        path: dir.key(),
+        lab: lab.to_hex(),
+        expected: want.map(|k| hex::encode(k.as_bytes())).unwrap_or_default(),
+    })
 }
 
 /// Reads a record file: raw bytes, or hex text (whitespace ignored).
-pub fn read_record_bytes(path: &Path) -> anyhow::Result<Vec<u8>> {
-    let raw = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+pub fn read_record_bytes(path: &Path) -> Result<Vec<u8>, LabError> {
+    let raw = std::fs::read(path).map_err(LabError::io("reading", path))?;
     let text: Vec<u8> = raw
         .iter()
         .copied()
         .filter(|b| !b.is_ascii_whitespace())
         .collect();
     if !text.is_empty() && text.iter().all(u8::is_ascii_hexdigit) && text.len().is_multiple_of(2) {
-        return Ok(hex::decode(&text)?);
+        // Even-length ASCII hex digits: decoding cannot fail.
+        return Ok(hex::decode(&text).unwrap_or_default());
     }
     Ok(raw)
 }
 
 /// Reads and strictly decodes a record file (signatures are checked by whoever ingests it).
-pub fn read_record(path: &Path) -> anyhow::Result<SignedRecord> {
+pub fn read_record(path: &Path) -> Result<SignedRecord, LabError> {
     let bytes = read_record_bytes(path)?;
-    SignedRecord::decode(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    SignedRecord::decode(&bytes).map_err(|source| LabError::Record {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 impl State {
@@ -266,7 +265,7 @@ impl State {
         &mut self,
         store: &Store,
         bodies: Vec<Body>,
-    ) -> anyhow::Result<Vec<SignedRecord>> {
+    ) -> Result<Vec<SignedRecord>, LabError> {
         let mut recs = Vec::with_capacity(bodies.len());
         for body in bodies {
             let now = crate::clock::now_ms().max(self.last_time_ms);
@@ -277,7 +276,7 @@ impl State {
                 }
                 Err(e) => {
                     self.resync_author();
-                    bail!("cannot sign the record: {e}");
+                    return Err(LabError::Sign(e));
                 }
             }
         }
@@ -288,7 +287,7 @@ impl State {
             Ok(r) if r.appended.len() == recs.len() => Ok(r.appended),
             Ok(r) => {
                 self.resync_author();
-                bail!("own records refused: {:?}", r.rejected)
+                Err(LabError::OwnRecordsRefused(r.rejected))
             }
             Err(e) => {
                 self.resync_author();

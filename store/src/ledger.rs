@@ -8,6 +8,9 @@
 //! buffered until their gap is filled; a second valid record at an occupied slot is kept as
 //! evidence, its proof stored and published, and the lab frozen.
 
+// Parses input a peer, a web page or a file controls: no index or slice may panic.
+#![deny(clippy::indexing_slicing, clippy::string_slice)]
+
 use std::collections::{BTreeMap, BTreeSet};
 
 use rb2_protocol::body::{Body, CertError, EquivocationProof, Genesis, Kind, ProofError};
@@ -404,14 +407,17 @@ impl Ledger {
             .collect();
         let pairs: Vec<(usize, (&SignedRecord, &PublicKey))> = predicted
             .iter()
+            .zip(recs)
             .enumerate()
-            .filter_map(|(i, k)| k.as_ref().map(|k| (i, (&recs[i], k))))
+            .filter_map(|(i, (k, r))| k.as_ref().map(|k| (i, (r, k))))
             .collect();
         let items: Vec<(&SignedRecord, &PublicKey)> = pairs.iter().map(|(_, p)| *p).collect();
         let mut out = vec![None; recs.len()];
         for ((i, (_, key)), ok) in pairs.iter().zip(verify_records(&items)) {
-            if ok.is_ok() {
-                out[*i] = Some(**key);
+            if ok.is_ok()
+                && let Some(slot) = out.get_mut(*i)
+            {
+                *slot = Some(**key);
             }
         }
         out
@@ -657,6 +663,7 @@ fn verdict_sentence(v: &Verdict) -> String {
 }
 
 #[cfg(test)]
+#[allow(clippy::indexing_slicing)]
 mod tests {
     use rb2_protocol::body::Body;
     use rb2_protocol::sample::{SampleFederation, T0, method};

@@ -11,6 +11,7 @@
 pub mod board;
 pub mod clock;
 pub mod db;
+pub mod error;
 pub mod export;
 pub mod fsutil;
 pub mod keyfile;
@@ -19,4 +20,5 @@ pub mod ledger;
 pub mod submit;
 
 pub use db::{Store, StoreError};
+pub use error::LabError;
 pub use ledger::{IngestReport, Ledger, Rejected, Rejection};

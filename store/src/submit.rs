@@ -82,7 +82,7 @@ pub fn bodies_for(results: &EvalResults, ledger: &Ledger) -> Vec<Body> {
 }
 
 /// Parses and validates a results file; errors name the field or trial at fault.
-pub fn parse(bytes: &[u8]) -> anyhow::Result<EvalResults> {
+pub fn parse(bytes: &[u8]) -> Result<EvalResults, crate::error::LabError> {
     let results = EvalResults::from_json(bytes)?;
     for (what, s) in [
         ("method.name", &results.method.name),
@@ -90,7 +90,8 @@ pub fn parse(bytes: &[u8]) -> anyhow::Result<EvalResults> {
         ("campaign", &results.campaign),
         ("profile", &results.profile),
     ] {
-        rb2_protocol::body::check_name(s).map_err(|why| anyhow::anyhow!("{what}: {why}"))?;
+        rb2_protocol::body::check_name(s)
+            .map_err(|why| crate::error::LabError::Results { field: what, why })?;
     }
     Ok(results)
 }

@@ -3,6 +3,8 @@
 //! reproduce to exactly the digest it was exported with, recorded beside it. Any change to
 //! the ranker, the trust rules or the canonical bytes that moves a board shows up here.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests and benches may panic on a broken fixture
+
 use std::path::PathBuf;
 
 use rb2_protocol::export::Export;

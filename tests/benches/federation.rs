@@ -9,6 +9,8 @@
 //!
 //! `cargo bench -p rb2-tests --bench federation` (set RB2_BENCH_CATCHUP to change 100000).
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests and benches may panic on a broken fixture
+
 use std::time::{Duration, Instant};
 
 use rb2_protocol::author::Author;

@@ -1,6 +1,8 @@
 //! Shared harness of the integration tests: local federations on loopback with free ports,
 //! nodes started in-process, results files, and polling with deadlines.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests and benches may panic on a broken fixture
+
 use std::path::Path;
 use std::time::{Duration, Instant};
 

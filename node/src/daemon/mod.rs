@@ -13,7 +13,6 @@ pub use keyexpr::KeyExprs;
 use std::sync::{Arc, Mutex, RwLock};
 use std::time::Duration;
 
-use anyhow::{Context, bail};
 use rb2_protocol::body::Body;
 use rb2_protocol::ids::LabId;
 use rb2_protocol::record::SignedRecord;
@@ -22,6 +21,8 @@ use tokio::task::JoinHandle;
 
 use rb2_store::board::DerivedBoard;
 use rb2_store::db::Store;
+
+use crate::error::{NodeError, NodeResult};
 use rb2_store::lab::{Config, LabDir, OpenedLab, State, open_lab};
 use rb2_store::ledger::IngestReport;
 
@@ -50,11 +51,14 @@ pub struct NodeHandle {
 }
 
 /// Builds the Zenoh configuration from the lab's config.
-pub fn zenoh_config(cfg: &Config) -> anyhow::Result<zenoh::Config> {
+pub fn zenoh_config(cfg: &Config) -> NodeResult<zenoh::Config> {
     let mut z = zenoh::Config::default();
     let set = |z: &mut zenoh::Config, k: &str, v: String| {
-        z.insert_json5(k, &v)
-            .map_err(|e| anyhow::anyhow!("zenoh config {k} = {v}: {e}"))
+        z.insert_json5(k, &v).map_err(|e| NodeError::ZenohConfig {
+            key: k.to_owned(),
+            value: v.clone(),
+            why: e.to_string(),
+        })
     };
     set(&mut z, "mode", serde_json::to_string(&cfg.zenoh.mode)?)?;
     set(
@@ -80,7 +84,7 @@ pub fn zenoh_config(cfg: &Config) -> anyhow::Result<zenoh::Config> {
 
 impl NodeHandle {
     /// Starts the node: store and ledger, Zenoh session, queryables, sync, board, HTTP.
-    pub async fn start(dir: &LabDir, cfg: &Config) -> anyhow::Result<NodeHandle> {
+    pub async fn start(dir: &LabDir, cfg: &Config) -> NodeResult<NodeHandle> {
         let OpenedLab {
             store,
             ledger,
@@ -88,18 +92,14 @@ impl NodeHandle {
             lab: me,
         } = tokio::task::block_in_place(|| open_lab(dir))?;
         let keys = KeyExprs::new(&ledger.federation());
-        let first = tokio::task::block_in_place(|| {
-            rb2_store::board::derive_from(&ledger, store.all_records().unwrap_or_default())
-        });
+        let records = tokio::task::block_in_place(|| store.all_records())?;
+        let first = tokio::task::block_in_place(|| rb2_store::board::derive_from(&ledger, records));
         let Some(first_board) = first.board.clone() else {
-            bail!(
-                "cannot derive the board: {}",
-                first.error.unwrap_or_default()
-            );
+            return Err(NodeError::Board(first.error.unwrap_or_default()));
         };
         let session = zenoh::open(zenoh_config(cfg)?)
             .await
-            .map_err(|e| anyhow::anyhow!("opening zenoh session: {e}"))?;
+            .map_err(|e| NodeError::Zenoh(format!("opening the session: {e}")))?;
         let shared = Arc::new(Shared {
             store,
             state: Mutex::new(State::new(ledger, key, me)),
@@ -127,8 +127,11 @@ impl NodeHandle {
         if let Some(addr) = &cfg.http.listen {
             let listener = tokio::net::TcpListener::bind(addr)
                 .await
-                .with_context(|| format!("binding HTTP on {addr}"))?;
-            http_addr = Some(listener.local_addr()?);
+                .map_err(|source| NodeError::Bind {
+                    addr: addr.clone(),
+                    source,
+                })?;
+            http_addr = listener.local_addr().ok();
             tasks.push(tokio::spawn(crate::http::serve(
                 shared.clone(),
                 listener,
@@ -149,7 +152,7 @@ impl NodeHandle {
     }
 
     /// Signs and publishes records of this lab's own feed.
-    pub async fn author(&self, bodies: Vec<Body>) -> anyhow::Result<Vec<SignedRecord>> {
+    pub async fn author(&self, bodies: Vec<Body>) -> NodeResult<Vec<SignedRecord>> {
         author_and_publish(&self.shared, bodies).await
     }
 
@@ -168,14 +171,11 @@ impl NodeHandle {
 /// I/O and CPU work that must not stall the async runtime).
 pub(crate) async fn with_state<T: Send + 'static>(
     shared: &Arc<Shared>,
-    f: impl FnOnce(&mut State, &Store) -> anyhow::Result<T> + Send + 'static,
-) -> anyhow::Result<T> {
+    f: impl FnOnce(&mut State, &Store) -> NodeResult<T> + Send + 'static,
+) -> NodeResult<T> {
     let s = shared.clone();
     tokio::task::spawn_blocking(move || {
-        let mut st = s
-            .state
-            .lock()
-            .map_err(|_| anyhow::anyhow!("node state poisoned"))?;
+        let mut st = s.state.lock().map_err(|_| NodeError::Poisoned)?;
         f(&mut st, &s.store)
     })
     .await?
@@ -185,8 +185,8 @@ pub(crate) async fn with_state<T: Send + 'static>(
 pub async fn author_and_publish(
     shared: &Arc<Shared>,
     bodies: Vec<Body>,
-) -> anyhow::Result<Vec<SignedRecord>> {
-    let recs = with_state(shared, move |st, store| st.author(store, bodies)).await?;
+) -> NodeResult<Vec<SignedRecord>> {
+    let recs = with_state(shared, move |st, store| Ok(st.author(store, bodies)?)).await?;
     shared.board_dirty.notify_one();
     for r in &recs {
         sync::publish(shared, r).await;
@@ -200,7 +200,7 @@ pub async fn author_and_publish(
 pub async fn ingest_and_publish(
     shared: &Arc<Shared>,
     raw: Vec<Vec<u8>>,
-) -> anyhow::Result<IngestReport> {
+) -> NodeResult<IngestReport> {
     let report = ingest(shared, raw).await?;
     for r in &report.appended {
         sync::publish(shared, r).await;
@@ -209,7 +209,7 @@ pub async fn ingest_and_publish(
 }
 
 /// Ingests records from peers; publishes new equivocation proofs in the node's own feed.
-pub async fn ingest(shared: &Arc<Shared>, raw: Vec<Vec<u8>>) -> anyhow::Result<IngestReport> {
+pub async fn ingest(shared: &Arc<Shared>, raw: Vec<Vec<u8>>) -> NodeResult<IngestReport> {
     let report = with_state(shared, move |st, store| Ok(st.ledger.ingest(store, raw)?)).await?;
     after_ingest(shared, &report).await;
     Ok(report)
@@ -220,7 +220,7 @@ pub async fn ingest(shared: &Arc<Shared>, raw: Vec<Vec<u8>>) -> anyhow::Result<I
 pub async fn ingest_chunks(
     shared: &Arc<Shared>,
     chunks: Vec<Vec<Vec<u8>>>,
-) -> anyhow::Result<Vec<IngestReport>> {
+) -> NodeResult<Vec<IngestReport>> {
     let reports = with_state(shared, move |st, store| {
         let mut reports = Vec::new();
         st.ledger

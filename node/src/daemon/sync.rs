@@ -5,6 +5,9 @@
 //! interval, the node asks all peers for their heads and fetches each range it lacks from
 //! the peer that has the most of it. Nothing depends on Zenoh storages or caches.
 
+// Parses input a peer, a web page or a file controls: no index or slice may panic.
+#![deny(clippy::indexing_slicing, clippy::string_slice)]
+
 use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::Duration;
@@ -17,6 +20,7 @@ use zenoh::qos::CongestionControl;
 use zenoh::query::ConsolidationMode;
 
 use super::Shared;
+use crate::error::{NodeError, NodeResult};
 use rb2_protocol::sync::{self, Heads, MAX_CHUNK, MAX_RANGE};
 
 /// Live records buffered between the subscriber and the ingest loop; beyond it records are
@@ -44,15 +48,15 @@ fn stopped(rx: &watch::Receiver<bool>) -> bool {
     *rx.borrow()
 }
 
-fn zerr(e: zenoh::Error) -> anyhow::Error {
-    anyhow::anyhow!("zenoh: {e}")
+fn zerr(e: zenoh::Error) -> NodeError {
+    NodeError::from(e)
 }
 
 pub async fn spawn(
     shared: &Arc<Shared>,
     stop: watch::Receiver<bool>,
     interval: Duration,
-) -> anyhow::Result<Vec<JoinHandle<()>>> {
+) -> NodeResult<Vec<JoinHandle<()>>> {
     let s = &shared.session;
     let me = shared.me;
     let mut tasks = Vec::new();
@@ -280,7 +284,7 @@ async fn sync_loop(shared: Arc<Shared>, interval: Duration, mut stop: watch::Rec
 
 /// Asks every peer for its heads and fetches what this node lacks. Returns the number of
 /// records appended.
-pub async fn pull_round(shared: &Arc<Shared>) -> anyhow::Result<usize> {
+pub async fn pull_round(shared: &Arc<Shared>) -> NodeResult<usize> {
     let replies = shared
         .session
         .get(shared.keys.all_heads())
@@ -315,10 +319,7 @@ pub async fn pull_round(shared: &Arc<Shared>) -> anyhow::Result<usize> {
     for (lab, (peer_seq, node)) in best {
         loop {
             let next = {
-                let st = shared
-                    .state
-                    .lock()
-                    .map_err(|_| anyhow::anyhow!("state poisoned"))?;
+                let st = shared.state.lock().map_err(|_| NodeError::Poisoned)?;
                 st.ledger.feed(&lab).map_or(0, |f| f.next_seq())
             };
             if next > peer_seq {
@@ -352,7 +353,7 @@ async fn fetch_range(
     lab: &LabId,
     from: u64,
     to: u64,
-) -> anyhow::Result<usize> {
+) -> NodeResult<usize> {
     const WINDOW: usize = 4;
     let replies = shared
         .session
@@ -363,7 +364,7 @@ async fn fetch_range(
         .map_err(zerr)?;
     let mut appended = 0;
     let mut window = Vec::new();
-    let mut in_flight: Option<JoinHandle<anyhow::Result<usize>>> = None;
+    let mut in_flight: Option<JoinHandle<NodeResult<usize>>> = None;
     loop {
         let reply = replies.recv_async().await;
         let done = reply.is_err();

@@ -147,3 +147,47 @@ pub fn main() -> std::process::ExitCode {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use clap::{CommandFactory, Parser};
+
+    use super::{Cli, Command};
+
+    #[test]
+    fn the_command_line_definition_is_consistent() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn value_parsers_take_what_the_docs_say_and_refuse_the_rest() {
+        let parse =
+            |args: &[&str]| Cli::try_parse_from(std::iter::once("rb2").chain(args.iter().copied()));
+        let Ok(Cli {
+            command: Command::Leaderboard(l),
+            json,
+        }) = parse(&["--json", "leaderboard", "--dir", "x", "--peers", "2"])
+        else {
+            panic!("leaderboard --peers 2 did not parse");
+        };
+        assert!(json);
+        assert_eq!(l.peers.0, Some(2));
+        let Ok(Cli {
+            command: Command::Leaderboard(l),
+            ..
+        }) = parse(&["leaderboard", "--dir", "x"])
+        else {
+            panic!("leaderboard without --peers did not parse");
+        };
+        assert_eq!(l.peers.0, None);
+        for bad in [
+            &["leaderboard", "--dir", "x", "--peers", "0"][..],
+            &["leaderboard", "--dir", "x", "--peers", "some"],
+            &["node", "--dir", "x", "--mode", "router"],
+            &["node", "--dir", "x", "--sync-interval-ms", "0"],
+        ] {
+            assert!(parse(bad).is_err(), "{bad:?} parsed");
+        }
+        assert!(parse(&["node", "--dir", "x", "--mode", "client"]).is_ok());
+    }
+}

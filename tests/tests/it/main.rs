@@ -3,6 +3,8 @@
 //! that instead of nine keeps a cold CI build short. nextest still runs every test in its own
 //! process, so the stories stay isolated from each other.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests and benches may panic on a broken fixture
+
 mod admission_story;
 mod adversary;
 mod catchup;
@@ -11,4 +13,5 @@ mod federation;
 mod import;
 mod revocation;
 mod rotation;
+mod startup;
 mod strangers;

@@ -135,7 +135,7 @@ fn revoke_cmd(args: RevokeArgs) -> anyhow::Result<()> {
         .root_keys
         .iter()
         .map(|p| keyfile::read(p))
-        .collect::<anyhow::Result<_>>()?;
+        .collect::<Result<_, _>>()?;
     let root_lab = genesis.header().lab;
     let Some(signer) = roots
         .iter()
@@ -231,7 +231,7 @@ fn admit(args: AdmitArgs) -> anyhow::Result<()> {
         .root_keys
         .iter()
         .map(|p| keyfile::read(p))
-        .collect::<anyhow::Result<_>>()?;
+        .collect::<Result<_, _>>()?;
     let approval = request
         .admit(&genesis, &keys)
         .with_context(|| format!("{}", args.request.display()))?;
@@ -282,7 +282,7 @@ fn new(args: NewArgs) -> anyhow::Result<()> {
         args.root_keys
             .iter()
             .map(|p| keyfile::read(p))
-            .collect::<anyhow::Result<_>>()?
+            .collect::<Result<_, _>>()?
     };
     let pubs: Vec<PublicKey> = keys.iter().map(PublicKey::from).collect();
     if args.threshold == 0 || usize::from(args.threshold) > pubs.len() {

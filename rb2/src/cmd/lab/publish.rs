@@ -35,20 +35,20 @@ pub fn run(mut args: PublishArgs, json: bool) -> anyhow::Result<()> {
         .records
         .iter()
         .map(|p| read_record_bytes(p))
-        .collect::<anyhow::Result<_>>()?;
+        .collect::<Result<_, _>>()?;
     let mut answers = Vec::new();
     let mut offline = None;
     for (path, raw) in args.records.iter().zip(&raws) {
         let answer = match crate::client::post_to_node(&cfg, "/api/records", raw)? {
             Some(a) => a,
             None => {
-                if offline.is_none() {
-                    offline = Some(
+                let lab = match &mut offline {
+                    Some(lab) => lab,
+                    None => offline.insert(
                         open_lab(&dir)
                             .context("the node is not running and its store cannot be opened")?,
-                    );
-                }
-                let lab = offline.as_mut().expect("opened above");
+                    ),
+                };
                 rb2_store::ledger::IngestReport::to_json(
                     &lab.ledger.ingest(&lab.store, vec![raw.clone()])?,
                 )

@@ -17,7 +17,7 @@ pub struct LeaderboardArgs {
     pub dir: PathBuf,
     /// How many peers to ask: a number (at least 1) or `all`.
     #[arg(long, default_value = "all", value_parser = parse_peers)]
-    pub peers: Option<usize>,
+    pub peers: PeerCount,
     /// Seconds to wait for answers.
     #[arg(long, default_value_t = 5)]
     pub timeout: u64,
@@ -26,12 +26,15 @@ pub struct LeaderboardArgs {
     pub json: bool,
 }
 
-/// `--peers`: `all` (None) or a positive number.
-fn parse_peers(s: &str) -> Result<Option<usize>, String> {
+/// `--peers`: every peer that answers, or at most this many.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PeerCount(pub Option<usize>);
+
+fn parse_peers(s: &str) -> Result<PeerCount, String> {
     match s {
-        "all" => Ok(None),
+        "all" => Ok(PeerCount(None)),
         n => match n.parse::<usize>() {
-            Ok(n) if n >= 1 => Ok(Some(n)),
+            Ok(n) if n >= 1 => Ok(PeerCount(Some(n))),
             _ => Err(format!(
                 "expected a number of peers (at least 1) or `all`, not {n:?}"
             )),
@@ -50,7 +53,7 @@ pub struct PeerBoard {
 
 pub fn run(mut args: LeaderboardArgs, json: bool) -> anyhow::Result<()> {
     args.json |= json;
-    let want = args.peers;
+    let want = args.peers.0;
     let dir = LabDir(args.dir.clone());
     let mut cfg = dir.load_config()?;
     let me = PublicKey::from(&rb2_store::keyfile::read(&dir.key())?).lab_id();

@@ -1,0 +1,47 @@
+//! Why the daemon (or a query from outside one) failed: typed, each variant a sentence.
+
+use rb2_store::LabError;
+use rb2_store::db::StoreError;
+use rb2_store::export::ReproduceError;
+
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    #[error("zenoh config {key} = {value}: {why}")]
+    ZenohConfig {
+        key: String,
+        value: String,
+        why: String,
+    },
+    #[error("cannot reach the lab's node: {0}")]
+    Unreachable(String),
+    #[error("cannot derive the board: {0}")]
+    Board(String),
+    #[error("binding HTTP on {addr}: {source}")]
+    Bind {
+        addr: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("the node's state is poisoned (a task panicked while holding it)")]
+    Poisoned,
+    #[error("a node task stopped: {0}")]
+    Task(#[from] tokio::task::JoinError),
+    #[error(transparent)]
+    Lab(#[from] LabError),
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error(transparent)]
+    Export(#[from] ReproduceError),
+    #[error("serialising the zenoh config: {0}")]
+    Json(#[from] serde_json::Error),
+}
+
+impl From<zenoh::Error> for NodeError {
+    fn from(e: zenoh::Error) -> NodeError {
+        NodeError::Zenoh(e.to_string())
+    }
+}
+
+pub type NodeResult<T> = Result<T, NodeError>;
