@@ -1,12 +1,17 @@
 //! Collecting demonstrations and evaluating policies: the loops behind `rb2 collect` and
 //! `rb2 sim eval`.
 //!
-//! Both run whole episodes through the environment recipe ([`SimEnv`]), so what is recorded
-//! or scored is exactly what a learned policy would see. Collection walks the protocol's
-//! training grid O_tr × P_tr; evaluation walks its test instances P_t × (O_t + O_tr) and
-//! returns the results file `rb2 submit` signs. Each episode's simulator seed is derived from
-//! the run seed and the instance's index, so a run is reproducible episode by episode.
-//! The CLI adds only argument parsing and a progress bar (the `progress` callbacks here).
+//! Both run whole episodes of a [`Policy`] through the environment recipe ([`SimEnv`]), so
+//! what is recorded or scored is exactly what a learned policy would see. Collection walks
+//! the protocol's training grid O_tr × P_tr; evaluation walks its test instances
+//! P_t × (O_t + O_tr) and returns the results file `rb2 submit` signs. Each episode's
+//! simulator seed is derived from the run seed and the instance's index, so a run is
+//! reproducible episode by episode. The CLI adds only argument parsing and a progress bar
+//! (the `progress` callbacks here).
+//!
+//! [`evaluate`] and [`collect`] take the built-in policies by name ([`PolicySpec`]);
+//! [`evaluate_policy`] and [`collect_policy`] run any `&mut dyn Policy` (a learned baseline,
+//! a TorchScript module) and are what they delegate to.
 
 use std::path::Path;
 
@@ -19,6 +24,7 @@ use crate::episode::{
 };
 use crate::error::RobotError;
 use crate::franka::DOF;
+use crate::policy::{EpisodeContext, ExpertPolicy, PlanPlayer, Policy, PolicyError, check_action};
 use crate::profile::LabProfile;
 use crate::results::{EvalResults, MethodInfo, TrialResult, is_success};
 
@@ -29,13 +35,17 @@ pub enum CampaignError {
     Robot(#[from] RobotError),
     #[error(transparent)]
     Episode(#[from] EpisodeError),
+    #[error(transparent)]
+    Policy(#[from] PolicyError),
     #[error("replay dataset is for task {found}, not {expected}")]
     ReplayTask { found: Task, expected: Task },
     #[error("replay dataset has no episode of object {object}")]
     ReplayMissing { object: u16 },
+    #[error("invalid collection settings: {0}")]
+    Settings(String),
 }
 
-/// Which policy `evaluate` runs.
+/// Which built-in policy `evaluate` runs.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PolicySpec {
     /// The scripted expert (privileged state).
@@ -64,6 +74,14 @@ impl PolicySpec {
             PolicySpec::Replay(_) => "replay",
         }
     }
+
+    /// The policy for episodes of `task` (a replay dataset of another task is an error).
+    pub fn build(&self, task: Task) -> Result<Box<dyn Policy>, CampaignError> {
+        Ok(match self {
+            PolicySpec::Expert => Box::new(ExpertPolicy::new()),
+            PolicySpec::Replay(dir) => Box::new(ReplayPolicy::open(dir, task)?),
+        })
+    }
 }
 
 /// The simulator seed of episode `index` of a run seeded with `seed`.
@@ -73,29 +91,61 @@ pub fn episode_seed(seed: u64, index: usize) -> u64 {
         .rotate_left(17)
 }
 
-/// Runs one episode of `instance` with joint targets from `actions` (called with the step
-/// and the last observation's joint positions), recording everything.
-pub fn record_episode(
-    env: &mut SimEnv,
+/// One episode run by [`run_episode`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeRun {
+    /// Everything observed and sent (`meta.policy` is the policy's name; index, profile and
+    /// its hash are the caller's to fill in).
+    pub episode: Episode,
+    /// The first step count k (1..=H) after which the task metric met its success
+    /// threshold, when `label_success` was asked for and it ever did.
+    pub success_step: Option<u32>,
+}
+
+/// Runs one episode of `instance` with `policy` (simulator seed `seed`), recording every
+/// observation and action. With `label_success`, the metric is read after every step to find
+/// the first successful step (MOReL's reward label); that costs a metric evaluation per step.
+pub fn run_episode(
+    env: &mut dyn Env,
+    policy: &mut dyn Policy,
     instance: &TaskInstance,
     seed: u64,
-    actions: &mut dyn FnMut(u32, &[f64; DOF]) -> [f64; DOF],
-) -> Result<(Episode, f64), RobotError> {
+    label_success: bool,
+) -> Result<EpisodeRun, CampaignError> {
     let obs = env.reset(instance, seed)?;
+    let privileged = if policy.privileged() {
+        env.privileged()
+    } else {
+        None
+    };
+    let protocol = instance.task.protocol();
+    policy.reset(&EpisodeContext {
+        instance,
+        seed,
+        horizon: env.horizon(),
+        control_hz: protocol.control_hz,
+        start_joints: obs.joint_positions,
+        privileged: privileged.as_ref(),
+    })?;
     let (width, height) = (obs.image.width, obs.image.height);
     let mut joint_pos = vec![obs.joint_positions];
     let mut joint_vel = vec![obs.joint_velocities];
     let mut frames = obs.image.rgb.clone();
     let mut acts = Vec::with_capacity(env.horizon() as usize);
-    let mut last = obs.joint_positions;
+    let mut success_step = None;
+    let mut last = obs;
     for k in 0..env.horizon() {
-        let a = actions(k, &last);
-        let out = env.step(&Action { joint_targets: a })?;
-        acts.push(a);
-        last = out.observation.joint_positions;
+        let a = policy.act(&last)?;
+        check_action(policy, k, &a)?;
+        let out = env.step(&a)?;
+        acts.push(a.joint_targets);
         joint_pos.push(out.observation.joint_positions);
         joint_vel.push(out.observation.joint_velocities);
         frames.extend_from_slice(&out.observation.image.rgb);
+        if label_success && success_step.is_none() && is_success(instance.task, env.metric()) {
+            success_step = Some(k + 1);
+        }
+        last = out.observation;
     }
     let metric = env.metric();
     let meta = EpisodeMeta {
@@ -106,13 +156,13 @@ pub fn record_episode(
         profile: String::new(),
         profile_hash: String::new(),
         seed,
-        policy: String::new(),
-        fps: instance.task.protocol().control_hz,
+        policy: policy.name().to_owned(),
+        fps: protocol.control_hz,
         metric,
         success: is_success(instance.task, metric),
     };
-    Ok((
-        Episode {
+    Ok(EpisodeRun {
+        episode: Episode {
             meta,
             joint_pos,
             joint_vel,
@@ -121,22 +171,49 @@ pub fn record_episode(
             width,
             frames,
         },
-        metric,
-    ))
+        success_step,
+    })
 }
 
-/// The expert's action source for an episode that has just been reset.
-fn expert_actions(
-    env: &SimEnv,
+/// Adapts a closure `(step, last joints) → targets` into a [`Policy`] (for [`record_episode`]).
+struct FnPolicy<'a> {
+    f: &'a mut dyn FnMut(u32, &[f64; DOF]) -> [f64; DOF],
+}
+
+impl Policy for FnPolicy<'_> {
+    fn name(&self) -> &str {
+        ""
+    }
+    fn reset(&mut self, _ctx: &EpisodeContext<'_>) -> Result<(), PolicyError> {
+        Ok(())
+    }
+    fn act(&mut self, obs: &crate::env::Observation) -> Result<Action, PolicyError> {
+        Ok(Action {
+            joint_targets: (self.f)(obs.step, &obs.joint_positions),
+        })
+    }
+}
+
+/// The robot error inside a policy-run error (the expert and closures fail only that way).
+fn robot_error(e: CampaignError) -> RobotError {
+    match e {
+        CampaignError::Robot(e) | CampaignError::Policy(PolicyError::Robot(e)) => e,
+        other => RobotError::Backend(other.to_string()),
+    }
+}
+
+/// Runs one episode of `instance` with joint targets from `actions` (called with the step
+/// and the last observation's joint positions), recording everything.
+pub fn record_episode(
+    env: &mut SimEnv,
     instance: &TaskInstance,
-) -> Result<crate::expert::TrajectoryPolicy, RobotError> {
-    let privileged = env
-        .privileged()
-        .ok_or(RobotError::EpisodeNotRunning("no privileged state"))?;
-    let q0 = crate::tasks::start_configuration(instance.task);
-    Ok(crate::expert::TrajectoryPolicy {
-        trajectory: crate::expert::plan(instance, &privileged, &q0)?,
-    })
+    seed: u64,
+    actions: &mut dyn FnMut(u32, &[f64; DOF]) -> [f64; DOF],
+) -> Result<(Episode, f64), RobotError> {
+    let mut p = FnPolicy { f: actions };
+    let run = run_episode(env, &mut p, instance, seed, false).map_err(robot_error)?;
+    let metric = run.episode.meta.metric;
+    Ok((run.episode, metric))
 }
 
 /// Runs the expert on one instance and returns the recorded episode.
@@ -145,11 +222,10 @@ pub fn expert_episode(
     instance: &TaskInstance,
     seed: u64,
 ) -> Result<Episode, RobotError> {
-    env.reset(instance, seed)?;
-    let policy = expert_actions(env, instance)?;
-    let (mut ep, _) = record_episode(env, instance, seed, &mut |k, q| policy.act(k as usize, q))?;
-    ep.meta.policy = "expert".into();
-    Ok(ep)
+    let mut expert = ExpertPolicy::new();
+    Ok(run_episode(env, &mut expert, instance, seed, false)
+        .map_err(robot_error)?
+        .episode)
 }
 
 /// Summary of a collection run.
@@ -171,33 +247,153 @@ pub fn collect(
     config: EnvConfig,
     progress: &mut dyn FnMut(usize, usize, &EpisodeMeta),
 ) -> Result<CollectSummary, CampaignError> {
+    let mut expert = ExpertPolicy::new();
+    collect_policy(
+        task,
+        profile,
+        &mut expert,
+        out,
+        seed,
+        limit,
+        config,
+        progress,
+    )
+}
+
+/// Records episodes of any `policy` on the training grid (the first `limit` instances) into
+/// the dataset directory `out`; `meta.policy` is the policy's name.
+#[allow(clippy::too_many_arguments)]
+pub fn collect_policy(
+    task: Task,
+    profile: &LabProfile,
+    policy: &mut dyn Policy,
+    out: &Path,
+    seed: u64,
+    limit: Option<usize>,
+    config: EnvConfig,
+    progress: &mut dyn FnMut(usize, usize, &EpisodeMeta),
+) -> Result<CollectSummary, CampaignError> {
     let mut instances = task.protocol().instances(Split::Train, seed);
     instances.truncate(limit.unwrap_or(usize::MAX));
+    let jobs: Vec<(TaskInstance, u64)> = instances
+        .into_iter()
+        .enumerate()
+        .map(|(i, inst)| (inst, episode_seed(seed, i)))
+        .collect();
+    let mut sink = EpisodeSink::create(out, task, profile, config)?;
     let mut env = SimEnv::sim(profile.clone(), config)?;
-    let hash = profile.hash_hex();
-    let info = DatasetInfo::new(task, &profile.name, &hash, (config.height, config.width));
-    let mut writer = DatasetWriter::create(out, info)?;
-    let mut summary = CollectSummary {
-        episodes: 0,
-        successes: 0,
-        mean_metric: 0.0,
-    };
-    let total = instances.len();
-    for (i, instance) in instances.iter().enumerate() {
-        let mut ep = expert_episode(&mut env, instance, episode_seed(seed, i))?;
-        ep.meta.episode_index = i as u32;
-        ep.meta.profile = profile.name.clone();
-        ep.meta.profile_hash = hash.clone();
-        writer.append(&ep)?;
-        summary.episodes += 1;
-        summary.successes += usize::from(ep.meta.success);
-        summary.mean_metric += ep.meta.metric;
-        progress(i + 1, total, &ep.meta);
+    let total = jobs.len();
+    for (i, (instance, s)) in jobs.iter().enumerate() {
+        let run = run_episode(&mut env, policy, instance, *s, false)?;
+        let meta = sink.append(run.episode)?;
+        progress(i + 1, total, &meta);
     }
-    if summary.episodes > 0 {
-        summary.mean_metric /= summary.episodes as f64;
+    Ok(sink.summary())
+}
+
+/// A dataset directory being written, with its running summary.
+pub struct EpisodeSink {
+    writer: DatasetWriter,
+    profile: String,
+    profile_hash: String,
+    summary: CollectSummary,
+}
+
+impl EpisodeSink {
+    /// Creates the dataset directory `out` for episodes of `task` under `profile`.
+    pub fn create(
+        out: &Path,
+        task: Task,
+        profile: &LabProfile,
+        config: EnvConfig,
+    ) -> Result<EpisodeSink, CampaignError> {
+        let hash = profile.hash_hex();
+        let info = DatasetInfo::new(task, &profile.name, &hash, (config.height, config.width));
+        Ok(EpisodeSink {
+            writer: DatasetWriter::create(out, info)?,
+            profile: profile.name.clone(),
+            profile_hash: hash,
+            summary: CollectSummary {
+                episodes: 0,
+                successes: 0,
+                mean_metric: 0.0,
+            },
+        })
     }
-    Ok(summary)
+
+    /// Appends `episode` as the next one (index, profile and hash filled in here).
+    pub fn append(&mut self, mut episode: Episode) -> Result<EpisodeMeta, CampaignError> {
+        episode.meta.episode_index = self.writer.info().total_episodes;
+        episode.meta.profile = self.profile.clone();
+        episode.meta.profile_hash = self.profile_hash.clone();
+        self.writer.append(&episode)?;
+        self.summary.episodes += 1;
+        self.summary.successes += usize::from(episode.meta.success);
+        self.summary.mean_metric += episode.meta.metric;
+        Ok(episode.meta)
+    }
+
+    /// Episodes written so far.
+    pub fn len(&self) -> usize {
+        self.summary.episodes
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.summary.episodes == 0
+    }
+
+    /// The summary (mean metric over the episodes written).
+    pub fn summary(&self) -> CollectSummary {
+        let mut s = self.summary.clone();
+        if s.episodes > 0 {
+            s.mean_metric /= s.episodes as f64;
+        }
+        s
+    }
+}
+
+/// Open-loop replay of a recorded dataset as a [`Policy`]: at each reset it picks the
+/// recorded episode of the same object whose position is nearest the instance's (of any
+/// object when the dataset lacks this one) and plays its actions.
+pub struct ReplayPolicy {
+    source: ReplaySource,
+    plan: Option<PlanPlayer>,
+}
+
+impl ReplayPolicy {
+    /// Opens the dataset `dir`, which must be of `task`.
+    pub fn open(dir: &Path, task: Task) -> Result<ReplayPolicy, CampaignError> {
+        Ok(ReplayPolicy {
+            source: ReplaySource::open(dir, task)?,
+            plan: None,
+        })
+    }
+}
+
+impl Policy for ReplayPolicy {
+    fn name(&self) -> &str {
+        "replay"
+    }
+
+    fn reset(&mut self, ctx: &EpisodeContext<'_>) -> Result<(), PolicyError> {
+        self.plan = None;
+        let actions = self
+            .source
+            .actions_for(ctx.instance)
+            .map_err(|e| PolicyError::failed("replay", e))?;
+        self.plan = Some(PlanPlayer::new(actions, ctx.start_joints));
+        Ok(())
+    }
+
+    fn act(&mut self, obs: &crate::env::Observation) -> Result<Action, PolicyError> {
+        let plan = self
+            .plan
+            .as_ref()
+            .ok_or_else(|| PolicyError::NotReset("replay".into()))?;
+        Ok(Action {
+            joint_targets: plan.at(obs.step),
+        })
+    }
 }
 
 /// Recorded action sequences of a replay dataset, by object.
@@ -248,8 +444,8 @@ impl ReplaySource {
     }
 }
 
-/// Runs `policy` on the protocol's test instances (the first `limit`) and returns the
-/// results file for `rb2 submit`.
+/// Runs the built-in policy `policy` on the protocol's test instances (the first `limit`)
+/// and returns the results file for `rb2 submit`.
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     task: Task,
@@ -262,27 +458,37 @@ pub fn evaluate(
     config: EnvConfig,
     progress: &mut dyn FnMut(usize, usize, &TrialResult),
 ) -> Result<EvalResults, CampaignError> {
+    let mut p = policy.build(task)?;
+    evaluate_policy(
+        task, profile, &mut *p, seed, method, campaign, limit, config, progress,
+    )
+}
+
+/// Runs any `policy` on the protocol's test instances (the first `limit`) and returns the
+/// results file for `rb2 submit`.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_policy(
+    task: Task,
+    profile: &LabProfile,
+    policy: &mut dyn Policy,
+    seed: u64,
+    method: MethodInfo,
+    campaign: &str,
+    limit: Option<usize>,
+    config: EnvConfig,
+    progress: &mut dyn FnMut(usize, usize, &TrialResult),
+) -> Result<EvalResults, CampaignError> {
     let mut instances = task.protocol().instances(Split::Test, seed);
     instances.truncate(limit.unwrap_or(usize::MAX));
-    let replay = match policy {
-        PolicySpec::Replay(dir) => Some(ReplaySource::open(dir, task)?),
-        PolicySpec::Expert => None,
-    };
     let mut env = SimEnv::sim(profile.clone(), config)?;
     let total = instances.len();
     let mut trials = Vec::with_capacity(total);
     for (i, instance) in instances.iter().enumerate() {
         let s = episode_seed(seed, i);
-        let metric = match &replay {
-            None => expert_episode(&mut env, instance, s)?.meta.metric,
-            Some(src) => {
-                let actions = src.actions_for(instance)?;
-                let p = crate::expert::TrajectoryPolicy {
-                    trajectory: actions,
-                };
-                record_episode(&mut env, instance, s, &mut |k, q| p.act(k as usize, q))?.1
-            }
-        };
+        let metric = run_episode(&mut env, policy, instance, s, false)?
+            .episode
+            .meta
+            .metric;
         let metric = if metric.is_finite() {
             metric.clamp(0.0, 1.0)
         } else {
@@ -393,6 +599,112 @@ mod tests {
         );
         assert!(matches!(err, Err(CampaignError::ReplayTask { .. })));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+#[cfg(test)]
+mod policies {
+    use super::*;
+    use crate::env::Observation;
+
+    /// Holds the first observation's joints, or sends NaN from step `nan_at` on.
+    struct Hold {
+        nan_at: u32,
+        resets: usize,
+    }
+
+    impl Policy for Hold {
+        fn name(&self) -> &str {
+            "hold"
+        }
+        fn reset(&mut self, ctx: &EpisodeContext<'_>) -> Result<(), PolicyError> {
+            assert!(
+                ctx.privileged.is_none(),
+                "not privileged, gets no ground truth"
+            );
+            self.resets += 1;
+            Ok(())
+        }
+        fn act(&mut self, obs: &Observation) -> Result<Action, PolicyError> {
+            let mut q = obs.joint_positions;
+            if obs.step >= self.nan_at {
+                q[0] = f64::NAN;
+            }
+            Ok(Action { joint_targets: q })
+        }
+    }
+
+    #[test]
+    fn any_policy_runs_through_evaluate_and_collect() {
+        let config = EnvConfig {
+            width: 8,
+            height: 6,
+            horizon: Some(5),
+        };
+        let profile = LabProfile::lab_a();
+        let method = MethodInfo {
+            name: "hold".into(),
+            version: "1".into(),
+        };
+        let mut hold = Hold {
+            nan_at: u32::MAX,
+            resets: 0,
+        };
+        let r = evaluate_policy(
+            Task::Zipping,
+            &profile,
+            &mut hold,
+            0,
+            method.clone(),
+            "ci",
+            Some(2),
+            config,
+            &mut |_, _, _| {},
+        )
+        .unwrap();
+        assert_eq!((r.trials.len(), hold.resets), (2, 2));
+        assert!(
+            r.trials.iter().all(|t| !t.success),
+            "holding still zips nothing"
+        );
+        let dir = std::env::temp_dir().join(format!("rb2-policy-collect-{}", std::process::id()));
+        let s = collect_policy(
+            Task::Zipping,
+            &profile,
+            &mut hold,
+            &dir,
+            0,
+            Some(1),
+            config,
+            &mut |_, _, _| {},
+        )
+        .unwrap();
+        assert_eq!(s.episodes, 1);
+        let (_, metas) = read_dataset_index(&dir).unwrap();
+        assert_eq!(metas[0].policy, "hold");
+        std::fs::remove_dir_all(&dir).unwrap();
+        let mut nan = Hold {
+            nan_at: 3,
+            resets: 0,
+        };
+        let err = evaluate_policy(
+            Task::Zipping,
+            &profile,
+            &mut nan,
+            0,
+            method,
+            "ci",
+            Some(1),
+            config,
+            &mut |_, _, _| {},
+        );
+        assert!(matches!(
+            err,
+            Err(CampaignError::Policy(PolicyError::NonFinite {
+                step: 3,
+                ..
+            }))
+        ));
     }
 }
 
