@@ -278,7 +278,9 @@ impl TrainConfig {
         c.morel.paths = 16;
         c.morel.horizon = 4;
         c.morel.min_rollout = 2;
-        c.threads = 2;
+        // Test processes run side by side (nextest): one libtorch thread each, so OpenMP
+        // workers never oversubscribe the cores.
+        c.threads = 1;
         c.checkpoint_every = 2;
         c
     }
