@@ -22,13 +22,13 @@ fn hash_dir(dir: &Path, hasher: &mut fnv128::Hasher) {
     for p in entries {
         if p.is_dir() {
             hash_dir(&p, hasher);
-        } else if p.extension().is_some_and(|e| e == "rs") {
-            if let Ok(bytes) = std::fs::read(&p) {
-                let rel = p.strip_prefix(env!("CARGO_MANIFEST_DIR")).unwrap_or(&p);
-                hasher.update(rel.to_string_lossy().as_bytes());
-                hasher.update(&(bytes.len() as u64).to_le_bytes());
-                hasher.update(&bytes);
-            }
+        } else if p.extension().is_some_and(|e| e == "rs")
+            && let Ok(bytes) = std::fs::read(&p)
+        {
+            let rel = p.strip_prefix(env!("CARGO_MANIFEST_DIR")).unwrap_or(&p);
+            hasher.update(rel.to_string_lossy().as_bytes());
+            hasher.update(&(bytes.len() as u64).to_le_bytes());
+            hasher.update(&bytes);
         }
     }
 }

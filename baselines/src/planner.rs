@@ -89,7 +89,7 @@ pub fn plan(
         };
         let still = &alive - &halts;
         let g = cfg.gamma.powi(t as i32);
-        score = score + (r * &still - &halts * cfg.halt_penalty) * g;
+        score += (r * &still - &halts * cfg.halt_penalty) * g;
         alive = still;
     }
     let best = score.max();

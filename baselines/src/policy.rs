@@ -40,7 +40,7 @@ enum Run {
     Lstm(Option<LSTMState>),
     Morel {
         plan: Option<Tensor>,
-        rng: ChaCha8Rng,
+        rng: Box<ChaCha8Rng>,
     },
 }
 
@@ -219,7 +219,7 @@ impl Policy for CheckpointPolicy {
             Method::BcLstm => Run::Lstm(None),
             Method::Morel => Run::Morel {
                 plan: None,
-                rng: ChaCha8Rng::seed_from_u64(ctx.seed),
+                rng: Box::new(ChaCha8Rng::seed_from_u64(ctx.seed)),
             },
         };
         Ok(())

@@ -338,7 +338,7 @@ pub fn train_with(
                 samples_per_s: n as f64 / dt.max(1e-9),
             });
             let stop = options.stop_after.is_some_and(|n| epochs_run >= n);
-            if done % config.checkpoint_every == 0 || done == total || stop {
+            if done.is_multiple_of(config.checkpoint_every) || done == total || stop {
                 let meta = CheckpointMeta {
                     format_version: CHECKPOINT_FORMAT_VERSION,
                     method,

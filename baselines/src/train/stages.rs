@@ -241,7 +241,7 @@ pub fn epoch(
                     let x = dyn_input(&sb, &ab, st, dev);
                     let target =
                         (s1b - &sb - tensor(&st.delta.mean, dev)) / tensor(&st.delta.scale, dev);
-                    loss = loss + f.forward(&x).mse_loss(&target, Reduction::Mean);
+                    loss += f.forward(&x).mse_loss(&target, Reduction::Mean);
                 }
                 step(loss, end - start, opt)?;
             }
