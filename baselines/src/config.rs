@@ -244,7 +244,8 @@ impl TrainConfig {
         c.dmp.basis = 50;
         c.lstm_hidden = 64;
         c.snippet_stride = 10;
-        c.morel.hidden = 128;
+        // 64 keeps one MPPI step (100 paths × 10 steps × 4 models) near 5 ms on one core.
+        c.morel.hidden = 64;
         c.morel.dynamics = stage(10, 256, 1e-3);
         c.morel.reward = stage(5, 256, 1e-3);
         c.threads = 2;

@@ -1,0 +1,157 @@
+//! Inference cost per control step of every baseline at the `cpu` preset (goal: ≤ 5 ms on
+//! two cores), on the real policy path (checkpoint → `Policy::act` with a 64×48 frame), and
+//! training throughput of one BC-Closed epoch. The networks are trained for one epoch on one
+//! simulator demo: inference cost does not depend on how well they are trained.
+
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+use rb2_baselines::policy::CheckpointPolicy;
+use rb2_baselines::{DeviceChoice, Method, TrainConfig, TrainOptions, train_with};
+use rb2_protocol::task::{Split, Task};
+use rb2_robot::env::{EnvConfig, Observation};
+use rb2_robot::franka;
+use rb2_robot::policy::{EpisodeContext, Policy};
+use rb2_robot::profile::LabProfile;
+use rb2_robot::render::Image;
+
+fn main() {
+    divan::main();
+}
+
+const W: u32 = 64;
+const H: u32 = 48;
+
+fn config() -> TrainConfig {
+    let mut c = TrainConfig::cpu();
+    for s in [
+        &mut c.bc_closed,
+        &mut c.bc_open,
+        &mut c.ndp,
+        &mut c.bc_lstm,
+        &mut c.morel.dynamics,
+        &mut c.morel.reward,
+    ] {
+        s.epochs = 1;
+    }
+    c.threads = 1;
+    c
+}
+
+fn data() -> &'static PathBuf {
+    static D: OnceLock<PathBuf> = OnceLock::new();
+    D.get_or_init(|| {
+        let dir = std::env::temp_dir().join(format!("rb2-bench-{}", std::process::id()));
+        rb2_robot::campaign::collect(
+            Task::Zipping,
+            &LabProfile::lab_a(),
+            &dir,
+            0,
+            Some(1),
+            EnvConfig {
+                width: W,
+                height: H,
+                horizon: None,
+            },
+            &mut |_, _, _| {},
+        )
+        .expect("collect");
+        dir
+    })
+}
+
+fn policy(method: Method) -> CheckpointPolicy {
+    let out = data().with_extension(method.name());
+    let opts = TrainOptions {
+        device: DeviceChoice::Cpu,
+        seed: 0,
+        ..Default::default()
+    };
+    train_with(
+        method,
+        Task::Zipping,
+        data(),
+        &out,
+        config(),
+        &opts,
+        &mut |_| {},
+    )
+    .expect("train");
+    CheckpointPolicy::load(&out, DeviceChoice::Cpu).expect("load")
+}
+
+fn obs(step: u32) -> Observation {
+    Observation {
+        image: Image {
+            width: W,
+            height: H,
+            rgb: (0..W * H * 3).map(|i| (i % 251) as u8).collect(),
+        },
+        joint_positions: franka::HOME,
+        joint_velocities: [0.0; 7],
+        step,
+    }
+}
+
+fn reset(p: &mut CheckpointPolicy) {
+    let inst = Task::Zipping.protocol().instances(Split::Test, 0)[0].clone();
+    p.reset(&EpisodeContext {
+        instance: &inst,
+        seed: 0,
+        horizon: 299,
+        control_hz: 30,
+        start_joints: franka::HOME,
+        privileged: None,
+    })
+    .expect("reset");
+}
+
+/// One closed-loop step (BC-Closed, BC-LSTM with its state, MOReL's MPPI).
+#[divan::bench(args = [Method::BcClosed, Method::BcLstm, Method::Morel], sample_count = 30)]
+fn act_per_step(bencher: divan::Bencher, method: Method) {
+    tch::set_num_threads(1);
+    let mut p = policy(method);
+    reset(&mut p);
+    let o = obs(1);
+    bencher.bench_local(|| p.act(&o).expect("act"));
+}
+
+/// Open-loop planning at the first observation (BC-Open: one forward; NDP: forward + DMP).
+#[divan::bench(args = [Method::BcOpen, Method::Ndp], sample_count = 30)]
+fn plan_at_reset(bencher: divan::Bencher, method: Method) {
+    tch::set_num_threads(1);
+    let mut p = policy(method);
+    let o = obs(0);
+    bencher.bench_local(|| {
+        reset(&mut p);
+        p.act(&o).expect("act")
+    });
+}
+
+/// One BC-Closed training epoch over one demo (299 samples) at the cpu preset.
+#[divan::bench(sample_count = 3)]
+fn bc_closed_epoch_299_samples(bencher: divan::Bencher) {
+    tch::set_num_threads(1);
+    let opts = TrainOptions {
+        device: DeviceChoice::Cpu,
+        seed: 0,
+        ..Default::default()
+    };
+    let mut k = 0;
+    bencher.bench_local(|| {
+        k += 1;
+        let out = data().with_extension(format!("epoch{k}"));
+        let mut c = config();
+        c.bc_closed.epochs = 1;
+        train_with(
+            Method::BcClosed,
+            Task::Zipping,
+            data(),
+            &out,
+            c,
+            &opts,
+            &mut |_| {},
+        )
+        .expect("train")
+    });
+}

@@ -1,0 +1,112 @@
+//! Trains the whole suite for one task at a preset and prints what each method cost: the
+//! check behind the `cpu` preset's "≤ 30 min on two cores" (and a smoke test of the full
+//! pipeline: collect → pose pairs → noisy demos → random interaction → six trainings).
+//!
+//! `cargo run --release -p rb2-baselines --example cpu_suite -- [DIR] [DEMOS] [PAIRS]`
+//! (defaults: a temp dir, the task's whole training grid, 1,200 pairs). Env: RB2_TASK
+//! (zipping), RB2_PRESET (cpu), RB2_THREADS (the preset's).
+
+use std::time::Instant;
+
+use rb2_baselines::{DeviceChoice, Method, Preset, TrainOptions, train_with};
+use rb2_protocol::task::Task;
+use rb2_robot::collect;
+use rb2_robot::env::EnvConfig;
+use rb2_robot::profile::LabProfile;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let dir = args
+        .first()
+        .map(Into::into)
+        .unwrap_or_else(|| std::env::temp_dir().join("rb2-cpu-suite"));
+    let task: Task = std::env::var("RB2_TASK")
+        .unwrap_or_else(|_| "zipping".into())
+        .parse()?;
+    let demos: Option<usize> = args.get(1).map(|s| s.parse()).transpose()?;
+    let pairs: u32 = args.get(2).map(|s| s.parse()).transpose()?.unwrap_or(1200);
+    let preset: Preset = std::env::var("RB2_PRESET")
+        .unwrap_or_else(|_| "cpu".into())
+        .parse()?;
+    let mut config = preset.config();
+    if let Ok(t) = std::env::var("RB2_THREADS") {
+        config.threads = t.parse()?;
+    }
+    let env = EnvConfig {
+        width: config.encoder.width as u32,
+        height: config.encoder.height as u32,
+        horizon: None,
+    };
+    let profile = LabProfile::lab_a();
+    let data = dir.join("data");
+    if !data.join("READY").exists() {
+        let t = Instant::now();
+        rb2_robot::campaign::collect(
+            task,
+            &profile,
+            &data.join("demos"),
+            0,
+            demos,
+            env,
+            &mut |_, _, _| {},
+        )?;
+        println!("collect demos: {:.1} s", t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        collect::collect_pose_pairs(
+            task,
+            &profile,
+            &data.join("poses.rb2pose"),
+            pairs,
+            0,
+            env,
+            &mut |_, _| {},
+        )?;
+        println!("pose pairs ({pairs}): {:.1} s", t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        collect::collect_noisy_demos(
+            task,
+            &profile,
+            &data.join("noisy"),
+            0,
+            demos.map(|d| d / 2),
+            &[0.02, 0.05],
+            env,
+            &mut |_, _, _| {},
+        )?;
+        collect::collect_random_interaction(
+            task,
+            &profile,
+            &data.join("random"),
+            0,
+            demos.unwrap_or(60) / 2,
+            0.02,
+            0.3,
+            env,
+            &mut |_, _, _| {},
+        )?;
+        println!("noisy + random: {:.1} s", t.elapsed().as_secs_f64());
+        std::fs::write(data.join("READY"), b"")?;
+    }
+    let opts = TrainOptions {
+        device: DeviceChoice::Auto,
+        seed: 0,
+        ..Default::default()
+    };
+    let pose = dir.join("pose");
+    let mut total = 0.0;
+    for method in rb2_baselines::Method::ALL {
+        let out = dir.join(method.name());
+        let o = TrainOptions {
+            encoder_from: (method != Method::Pose).then(|| pose.clone()),
+            ..opts.clone()
+        };
+        let s = train_with(method, task, &data, &out, config.clone(), &o, &mut |_| {})?;
+        total += s.seconds;
+        println!(
+            "{method}: {:.1} s, {} epochs, {:.0} samples/s, losses {:?}",
+            s.seconds, s.epochs_run, s.samples_per_s, s.losses
+        );
+    }
+    println!("whole suite: {:.1} s ({:.1} min)", total, total / 60.0);
+    Ok(())
+}
