@@ -248,7 +248,9 @@ impl TrainConfig {
         c.morel.hidden = 64;
         c.morel.dynamics = stage(10, 256, 1e-3);
         c.morel.reward = stage(5, 256, 1e-3);
-        c.threads = 2;
+        // One intra-op thread: with two, OpenMP's spinning workers ran ~9× slower whenever
+        // anything else used the second core (415 vs 48 samples/s of pose pre-training).
+        c.threads = 1;
         c.checkpoint_every = 1;
         c
     }

@@ -46,6 +46,7 @@ enum Run {
 
 /// A trained baseline.
 pub struct CheckpointPolicy {
+    dir: std::path::PathBuf,
     model: Model,
     norm: NormStats,
     identity: MethodIdentity,
@@ -72,6 +73,7 @@ impl CheckpointPolicy {
         }
         let model = ck.load_model(device)?;
         Ok(CheckpointPolicy {
+            dir: ck.dir.clone(),
             model,
             identity: MethodIdentity {
                 code_hash: ck.meta.code_hash.clone(),
@@ -207,7 +209,7 @@ impl Policy for CheckpointPolicy {
             return Err(PolicyError::failed(
                 self.name(),
                 BaselineError::CheckpointTask {
-                    path: Default::default(),
+                    path: self.dir.clone(),
                     found: self.task(),
                     expected: ctx.instance.task,
                 },

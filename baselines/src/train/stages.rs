@@ -131,12 +131,18 @@ pub fn epoch(
         }
         Stage::BcClosed => {
             let d = need(data.episodes, "episodes")?;
+            // Imitation reads the clean demonstrations only (MOReL's data set also holds
+            // noisy demos and random interaction, for its dynamics model).
             let all: Vec<(usize, usize)> = d
                 .episodes
                 .iter()
                 .enumerate()
+                .filter(|(_, ep)| ep.meta.policy == "expert")
                 .flat_map(|(e, ep)| (0..ep.actions.len()).map(move |t| (e, t)))
                 .collect();
+            if all.is_empty() {
+                return Err(BaselineError::NoData("no expert demonstrations".into()));
+            }
             for b in batches(&permutation(all.len(), &mut r), sc.batch) {
                 let at: Vec<(usize, usize)> = b.iter().map(|&i| all[i]).collect();
                 let x = images(&d.frames_at(&at), dev, Some((aug, &mut aug_rng)));
