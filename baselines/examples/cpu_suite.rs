@@ -94,7 +94,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let pose = dir.join("pose");
     let mut total = 0.0;
-    for method in rb2_baselines::Method::ALL {
+    let train = std::env::var("RB2_EVAL_ONLY").is_err();
+    for method in rb2_baselines::Method::ALL.into_iter().filter(|_| train) {
         let out = dir.join(method.name());
         let o = TrainOptions {
             encoder_from: (method != Method::Pose).then(|| pose.clone()),
@@ -107,6 +108,41 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             s.seconds, s.epochs_run, s.samples_per_s, s.losses
         );
     }
-    println!("whole suite: {:.1} s ({:.1} min)", total, total / 60.0);
+    if train {
+        println!("whole suite: {:.1} s ({:.1} min)", total, total / 60.0);
+    }
+    // Evaluate every policy on the first RB2_EVAL (10) test instances under lab-a.
+    let n: usize = std::env::var("RB2_EVAL")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(10);
+    for method in rb2_baselines::Method::ALL
+        .into_iter()
+        .filter(|m| m.is_policy())
+    {
+        let mut p = rb2_baselines::load_checkpoint_policy(&dir.join(method.name()))?;
+        let t = Instant::now();
+        let r = rb2_robot::campaign::evaluate_policy(
+            task,
+            &profile,
+            &mut *p,
+            0,
+            rb2_robot::results::MethodInfo {
+                name: method.name().into(),
+                version: "cpu-suite".into(),
+            },
+            "cpu-suite",
+            Some(n),
+            env,
+            &mut |_, _, _| {},
+        )?;
+        println!(
+            "eval {method}: {} trials, success rate {:.2}, mean metric {:.3} ({:.1} s)",
+            r.trials.len(),
+            r.success_rate(),
+            r.mean_metric(),
+            t.elapsed().as_secs_f64()
+        );
+    }
     Ok(())
 }

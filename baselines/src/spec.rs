@@ -19,11 +19,13 @@ pub struct LoadedPolicy {
     pub identity: Option<MethodIdentity>,
 }
 
-/// Builds the policy `spec` names for episodes of `task` on `device`.
+/// Builds the policy `spec` names for episodes of `task` on `device`; a TorchScript module
+/// is probed at the evaluation's image size `(height, width)`.
 pub fn parse_policy(
     spec: &str,
     task: Task,
     device: DeviceChoice,
+    (height, width): (u32, u32),
 ) -> Result<LoadedPolicy, BaselineError> {
     if let Some(dir) = spec.strip_prefix("ckpt:").filter(|d| !d.is_empty()) {
         let p = CheckpointPolicy::load(Path::new(dir), device)?;
@@ -40,7 +42,11 @@ pub fn parse_policy(
         });
     }
     if let Some(file) = spec.strip_prefix("torchscript:").filter(|d| !d.is_empty()) {
-        let p = TorchScriptPolicy::load(Path::new(file), device)?;
+        let p = TorchScriptPolicy::load_probed(
+            Path::new(file),
+            device,
+            (i64::from(height), i64::from(width)),
+        )?;
         return Ok(LoadedPolicy {
             identity: Some(torchscript_identity(Path::new(file))?),
             policy: Box::new(p),

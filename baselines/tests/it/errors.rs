@@ -63,7 +63,7 @@ fn bad_checkpoints_datasets_and_devices_are_typed_errors() {
     // Another task: refused when loading for it, and when an episode of it starts.
     let spec = format!("ckpt:{}", out.display());
     assert!(matches!(
-        parse_policy(&spec, Task::Pouring, DeviceChoice::Cpu).err(),
+        parse_policy(&spec, Task::Pouring, DeviceChoice::Cpu, (24, 32)).err(),
         Some(BaselineError::CheckpointTask {
             found: Task::Zipping,
             expected: Task::Pouring,

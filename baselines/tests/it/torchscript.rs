@@ -3,7 +3,9 @@
 
 use std::path::PathBuf;
 
-use rb2_baselines::{BaselineError, DeviceChoice, TorchScriptPolicy, torchscript_identity};
+use rb2_baselines::{
+    BaselineError, DeviceChoice, TorchScriptPolicy, parse_policy, torchscript_identity,
+};
 use rb2_protocol::task::{Split, Task};
 use rb2_robot::campaign::evaluate_policy;
 use rb2_robot::franka;
@@ -106,6 +108,17 @@ fn python_scripted_modules_follow_the_contract() {
             .unwrap()
             .code_hash
     );
+
+    // Every --policy form.
+    let spec = format!("torchscript:{}", dir.join("closed.pt").display());
+    let loaded = parse_policy(&spec, Task::Zipping, DeviceChoice::Cpu, (H, W)).unwrap();
+    assert_eq!(loaded.identity.as_ref(), Some(&id));
+    let expert = parse_policy("expert", Task::Zipping, DeviceChoice::Cpu, (H, W)).unwrap();
+    assert!(expert.identity.is_none() && expert.policy.privileged());
+    assert!(matches!(
+        parse_policy("bc", Task::Zipping, DeviceChoice::Cpu, (H, W)).err(),
+        Some(BaselineError::Config(_))
+    ));
 
     for bad in ["bad_arity.pt", "bad_shape.pt"] {
         let e = TorchScriptPolicy::load_probed(&dir.join(bad), DeviceChoice::Cpu, probe).err();
