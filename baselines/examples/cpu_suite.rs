@@ -122,6 +122,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     {
         let mut p = rb2_baselines::load_checkpoint_policy(&dir.join(method.name()))?;
         let t = Instant::now();
+        if std::env::var("RB2_EVAL_TRAIN").is_ok() {
+            // The training grid's instances (seen objects and positions), for comparison.
+            let s = rb2_robot::campaign::collect_policy(
+                task,
+                &profile,
+                &mut *p,
+                &dir.join(format!("eval-train-{method}")),
+                0,
+                Some(n),
+                env,
+                &mut |_, _, _| {},
+            )?;
+            println!(
+                "eval-train {method}: {} episodes, {} successes, mean metric {:.3} ({:.1} s)",
+                s.episodes,
+                s.successes,
+                s.mean_metric,
+                t.elapsed().as_secs_f64()
+            );
+            continue;
+        }
         let r = rb2_robot::campaign::evaluate_policy(
             task,
             &profile,

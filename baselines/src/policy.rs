@@ -71,6 +71,11 @@ impl CheckpointPolicy {
                 reason: "a MOReL checkpoint without its model statistics".into(),
             });
         }
+        // Deliberately the training preset's thread count (one at `cpu`/`tiny`): libtorch's
+        // default of every core made a BC-Closed evaluation 20× slower beside other work.
+        if ck.spec.config.threads > 0 {
+            tch::set_num_threads(ck.spec.config.threads);
+        }
         let model = ck.load_model(device)?;
         Ok(CheckpointPolicy {
             dir: ck.dir.clone(),
