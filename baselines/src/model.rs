@@ -74,9 +74,9 @@ impl PoseHead {
 /// A two-hidden-layer ReLU MLP.
 #[derive(Debug)]
 pub struct Mlp {
-    l1: nn::Linear,
-    l2: nn::Linear,
-    l3: nn::Linear,
+    pub(crate) l1: nn::Linear,
+    pub(crate) l2: nn::Linear,
+    pub(crate) l3: nn::Linear,
 }
 
 impl Mlp {

@@ -17,7 +17,50 @@ use tch::{Kind, Tensor};
 use crate::config::MorelConfig;
 use crate::data::norm::MorelStats;
 use crate::model::{DOF, MorelParts};
-use crate::train::stages::{discrepancy, dyn_input, state_input, tensor};
+use crate::train::stages::{discrepancy, tensor};
+
+/// The ensemble's layers stacked for batched matrix products: one `bmm` per layer for all
+/// members instead of one small matmul per member (the planner is dispatch-bound).
+struct Stacked {
+    w: [Tensor; 3],
+    b: [Tensor; 3],
+}
+
+impl Stacked {
+    fn new(parts: &MorelParts) -> Stacked {
+        let layer = |f: &dyn Fn(&crate::model::Mlp) -> &tch::nn::Linear| {
+            let ws: Vec<Tensor> = parts
+                .models
+                .iter()
+                .map(|m| f(m).ws.transpose(0, 1))
+                .collect();
+            let bs: Vec<Tensor> = parts
+                .models
+                .iter()
+                .map(|m| match &f(m).bs {
+                    Some(b) => b.unsqueeze(0),
+                    None => Tensor::zeros([1, f(m).ws.size()[0]], (Kind::Float, f(m).ws.device())),
+                })
+                .collect();
+            (Tensor::stack(&ws, 0), Tensor::stack(&bs, 0))
+        };
+        let (w1, b1) = layer(&|m| &m.l1);
+        let (w2, b2) = layer(&|m| &m.l2);
+        let (w3, b3) = layer(&|m| &m.l3);
+        Stacked {
+            w: [w1, w2, w3],
+            b: [b1, b2, b3],
+        }
+    }
+
+    /// `[K, I]` → every member's output `[M, K, O]`.
+    fn forward(&self, x: &Tensor) -> Tensor {
+        let m = self.w[0].size()[0];
+        let h = x.unsqueeze(0).expand([m, -1, -1], false).bmm(&self.w[0]) + &self.b[0];
+        let h = h.relu().bmm(&self.w[1]) + &self.b[1];
+        h.relu().bmm(&self.w[2]) + &self.b[2]
+    }
+}
 
 /// One MPPI step. `s0 [S]` the current state, `nominal [H, 7]` normalised actions. Returns the
 /// new plan `[H, 7]`.
@@ -48,22 +91,19 @@ pub fn plan(
             .to_device(dev)
             .reshape([k, h, DOF]);
     let m = parts.models.len() as i64;
+    let ensemble = Stacked::new(parts);
     let pick = Tensor::arange(k, (Kind::Int64, dev)).remainder(m);
     let mut s = s0.unsqueeze(0).repeat([k, 1]);
     let mut score = Tensor::zeros([k], (Kind::Float, dev));
     let mut alive = Tensor::ones([k], (Kind::Float, dev));
     let (dmean, dscale) = (tensor(&st.delta.mean, dev), tensor(&st.delta.scale, dev));
+    let (smean, sscale) = (tensor(&st.state.mean, dev), tensor(&st.state.scale, dev));
+    let (amean, ascale) = (tensor(&st.action.mean, dev), tensor(&st.action.scale, dev));
     for t in 0..h {
         let a = actions.select(1, t);
-        let x = dyn_input(&s, &a, st, dev);
-        let preds = Tensor::stack(
-            &parts
-                .models
-                .iter()
-                .map(|f| f.forward(&x))
-                .collect::<Vec<_>>(),
-            0,
-        );
+        let sn = (&s - &smean) / &sscale;
+        let x = Tensor::cat(&[sn, (a - &amean) / &ascale], 1);
+        let preds = ensemble.forward(&x);
         let disc = discrepancy(&preds);
         // preds [M, K, S] → the chosen member per path.
         let chosen = preds
@@ -79,7 +119,7 @@ pub fn plan(
         s = &s + chosen * &dscale + &dmean;
         let r = parts
             .reward
-            .forward(&state_input(&s, st, dev))
+            .forward(&((&s - &smean) / &sscale))
             .sigmoid()
             .squeeze_dim(1);
         let halts = if (t as usize) + 1 >= cfg.min_rollout {
@@ -96,4 +136,34 @@ pub fn plan(
     let w = ((score - best) * cfg.kappa).exp();
     let w = &w / w.sum(Kind::Float);
     (actions * w.reshape([k, 1, 1])).sum_dim_intlist(&[0i64][..], false, Kind::Float)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::TrainConfig;
+    use crate::method::Method;
+    use crate::model::{Model, ModelSpec};
+    use rb2_protocol::task::Task;
+
+    #[test]
+    fn the_stacked_ensemble_equals_its_members() {
+        let spec = ModelSpec {
+            method: Method::Morel,
+            task: Task::Zipping,
+            horizon: 5,
+            config: TrainConfig::tiny(),
+        };
+        let model = Model::new(spec.clone(), tch::Device::Cpu);
+        let parts = model.morel.as_ref().unwrap();
+        let x = Tensor::randn([6, spec.state_dim() + 7], (Kind::Float, tch::Device::Cpu));
+        let stacked = Stacked::new(parts).forward(&x);
+        for (i, f) in parts.models.iter().enumerate() {
+            let d = (stacked.get(i as i64) - f.forward(&x))
+                .abs()
+                .max()
+                .double_value(&[]);
+            assert!(d < 1e-5, "member {i}: {d}");
+        }
+    }
 }

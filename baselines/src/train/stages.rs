@@ -374,23 +374,14 @@ pub fn morel_stats(
     }
 }
 
-/// Largest pairwise disagreement of the ensemble's predictions `[M, B, S]`, per sample.
+/// Largest pairwise disagreement of the ensemble's predictions `[M, B, S]`, per sample:
+/// `max_{i,j} ||f_i − f_j||₂`, all pairs at once by broadcasting.
 pub fn discrepancy(preds: &Tensor) -> Tensor {
-    let m = preds.size()[0];
-    let mut best: Option<Tensor> = None;
-    for i in 0..m {
-        for j in i + 1..m {
-            let d = (preds.get(i) - preds.get(j))
-                .square()
-                .sum_dim_intlist(&[1i64][..], false, Kind::Float)
-                .sqrt();
-            best = Some(match best {
-                Some(b) => b.maximum(&d),
-                None => d,
-            });
-        }
-    }
-    best.unwrap_or_else(|| Tensor::zeros([preds.size()[1]], (Kind::Float, preds.device())))
+    let d = (preds.unsqueeze(0) - preds.unsqueeze(1))
+        .square()
+        .sum_dim_intlist(&[3i64][..], false, Kind::Float)
+        .sqrt();
+    d.amax(&[0i64, 1][..], false)
 }
 
 /// The dataset's maximum ensemble discrepancy (normalised-delta units).
@@ -415,4 +406,17 @@ pub fn max_discrepancy(
         );
         discrepancy(&preds).max().double_value(&[])
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn discrepancy_is_the_largest_pairwise_distance() {
+        // Three models, one sample, 2-d states: (0,0), (3,4), (0,1) → pairs 5, 1, √18.
+        let p = Tensor::from_slice(&[0.0f32, 0.0, 3.0, 4.0, 0.0, 1.0]).reshape([3, 1, 2]);
+        let d = discrepancy(&p).double_value(&[0]);
+        assert!((d - 5.0).abs() < 1e-6, "{d}");
+    }
 }
