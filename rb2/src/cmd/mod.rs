@@ -1,5 +1,5 @@
 //! The `rb2` subcommands, nested by area: `rank/` and `stats/` (statistics on your own data),
-//! `sim/` (the bundled simulator, feature `sim`), `lab/` (a lab's keys, admission, submit,
+//! `sim/` (the bundled simulator, feature `sim`; `rb2 train`, feature `torch`), `lab/` (a lab's keys, admission, submit,
 //! publish), `federation/` (root operations, records, the dev federation and the demo),
 //! `node/` (the daemon, leaderboard, export/import/reproduce, store maintenance). Each
 //! module parses its arguments and calls the libraries; `run` dispatches.
@@ -89,9 +89,12 @@ pub enum Command {
     #[cfg(feature = "sim")]
     #[command(subcommand)]
     Sim(sim::SimCommand),
-    /// Record scripted-expert demonstrations on a task's training grid.
+    /// Record training data: expert demos, noisy demos, random interaction or pose pairs.
     #[cfg(feature = "sim")]
     Collect(sim::collect::CollectArgs),
+    /// Train a baseline (or the pose pre-training) on collected data.
+    #[cfg(feature = "torch")]
+    Train(sim::train::TrainArgs),
 }
 
 /// Runs one parsed command line.
@@ -118,6 +121,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Sim(cmd) => sim::run(cmd),
         #[cfg(feature = "sim")]
         Command::Collect(args) => sim::collect::run(args),
+        #[cfg(feature = "torch")]
+        Command::Train(args) => sim::train::run(args, json),
     }
 }
 

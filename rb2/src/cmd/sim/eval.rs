@@ -2,16 +2,103 @@
 //!
 //! The output is the JSON that `rb2 submit` signs (`rb2_robot::results::EvalResults`): one
 //! trial per test instance (P_t × (O_t + O_tr), or the first `--limit`), each with its object
-//! id, position id, split, metric in [0, 1] and success flag.
+//! id, position id, split, metric in [0, 1] and success flag. `--policy` is `expert`,
+//! `replay:DIR`, and with the `torch` feature `ckpt:DIR` (a baseline `rb2 train` made) or
+//! `torchscript:FILE` (an external method; the I/O contract is in baselines/README.md).
 
 use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
 use rb2_protocol::task::Task;
-use rb2_robot::campaign::{PolicySpec, evaluate};
+use rb2_robot::campaign::evaluate_policy;
 use rb2_robot::env::EnvConfig;
 use rb2_robot::results::MethodInfo;
+
+/// `--policy`: its form checked when the command line is parsed; loaded once the task and
+/// image size are known.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum PolicyArg {
+    Expert,
+    Replay(PathBuf),
+    Checkpoint(PathBuf),
+    TorchScript(PathBuf),
+}
+
+fn parse_policy(s: &str) -> Result<PolicyArg, String> {
+    let path = |rest: &str, form: &str| {
+        if rest.is_empty() {
+            Err(format!("{form} needs a path after the colon"))
+        } else {
+            Ok(PathBuf::from(rest))
+        }
+    };
+    if s == "expert" {
+        Ok(PolicyArg::Expert)
+    } else if let Some(rest) = s.strip_prefix("replay:") {
+        path(rest, "replay:DIR").map(PolicyArg::Replay)
+    } else if let Some(rest) = s.strip_prefix("ckpt:") {
+        path(rest, "ckpt:DIR").map(PolicyArg::Checkpoint)
+    } else if let Some(rest) = s.strip_prefix("torchscript:") {
+        path(rest, "torchscript:FILE").map(PolicyArg::TorchScript)
+    } else {
+        Err(format!(
+            "expected expert, replay:DIR, ckpt:DIR or torchscript:FILE, not {s:?}"
+        ))
+    }
+}
+
+impl PolicyArg {
+    fn name(&self) -> &'static str {
+        match self {
+            PolicyArg::Expert => "expert",
+            PolicyArg::Replay(_) => "replay",
+            PolicyArg::Checkpoint(_) => "checkpoint",
+            PolicyArg::TorchScript(_) => "torchscript",
+        }
+    }
+
+    fn spec(&self) -> String {
+        match self {
+            PolicyArg::Expert => "expert".into(),
+            PolicyArg::Replay(p) => format!("replay:{}", p.display()),
+            PolicyArg::Checkpoint(p) => format!("ckpt:{}", p.display()),
+            PolicyArg::TorchScript(p) => format!("torchscript:{}", p.display()),
+        }
+    }
+}
+
+/// The policy `arg` names, ready for episodes of `task` at `size` (height, width).
+#[cfg(feature = "torch")]
+fn load(
+    arg: &PolicyArg,
+    task: Task,
+    device: &str,
+    size: (u32, u32),
+) -> anyhow::Result<Box<dyn rb2_robot::policy::Policy>> {
+    let device: rb2_baselines::DeviceChoice = device.parse()?;
+    Ok(rb2_baselines::parse_policy(&arg.spec(), task, device, size)?.policy)
+}
+
+/// The policy `arg` names (without libtorch: the built-in policies only).
+#[cfg(not(feature = "torch"))]
+fn load(
+    arg: &PolicyArg,
+    task: Task,
+    _device: &str,
+    _size: (u32, u32),
+) -> anyhow::Result<Box<dyn rb2_robot::policy::Policy>> {
+    match arg {
+        PolicyArg::Checkpoint(_) | PolicyArg::TorchScript(_) => anyhow::bail!(
+            "--policy {} needs the baselines: this rb2 was built without the `torch` feature",
+            arg.spec()
+        ),
+        _ => {}
+    }
+    let spec = rb2_robot::campaign::PolicySpec::parse(&arg.spec())
+        .with_context(|| format!("unknown policy {}", arg.spec()))?;
+    Ok(spec.build(task)?)
+}
 
 #[derive(Debug, Args)]
 pub struct EvalArgs {
@@ -21,9 +108,13 @@ pub struct EvalArgs {
     /// Lab profile: lab-a, lab-b, lab-c or random:<seed>.
     #[arg(long, default_value = "lab-a")]
     pub profile: String,
-    /// Policy: `expert` or `replay:DIR` (open-loop replay of a dataset from `rb2 collect`).
-    #[arg(long, default_value = "expert")]
-    pub policy: String,
+    /// Policy: `expert`, `replay:DIR` (open-loop replay of a dataset from `rb2 collect`),
+    /// `ckpt:DIR` (a baseline trained by `rb2 train`) or `torchscript:FILE`.
+    #[arg(long, default_value = "expert", value_parser = parse_policy)]
+    pub policy: PolicyArg,
+    /// Device for learned policies: auto (CUDA when present), cpu or cuda.
+    #[arg(long, default_value = "auto", value_parser = ["auto", "cpu", "cuda"])]
+    pub device: String,
     /// Seed of the instance sampler and of the per-episode simulator seeds.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -52,12 +143,12 @@ pub struct EvalArgs {
 
 pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     let profile = super::load_profile(&args.profile)?;
-    let policy = PolicySpec::parse(&args.policy).with_context(|| {
-        format!(
-            "unknown policy {:?}: expected expert or replay:DIR",
-            args.policy
-        )
-    })?;
+    let mut policy = load(
+        &args.policy,
+        args.task,
+        &args.device,
+        (args.height, args.width),
+    )?;
     let config = EnvConfig {
         width: args.width,
         height: args.height,
@@ -67,7 +158,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         name: args
             .method
             .clone()
-            .unwrap_or_else(|| policy.name().to_owned()),
+            .unwrap_or_else(|| args.policy.name().to_owned()),
         version: args.method_version.clone(),
     };
     let total = args
@@ -75,10 +166,10 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         .unwrap_or(usize::MAX)
         .min(args.task.protocol().test_trials());
     let bar = super::collect::progress_bar(total, "eval");
-    let results = evaluate(
+    let results = evaluate_policy(
         args.task,
         &profile,
-        &policy,
+        &mut *policy,
         args.seed,
         method,
         &args.campaign,

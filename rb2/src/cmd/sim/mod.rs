@@ -6,6 +6,8 @@
 
 pub mod collect;
 pub mod eval;
+#[cfg(feature = "torch")]
+pub mod train;
 
 use std::path::PathBuf;
 
