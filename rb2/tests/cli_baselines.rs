@@ -1,0 +1,95 @@
+//! The baselines as a user runs them (feature `torch`): `rb2 collect`, `rb2 train` with the
+//! `tiny` preset, `rb2 sim eval --policy ckpt:DIR`, and the errors a wrong checkpoint or a
+//! malformed `--policy` get. The library's own tests (crate `rb2-baselines`) check what the
+//! methods learn; this checks the command line is wired to them.
+#![cfg(feature = "torch")]
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on a broken fixture
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn rb2(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rb2"))
+        .args(args)
+        .env("RB2_LOG", "warn")
+        .output()
+        .expect("run rb2")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = rb2(args);
+    assert!(
+        out.status.success(),
+        "rb2 {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn collect_train_and_evaluate_a_baseline_from_the_command_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let small = ["--width", "32", "--height", "24"];
+    let mut collect = vec!["collect", "--task", "zipping", "--limit", "2", "--out"];
+    let demos = data.join("demos");
+    collect.push(s(&demos));
+    collect.extend(small);
+    ok(&collect);
+    let mut pose = vec!["collect", "--task", "zipping", "--mode", "pose", "--count", "16"];
+    pose.extend(["--out", s(&data)]);
+    pose.extend(small);
+    ok(&pose);
+    assert!(data.join("poses.rb2pose").is_file());
+
+    let ckpt = dir.path().join("bc-closed");
+    let v: serde_json::Value = serde_json::from_str(&ok(&[
+        "--json", "train", "--method", "bc-closed", "--task", "zipping", "--data", s(&data),
+        "--out", s(&ckpt), "--preset", "tiny", "--device", "cpu",
+    ]))
+    .unwrap();
+    assert_eq!(v["identity"]["code_hash"].as_str().unwrap().len(), 64);
+    assert!(v["epochs_run"].as_u64().unwrap() > 0);
+    // A second run finds the finished checkpoint and trains nothing more.
+    let again: serde_json::Value = serde_json::from_str(&ok(&[
+        "--json", "train", "--method", "bc-closed", "--task", "zipping", "--data", s(&data),
+        "--out", s(&ckpt), "--preset", "tiny", "--device", "cpu",
+    ]))
+    .unwrap();
+    assert_eq!(again["epochs_run"], 0);
+    assert_eq!(again["identity"], v["identity"]);
+
+    let results = dir.path().join("results.json");
+    let policy = format!("ckpt:{}", ckpt.display());
+    let mut eval = vec!["sim", "eval", "--task", "zipping", "--limit", "1", "--policy", &policy];
+    eval.extend(["--method", "bc-closed", "--out", s(&results)]);
+    eval.extend(small);
+    ok(&eval);
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&results).unwrap()).unwrap();
+    assert_eq!(r["trials"].as_array().unwrap().len(), 1);
+    assert_eq!(r["method"]["name"], "bc-closed");
+
+    // A checkpoint of another task is refused, naming both tasks.
+    let mut wrong = vec!["sim", "eval", "--task", "pouring", "--limit", "1", "--policy", &policy];
+    wrong.extend(["--out", s(&results)]);
+    let out = rb2(&wrong);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("zipping") && err.contains("pouring"), "{err}");
+    // So is training on a dataset of another task.
+    let out = rb2(&[
+        "train", "--method", "bc-closed", "--task", "pouring", "--data", s(&data), "--out",
+        s(&dir.path().join("other")), "--preset", "tiny",
+    ]);
+    assert!(!out.status.success());
+    // And a --policy without its path, or an unknown method, at parse time.
+    let out = rb2(&["sim", "eval", "--task", "zipping", "--policy", "ckpt:", "--out", "x"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("ckpt:DIR"));
+    let out = rb2(&["train", "--method", "bc-magic", "--task", "zipping", "--data", "d", "--out", "o"]);
+    assert!(!out.status.success());
+}
