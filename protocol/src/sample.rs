@@ -132,3 +132,59 @@ pub fn eval_run(method: &MethodDescriptor, seed: u64) -> EvalRun {
         trials,
     }
 }
+
+/// The golden vectors' records (SPEC.md § Golden vectors): lab 10 of "University A" with its
+/// certificate (seq 0), a MethodRegister of "DiffusionPolicy" (seq 1) and an insertion
+/// EvalRun of four trials (seq 2), and the lab's author after them.
+pub fn golden_lab_records(fed: &SampleFederation) -> (Author, [SignedRecord; 3]) {
+    let (mut lab, cert) = fed.lab(10, "University A");
+    let reg = lab
+        .append(Body::MethodRegister(method("DiffusionPolicy")), T0 + 2000)
+        .expect("the golden registration is valid");
+    let run = EvalRun {
+        task: Task::Insertion,
+        protocol_version: 1,
+        method: method("DiffusionPolicy").method.id(),
+        campaign: "c1".into(),
+        setup_hash: Digest([0xab; 32]),
+        params: vec![Param {
+            key: "profile".into(),
+            value: "lab-a".into(),
+        }],
+        seed: 7,
+        trials: vec![
+            Trial {
+                object: 9,
+                position: 0,
+                split: Split::Test,
+                metric_ppm: 1_000_000,
+                success: true,
+            },
+            Trial {
+                object: 9,
+                position: 1,
+                split: Split::Test,
+                metric_ppm: 0,
+                success: false,
+            },
+            Trial {
+                object: 0,
+                position: 2,
+                split: Split::Test,
+                metric_ppm: 1_000_000,
+                success: true,
+            },
+            Trial {
+                object: 3,
+                position: 4,
+                split: Split::Train,
+                metric_ppm: 1_000_000,
+                success: true,
+            },
+        ],
+    };
+    let eval = lab
+        .append(Body::EvalRun(run), T0 + 3000)
+        .expect("the golden run is valid");
+    (lab, [cert, reg, eval])
+}

@@ -10,62 +10,13 @@
     clippy::disallowed_types
 )] // tests and benches may panic on a broken fixture and read their fixture files
 
-use rb2_protocol::body::{Body, EvalRun, Param, Trial};
-use rb2_protocol::ids::Digest;
 use rb2_protocol::keys::PublicKey;
 use rb2_protocol::record::SignedRecord;
-use rb2_protocol::sample::{SampleFederation, T0, method};
-use rb2_protocol::task::{Split, Task};
+use rb2_protocol::sample::{SampleFederation, golden_lab_records};
 
 fn vectors() -> Vec<(&'static str, SignedRecord, PublicKey)> {
     let fed = SampleFederation::new();
-    let (mut lab, cert) = fed.lab(10, "University A");
-    let reg = lab
-        .append(Body::MethodRegister(method("DiffusionPolicy")), T0 + 2000)
-        .unwrap();
-    let run = EvalRun {
-        task: Task::Insertion,
-        protocol_version: 1,
-        method: method("DiffusionPolicy").method.id(),
-        campaign: "c1".into(),
-        setup_hash: Digest([0xab; 32]),
-        params: vec![Param {
-            key: "profile".into(),
-            value: "lab-a".into(),
-        }],
-        seed: 7,
-        trials: vec![
-            Trial {
-                object: 9,
-                position: 0,
-                split: Split::Test,
-                metric_ppm: 1_000_000,
-                success: true,
-            },
-            Trial {
-                object: 9,
-                position: 1,
-                split: Split::Test,
-                metric_ppm: 0,
-                success: false,
-            },
-            Trial {
-                object: 0,
-                position: 2,
-                split: Split::Test,
-                metric_ppm: 1_000_000,
-                success: true,
-            },
-            Trial {
-                object: 3,
-                position: 4,
-                split: Split::Train,
-                metric_ppm: 1_000_000,
-                success: true,
-            },
-        ],
-    };
-    let eval = lab.append(Body::EvalRun(run), T0 + 3000).unwrap();
+    let (lab, [cert, reg, eval]) = golden_lab_records(&fed);
     let root = PublicKey::from(&fed.roots[0]);
     let labkey = lab.public_key();
     vec![

@@ -16,44 +16,19 @@ use std::path::PathBuf;
 
 use rb2_protocol::admission::Request;
 use rb2_protocol::author::CertRequest;
-use rb2_protocol::body::{Body, EvalRun, Param, Trial};
 use rb2_protocol::export::Export;
-use rb2_protocol::ids::Digest;
 use rb2_protocol::keys::PublicKey;
 use rb2_protocol::record::SignedRecord;
 use rb2_protocol::results::{EvalResults, MethodInfo, TrialResult};
-use rb2_protocol::sample::{SampleFederation, T0, YEAR_MS, method};
+use rb2_protocol::sample::{SampleFederation, T0, YEAR_MS, golden_lab_records};
 use rb2_protocol::sync;
 use rb2_protocol::task::{Split, Task};
 
-/// The sample federation's genesis and lab 10's first three records (the record vectors).
+/// The sample federation and lab 10's first three records (the record vectors).
 fn records() -> (SampleFederation, Vec<SignedRecord>) {
     let fed = SampleFederation::new();
-    let (mut lab, cert) = fed.lab(10, "University A");
-    let reg = lab
-        .append(Body::MethodRegister(method("DiffusionPolicy")), T0 + 2000)
-        .unwrap();
-    let run = EvalRun {
-        task: Task::Insertion,
-        protocol_version: 1,
-        method: method("DiffusionPolicy").method.id(),
-        campaign: "c1".into(),
-        setup_hash: Digest([0xab; 32]),
-        params: vec![Param {
-            key: "profile".into(),
-            value: "lab-a".into(),
-        }],
-        seed: 7,
-        trials: vec![Trial {
-            object: 9,
-            position: 0,
-            split: Split::Test,
-            metric_ppm: 1_000_000,
-            success: true,
-        }],
-    };
-    let eval = lab.append(Body::EvalRun(run), T0 + 3000).unwrap();
-    (fed, vec![cert, reg, eval])
+    let (_, recs) = golden_lab_records(&fed);
+    (fed, recs.to_vec())
 }
 
 fn golden(name: &str) -> PathBuf {

@@ -40,7 +40,9 @@ fn collect_train_and_evaluate_a_baseline_from_the_command_line() {
     collect.push(s(&demos));
     collect.extend(small);
     ok(&collect);
-    let mut pose = vec!["collect", "--task", "zipping", "--mode", "pose", "--count", "16"];
+    let mut pose = vec![
+        "collect", "--task", "zipping", "--mode", "pose", "--count", "16",
+    ];
     pose.extend(["--out", s(&data)]);
     pose.extend(small);
     ok(&pose);
@@ -48,16 +50,40 @@ fn collect_train_and_evaluate_a_baseline_from_the_command_line() {
 
     let ckpt = dir.path().join("bc-closed");
     let v: serde_json::Value = serde_json::from_str(&ok(&[
-        "--json", "train", "--method", "bc-closed", "--task", "zipping", "--data", s(&data),
-        "--out", s(&ckpt), "--preset", "tiny", "--device", "cpu",
+        "--json",
+        "train",
+        "--method",
+        "bc-closed",
+        "--task",
+        "zipping",
+        "--data",
+        s(&data),
+        "--out",
+        s(&ckpt),
+        "--preset",
+        "tiny",
+        "--device",
+        "cpu",
     ]))
     .unwrap();
     assert_eq!(v["identity"]["code_hash"].as_str().unwrap().len(), 64);
     assert!(v["epochs_run"].as_u64().unwrap() > 0);
     // A second run finds the finished checkpoint and trains nothing more.
     let again: serde_json::Value = serde_json::from_str(&ok(&[
-        "--json", "train", "--method", "bc-closed", "--task", "zipping", "--data", s(&data),
-        "--out", s(&ckpt), "--preset", "tiny", "--device", "cpu",
+        "--json",
+        "train",
+        "--method",
+        "bc-closed",
+        "--task",
+        "zipping",
+        "--data",
+        s(&data),
+        "--out",
+        s(&ckpt),
+        "--preset",
+        "tiny",
+        "--device",
+        "cpu",
     ]))
     .unwrap();
     assert_eq!(again["epochs_run"], 0);
@@ -65,7 +91,9 @@ fn collect_train_and_evaluate_a_baseline_from_the_command_line() {
 
     let results = dir.path().join("results.json");
     let policy = format!("ckpt:{}", ckpt.display());
-    let mut eval = vec!["sim", "eval", "--task", "zipping", "--limit", "1", "--policy", &policy];
+    let mut eval = vec![
+        "sim", "eval", "--task", "zipping", "--limit", "1", "--policy", &policy,
+    ];
     eval.extend(["--method", "bc-closed", "--out", s(&results)]);
     eval.extend(small);
     ok(&eval);
@@ -74,7 +102,9 @@ fn collect_train_and_evaluate_a_baseline_from_the_command_line() {
     assert_eq!(r["method"]["name"], "bc-closed");
 
     // A checkpoint of another task is refused, naming both tasks.
-    let mut wrong = vec!["sim", "eval", "--task", "pouring", "--limit", "1", "--policy", &policy];
+    let mut wrong = vec![
+        "sim", "eval", "--task", "pouring", "--limit", "1", "--policy", &policy,
+    ];
     wrong.extend(["--out", s(&results)]);
     let out = rb2(&wrong);
     assert!(!out.status.success());
@@ -82,14 +112,27 @@ fn collect_train_and_evaluate_a_baseline_from_the_command_line() {
     assert!(err.contains("zipping") && err.contains("pouring"), "{err}");
     // So is training on a dataset of another task.
     let out = rb2(&[
-        "train", "--method", "bc-closed", "--task", "pouring", "--data", s(&data), "--out",
-        s(&dir.path().join("other")), "--preset", "tiny",
+        "train",
+        "--method",
+        "bc-closed",
+        "--task",
+        "pouring",
+        "--data",
+        s(&data),
+        "--out",
+        s(&dir.path().join("other")),
+        "--preset",
+        "tiny",
     ]);
     assert!(!out.status.success());
     // And a --policy without its path, or an unknown method, at parse time.
-    let out = rb2(&["sim", "eval", "--task", "zipping", "--policy", "ckpt:", "--out", "x"]);
+    let out = rb2(&[
+        "sim", "eval", "--task", "zipping", "--policy", "ckpt:", "--out", "x",
+    ]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("ckpt:DIR"));
-    let out = rb2(&["train", "--method", "bc-magic", "--task", "zipping", "--data", "d", "--out", "o"]);
+    let out = rb2(&[
+        "train", "--method", "bc-magic", "--task", "zipping", "--data", "d", "--out", "o",
+    ]);
     assert!(!out.status.success());
 }

@@ -178,11 +178,26 @@ fn a_damaged_file_gets_an_error_naming_the_offset_and_expectation() {
     assert!(err.contains("1 byte(s) follow"), "{err}");
 }
 
+/// `rb2 …` in this process: what `main` would exit 0 for. (Spawning the binary 125 times
+/// costs minutes once it links libtorch; the exit-code mapping itself is checked by the
+/// spawned runs in the other tests.)
+fn succeeds_in_process(args: &[&str]) -> bool {
+    use clap::Parser;
+    let cli = rb2::cmd::Cli::try_parse_from(std::iter::once("rb2").chain(args.iter().copied()))
+        .expect("the arguments parse");
+    rb2::cmd::run(cli).is_ok()
+}
+
 #[test]
 fn no_single_bit_flip_of_a_genesis_passes_inspection() {
     let bytes = hex::decode(std::fs::read_to_string(golden("genesis")).unwrap().trim()).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("flipped.rec");
+    assert!(succeeds_in_process(&[
+        "record",
+        "inspect",
+        s(&golden("genesis"))
+    ]));
     let bits = bytes.len() * 8;
     let mut passed = Vec::new();
     // 125 flips spread evenly over header, body and signature.
@@ -191,11 +206,16 @@ fn no_single_bit_flip_of_a_genesis_passes_inspection() {
         let mut b = bytes.clone();
         b[bit / 8] ^= 1 << (bit % 8);
         std::fs::write(&path, &b).unwrap();
-        if rb2(&["record", "inspect", s(&path)]).status.success() {
+        if succeeds_in_process(&["record", "inspect", s(&path)]) {
             passed.push(bit);
         }
     }
     assert!(passed.is_empty(), "flipped bits {passed:?} still exit 0");
+    // The binary maps that failure to a non-zero exit.
+    let mut b = bytes;
+    b[100] ^= 1;
+    std::fs::write(&path, &b).unwrap();
+    assert!(!rb2(&["record", "inspect", s(&path)]).status.success());
 }
 
 #[test]

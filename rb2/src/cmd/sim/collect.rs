@@ -119,16 +119,7 @@ pub fn run(args: CollectArgs) -> anyhow::Result<()> {
         },
     )?;
     bar.finish_and_clear();
-    outln!(
-        "recorded {} {} episodes under {} to {}: {} successes, mean metric {:.3}",
-        summary.episodes,
-        args.task,
-        profile.name,
-        args.out.display(),
-        summary.successes,
-        summary.mean_metric
-    );
-    Ok(())
+    report(&args, &profile, &summary)
 }
 
 fn pose(
@@ -195,6 +186,14 @@ fn exploration(
         )?
     };
     bar.finish_and_clear();
+    report(args, profile, &summary)
+}
+
+fn report(
+    args: &CollectArgs,
+    profile: &rb2_robot::LabProfile,
+    summary: &rb2_robot::campaign::CollectSummary,
+) -> anyhow::Result<()> {
     outln!(
         "recorded {} {} episodes under {} to {}: {} successes, mean metric {:.3}",
         summary.episodes,
