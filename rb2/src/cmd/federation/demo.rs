@@ -16,8 +16,8 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use rand::{Rng, SeedableRng};
 use rb2_protocol::author::BASELINES;
+use rb2_protocol::results::{EvalResults, MethodInfo, TrialResult};
 use rb2_protocol::task::{MetricKind, Split, Task};
-use rb2_robot::results::{EvalResults, MethodInfo, TrialResult};
 
 use crate::cmd::federation::dev::{DevFederationArgs, create, use_free_ports};
 use rb2_node::daemon::NodeHandle;
