@@ -49,7 +49,7 @@ fn collect_train_and_evaluate_a_baseline_from_the_command_line() {
     assert!(data.join("poses.rb2pose").is_file());
 
     let ckpt = dir.path().join("bc-closed");
-    let v: serde_json::Value = serde_json::from_str(&ok(&[
+    let train = [
         "--json",
         "train",
         "--method",
@@ -64,28 +64,12 @@ fn collect_train_and_evaluate_a_baseline_from_the_command_line() {
         "tiny",
         "--device",
         "cpu",
-    ]))
-    .unwrap();
+    ];
+    let v: serde_json::Value = serde_json::from_str(&ok(&train)).unwrap();
     assert_eq!(v["identity"]["code_hash"].as_str().unwrap().len(), 64);
     assert!(v["epochs_run"].as_u64().unwrap() > 0);
     // A second run finds the finished checkpoint and trains nothing more.
-    let again: serde_json::Value = serde_json::from_str(&ok(&[
-        "--json",
-        "train",
-        "--method",
-        "bc-closed",
-        "--task",
-        "zipping",
-        "--data",
-        s(&data),
-        "--out",
-        s(&ckpt),
-        "--preset",
-        "tiny",
-        "--device",
-        "cpu",
-    ]))
-    .unwrap();
+    let again: serde_json::Value = serde_json::from_str(&ok(&train)).unwrap();
     assert_eq!(again["epochs_run"], 0);
     assert_eq!(again["identity"], v["identity"]);
 

@@ -12,6 +12,8 @@
 use std::path::PathBuf;
 
 use clap::Args;
+
+use super::ImageArgs;
 use indicatif::{ProgressBar, ProgressStyle};
 use rb2_protocol::task::Task;
 use rb2_robot::env::EnvConfig;
@@ -65,12 +67,8 @@ pub struct CollectArgs {
     /// Record only the first N training instances.
     #[arg(long)]
     pub limit: Option<usize>,
-    /// Image width in pixels.
-    #[arg(long, default_value_t = rb2_robot::render::DEFAULT_WIDTH)]
-    pub width: u32,
-    /// Image height in pixels.
-    #[arg(long, default_value_t = rb2_robot::render::DEFAULT_HEIGHT)]
-    pub height: u32,
+    #[command(flatten)]
+    pub image: ImageArgs,
 }
 
 /// A progress bar over `total` episodes.
@@ -86,11 +84,7 @@ pub fn progress_bar(total: usize, what: &str) -> ProgressBar {
 
 pub fn run(args: CollectArgs) -> anyhow::Result<()> {
     let profile = super::load_profile(&args.profile)?;
-    let config = EnvConfig {
-        width: args.width,
-        height: args.height,
-        horizon: None,
-    };
+    let config = args.image.env_config();
     match args.mode {
         Mode::Expert => {}
         Mode::Pose => return pose(&args, &profile, config),

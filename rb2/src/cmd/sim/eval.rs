@@ -10,9 +10,10 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
+
+use super::ImageArgs;
 use rb2_protocol::task::Task;
 use rb2_robot::campaign::evaluate_policy;
-use rb2_robot::env::EnvConfig;
 use rb2_robot::results::MethodInfo;
 
 /// `--policy`: its form checked when the command line is parsed; loaded once the task and
@@ -130,12 +131,8 @@ pub struct EvalArgs {
     /// Evaluate only the first N test instances.
     #[arg(long)]
     pub limit: Option<usize>,
-    /// Image width in pixels.
-    #[arg(long, default_value_t = rb2_robot::render::DEFAULT_WIDTH)]
-    pub width: u32,
-    /// Image height in pixels.
-    #[arg(long, default_value_t = rb2_robot::render::DEFAULT_HEIGHT)]
-    pub height: u32,
+    #[command(flatten)]
+    pub image: ImageArgs,
     /// Output results file (JSON).
     #[arg(long)]
     pub out: PathBuf,
@@ -147,13 +144,9 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         &args.policy,
         args.task,
         &args.device,
-        (args.height, args.width),
+        (args.image.height, args.image.width),
     )?;
-    let config = EnvConfig {
-        width: args.width,
-        height: args.height,
-        horizon: None,
-    };
+    let config = args.image.env_config();
     let method = MethodInfo {
         name: args
             .method

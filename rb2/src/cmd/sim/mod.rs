@@ -46,12 +46,30 @@ pub struct RenderArgs {
     /// Index of the instance within the split (object-major order).
     #[arg(long, default_value_t = 0)]
     pub instance: usize,
+    #[command(flatten)]
+    pub image: ImageArgs,
+}
+
+/// The camera image size every simulator command takes.
+#[derive(Debug, Clone, Copy, Args)]
+pub struct ImageArgs {
     /// Image width in pixels.
     #[arg(long, default_value_t = rb2_robot::render::DEFAULT_WIDTH)]
     pub width: u32,
     /// Image height in pixels.
     #[arg(long, default_value_t = rb2_robot::render::DEFAULT_HEIGHT)]
     pub height: u32,
+}
+
+impl ImageArgs {
+    /// The environment recipe at this size, with the protocol's horizon.
+    pub fn env_config(&self) -> EnvConfig {
+        EnvConfig {
+            width: self.width,
+            height: self.height,
+            horizon: None,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -99,11 +117,7 @@ fn render(args: RenderArgs) -> anyhow::Result<()> {
             instances.len()
         )
     })?;
-    let config = EnvConfig {
-        width: args.width,
-        height: args.height,
-        horizon: None,
-    };
+    let config = args.image.env_config();
     let mut env = RecipeEnv::sim(profile, config)?;
     let obs = env.reset(instance, args.seed)?;
     let png = obs.image.to_png()?;
