@@ -157,3 +157,59 @@ fn bc_closed_epoch_299_samples(bencher: divan::Bencher) {
         .expect("train")
     });
 }
+
+/// One closed-loop BC-Closed step at the `rb2` preset: the paper's 120×160 input and full
+/// VGG-width encoder (goal: ≤ 15 ms), trained for one epoch on one 160×120 demo.
+#[divan::bench(sample_count = 20)]
+fn act_per_step_rb2_preset(bencher: divan::Bencher) {
+    tch::set_num_threads(1);
+    let (w, h) = (160, 120);
+    let dir = std::env::temp_dir().join(format!("rb2-bench-rb2-{}", std::process::id()));
+    let env = EnvConfig {
+        width: w,
+        height: h,
+        horizon: None,
+    };
+    rb2_robot::campaign::collect(
+        Task::Zipping,
+        &LabProfile::lab_a(),
+        &dir,
+        0,
+        Some(1),
+        env,
+        &mut |_, _, _| {},
+    )
+    .expect("collect");
+    let mut cfg = TrainConfig::rb2();
+    cfg.bc_closed.epochs = 1;
+    cfg.threads = 1;
+    let out = dir.with_extension("bc-closed");
+    let opts = TrainOptions {
+        device: DeviceChoice::Cpu,
+        seed: 0,
+        ..Default::default()
+    };
+    train_with(
+        Method::BcClosed,
+        Task::Zipping,
+        &dir,
+        &out,
+        cfg,
+        &opts,
+        &mut |_| {},
+    )
+    .expect("train");
+    let mut p = CheckpointPolicy::load(&out, DeviceChoice::Cpu).expect("load");
+    reset(&mut p);
+    let o = Observation {
+        image: Image {
+            width: w,
+            height: h,
+            rgb: (0..w * h * 3).map(|i| (i % 251) as u8).collect(),
+        },
+        joint_positions: franka::HOME,
+        joint_velocities: [0.0; 7],
+        step: 1,
+    };
+    bencher.bench_local(|| p.act(&o).expect("act"));
+}
