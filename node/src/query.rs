@@ -1,8 +1,10 @@
 //! Asking a federation's nodes for their boards over Zenoh (`rb2 leaderboard`), from outside
 //! any daemon: a short-lived client session through the given endpoints.
 //!
-//! Answers are returned as raw board documents (`rb2_protocol::board`); the caller checks
-//! each document's digest against its own bytes before believing it.
+//! Every reply is untrusted: at most `MAX_ANSWERS` are kept, a document larger than
+//! `MAX_DOCUMENT` is refused unread, and a document is kept only if its digest is the BLAKE3
+//! of the board bytes it carries and those bytes are JSON. What was refused is returned with
+//! the reason, so the caller can say which peer misbehaved.
 
 use std::time::Duration;
 
@@ -13,12 +15,54 @@ use zenoh::query::ConsolidationMode;
 use crate::daemon::{KeyExprs, zenoh_config};
 use crate::error::{NodeError, NodeResult};
 
-/// Every board document that answered within `timeout`, with the answering node.
+/// Largest board document accepted from a peer.
+pub const MAX_DOCUMENT: usize = 64 << 20;
+/// Most answers kept from one query (a peer can answer many times).
+pub const MAX_ANSWERS: usize = 1024;
+
+/// A board a node sent whose digest checks out.
+#[derive(Debug, Clone)]
+pub struct PeerBoard {
+    pub node: LabId,
+    pub digest: String,
+    /// The board, parsed from the exact bytes the digest covers.
+    pub board: serde_json::Value,
+}
+
+/// What the nodes answered: verified boards, and refusals with their reason.
+#[derive(Debug, Default)]
+pub struct Answers {
+    pub boards: Vec<PeerBoard>,
+    pub refused: Vec<(LabId, String)>,
+}
+
+fn size_ok(len: usize) -> Result<(), String> {
+    if len > MAX_DOCUMENT {
+        return Err(format!(
+            "a board document of {len} bytes (the limit is {MAX_DOCUMENT})"
+        ));
+    }
+    Ok(())
+}
+
+/// Checks one reply.
+pub fn check_document(node: LabId, doc: &[u8]) -> Result<PeerBoard, String> {
+    size_ok(doc.len())?;
+    let (digest, board) = rb2_protocol::board::split(doc).map_err(|e| e.to_string())?;
+    let board = serde_json::from_slice(board).map_err(|e| format!("its board is not JSON: {e}"))?;
+    Ok(PeerBoard {
+        node,
+        digest,
+        board,
+    })
+}
+
+/// Every board document that answered within `timeout`, checked.
 pub async fn boards(
     cfg: &Config,
     federation: &FederationId,
     timeout: Duration,
-) -> NodeResult<Vec<(LabId, Vec<u8>)>> {
+) -> NodeResult<Answers> {
     let keys = KeyExprs::new(federation);
     let mut zc = zenoh_config(cfg)?;
     zc.insert_json5("connect/timeout_ms", "5000")
@@ -31,7 +75,7 @@ pub async fn boards(
         .await
         .map_err(|e| NodeError::Unreachable(e.to_string()))?;
     // Declarations reach a new session shortly after it connects: ask a few times.
-    let mut out = Vec::new();
+    let mut out = Answers::default();
     for attempt in 0..4 {
         tokio::time::sleep(Duration::from_millis(if attempt == 0 { 1000 } else { 700 })).await;
         let replies = session
@@ -41,16 +85,54 @@ pub async fn boards(
             .await
             .map_err(NodeError::from)?;
         while let Ok(reply) = replies.recv_async().await {
+            if out.boards.len() + out.refused.len() >= MAX_ANSWERS {
+                break;
+            }
             let Ok(sample) = reply.result() else { continue };
             let Some(node) = keys.node_of(sample.key_expr().as_str()) else {
                 continue;
             };
-            out.push((node, sample.payload().to_bytes().to_vec()));
+            // The size is checked before the payload is copied out of zenoh's buffers.
+            let payload = sample.payload();
+            let checked =
+                size_ok(payload.len()).and_then(|()| check_document(node, &payload.to_bytes()));
+            match checked {
+                Ok(b) => out.boards.push(b),
+                Err(why) => out.refused.push((node, why)),
+            }
         }
-        if !out.is_empty() {
+        if !out.boards.is_empty() {
             break;
         }
     }
     let _ = session.close().await;
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_a_document_whose_digest_matches_its_board_is_kept() {
+        let node = LabId([7; 32]);
+        let good = rb2_protocol::board::document(br#"{"tasks":[]}"#);
+        assert!(check_document(node, &good).is_ok());
+        let mut forged = good.clone();
+        let n = forged.len();
+        forged[n - 3] = b'X';
+        assert!(
+            check_document(node, &forged)
+                .unwrap_err()
+                .contains("not the BLAKE3")
+        );
+        let not_json = rb2_protocol::board::document(b"{not json");
+        assert!(
+            check_document(node, &not_json)
+                .unwrap_err()
+                .contains("not JSON")
+        );
+        let huge = vec![b' '; MAX_DOCUMENT + 1];
+        assert!(check_document(node, &huge).unwrap_err().contains("limit"));
+    }
 }

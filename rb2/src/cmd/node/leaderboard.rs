@@ -65,28 +65,26 @@ pub fn run(mut args: LeaderboardArgs, json: bool) -> anyhow::Result<()> {
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
-    let documents = rt.block_on(rb2_node::query::boards(
+    let answered = rt.block_on(rb2_node::query::boards(
         &cfg,
         &genesis.federation(),
         Duration::from_secs(args.timeout),
     ))?;
-    // A peer's digest is believed only if it is the digest of the board it sent.
-    let mut answers: Vec<(String, serde_json::Value)> = Vec::new();
-    for (node, doc) in documents {
-        match rb2_protocol::board::split(&doc) {
-            Ok((digest, board)) => match serde_json::from_slice::<serde_json::Value>(board) {
-                Ok(board) => answers.push((
-                    node.to_hex(),
-                    serde_json::json!({"digest": digest, "board": board}),
-                )),
-                Err(e) => eprintln!(
-                    "node {}: its board is not JSON ({e}); ignored",
-                    node.short()
-                ),
-            },
-            Err(e) => eprintln!("node {}: {e}; ignored", node.short()),
-        }
+    for (node, why) in &answered.refused {
+        eprintln!("node {}: {why}; ignored", node.short());
     }
+    // A peer's digest is believed only if it is the digest of the board it sent (checked
+    // by the query).
+    let mut answers: Vec<(String, serde_json::Value)> = answered
+        .boards
+        .into_iter()
+        .map(|b| {
+            (
+                b.node.to_hex(),
+                serde_json::json!({"digest": b.digest, "board": b.board}),
+            )
+        })
+        .collect();
     if answers.is_empty() {
         bail!(
             "no node answered: is the node of {} running?",
