@@ -11,7 +11,7 @@ use crate::config::EncoderConfig;
 use crate::error::BaselineError;
 
 /// The file name `rb2 collect` gives a pair set inside a data directory.
-pub const POSE_FILE: &str = "poses.rb2pose";
+pub use rb2_robot::collect::pose::POSE_FILE;
 
 /// Pairs ready for training.
 #[derive(Debug)]
