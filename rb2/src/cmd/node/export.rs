@@ -131,6 +131,22 @@ pub fn import(args: ImportArgs, _json: bool) -> anyhow::Result<()> {
     let bytes =
         std::fs::read(&args.file).with_context(|| format!("reading {}", args.file.display()))?;
     let ex = Export::from_bytes(&bytes)?;
+    // Verify the whole log before touching the store: every record strictly, and the board
+    // it derives against the digest it claims. A damaged export imports nothing.
+    let (_, board) = reproduce(&ex).with_context(|| {
+        format!(
+            "{} does not verify; nothing was imported",
+            args.file.display()
+        )
+    })?;
+    if board.digest != ex.digest {
+        bail!(
+            "{}: its records derive the board {}, not the {} it claims; nothing was imported",
+            args.file.display(),
+            board.digest,
+            ex.digest
+        );
+    }
     let dir = LabDir(args.dir);
     let store = Store::open(&dir.store())
         .with_context(|| format!("opening {} (is the node running?)", dir.store().display()))?;
@@ -148,6 +164,13 @@ pub fn import(args: ImportArgs, _json: bool) -> anyhow::Result<()> {
     })?;
     for p in &ex.proofs {
         ledger.ingest(&store, vec![p.first.clone(), p.second.clone()])?;
+    }
+    if rejected > 0 {
+        bail!(
+            "imported {appended} records into {}, but this store refused {rejected} that the \
+             export's own verification accepted (a store of another federation?)",
+            dir.store().display()
+        );
     }
     outln!(
         "imported {appended} records into {} ({rejected} rejected)",
