@@ -150,10 +150,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             &profile,
             &mut *p,
             0,
-            rb2_robot::results::MethodInfo {
-                name: method.name().into(),
-                version: "cpu-suite".into(),
-            },
+            (method.name(), "cpu-suite"),
             "cpu-suite",
             Some(n),
             env,

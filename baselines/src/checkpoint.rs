@@ -29,6 +29,8 @@ use crate::data::norm::NormStats;
 use crate::error::{BaselineError, io};
 use crate::method::Method;
 use crate::model::{Model, ModelSpec};
+use rb2_protocol::ids::Digest;
+use rb2_protocol::results::MethodIdentity;
 
 pub const CHECKPOINT_FORMAT_VERSION: u32 = 1;
 const FILES: [&str; 4] = ["spec.json", "norm.json", "meta.json", "weights.safetensors"];
@@ -41,10 +43,10 @@ pub struct CheckpointMeta {
     pub format_version: u32,
     pub method: Method,
     pub task: Task,
-    /// Implementation (source hash + crate version) and preset: see `identity`.
-    pub code_hash: String,
-    /// BLAKE3 of the canonical training configuration.
-    pub config_hash: String,
+    /// Implementation version, method and preset: see `identity`.
+    pub code_hash: Digest,
+    /// The training recipe: see `identity`.
+    pub config_hash: Digest,
     /// BLAKE3 over the training episodes (and pose pairs) read.
     pub data_hash: String,
     pub seed: u64,
@@ -70,7 +72,7 @@ pub struct Checkpoint {
     pub spec: ModelSpec,
     pub norm: NormStats,
     /// BLAKE3 of `weights.safetensors`.
-    pub weights_hash: String,
+    pub weights_hash: Digest,
 }
 
 fn corrupt(dir: &Path, reason: impl Into<String>) -> BaselineError {
@@ -295,7 +297,12 @@ impl Checkpoint {
         if meta.method != spec.method || meta.task != spec.task {
             return Err(corrupt(&dir, "meta.json and spec.json disagree"));
         }
-        let weights_hash = manifest.files.get(WEIGHTS).cloned().unwrap_or_default();
+        // Present and equal to the file's hash: checked in the loop above.
+        let weights_hash: Digest = manifest
+            .files
+            .get(WEIGHTS)
+            .and_then(|h| h.parse().ok())
+            .ok_or_else(|| corrupt(&dir, "manifest's weights hash is not 64 hex digits"))?;
         Ok(Checkpoint {
             dir,
             meta,
@@ -303,6 +310,15 @@ impl Checkpoint {
             norm,
             weights_hash,
         })
+    }
+
+    /// What this checkpoint is: the code and config it was trained with, its weights.
+    pub fn identity(&self) -> MethodIdentity {
+        MethodIdentity {
+            code_hash: self.meta.code_hash,
+            config_hash: self.meta.config_hash,
+            weights_hash: self.weights_hash,
+        }
     }
 
     /// Refuses a checkpoint of another task or method.

@@ -51,6 +51,6 @@ pub use error::BaselineError;
 pub use identity::{MethodIdentity, checkpoint_identity, torchscript_identity};
 pub use method::Method;
 pub use policy::{CheckpointPolicy, load_checkpoint_policy};
-pub use spec::{LoadedPolicy, parse_policy};
+pub use spec::parse_policy;
 pub use torchscript::TorchScriptPolicy;
 pub use train::{Progress, TrainOptions, TrainSummary, train, train_with};

@@ -80,11 +80,7 @@ impl CheckpointPolicy {
         Ok(CheckpointPolicy {
             dir: ck.dir.clone(),
             model,
-            identity: MethodIdentity {
-                code_hash: ck.meta.code_hash.clone(),
-                config_hash: ck.meta.config_hash.clone(),
-                weights_hash: ck.weights_hash.clone(),
-            },
+            identity: ck.identity(),
             norm: ck.norm,
             run: Run::Idle,
         })
@@ -100,11 +96,6 @@ impl CheckpointPolicy {
 
     pub fn device(&self) -> Device {
         self.model.device
-    }
-
-    /// Code, config and weights hash of what runs.
-    pub fn identity(&self) -> &MethodIdentity {
-        &self.identity
     }
 
     fn features(&self, obs: &Observation) -> Tensor {
@@ -207,6 +198,10 @@ impl CheckpointPolicy {
 impl Policy for CheckpointPolicy {
     fn name(&self) -> &str {
         self.method().name()
+    }
+
+    fn identity(&self) -> MethodIdentity {
+        self.identity
     }
 
     fn reset(&mut self, ctx: &EpisodeContext<'_>) -> Result<(), PolicyError> {

@@ -22,6 +22,7 @@ use tch::{CModule, Device, Kind, Tensor};
 
 use crate::device::DeviceChoice;
 use crate::error::BaselineError;
+use crate::identity::MethodIdentity;
 
 pub const CONTRACT_VERSION: &str = "1";
 /// Probe image size (rows, columns): RB2's 120×160.
@@ -36,6 +37,7 @@ pub struct TorchScriptPolicy {
     recurrent: bool,
     plan: Option<PlanPlayer>,
     name: String,
+    identity: MethodIdentity,
 }
 
 fn signature(path: &Path, reason: impl Into<String>) -> BaselineError {
@@ -64,7 +66,11 @@ impl TorchScriptPolicy {
                 source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
             });
         }
-        let mut module = CModule::load_on_device(path, device)
+        // Read once: the bytes hashed into the identity are the bytes loaded, even if the
+        // file is replaced while this runs.
+        let bytes = std::fs::read(path).map_err(crate::error::io(path))?;
+        let identity = crate::identity::torchscript_bytes_identity(&bytes);
+        let mut module = CModule::load_data_on_device(&mut bytes.as_slice(), device)
             .map_err(|e| signature(path, format!("not a loadable TorchScript module: {e}")))?;
         module.set_eval();
         let img = Tensor::zeros([1, 3, h, w], (Kind::Float, device));
@@ -89,6 +95,7 @@ impl TorchScriptPolicy {
             recurrent,
             plan: None,
             name,
+            identity,
         })
     }
 
@@ -160,6 +167,10 @@ fn check_output(path: &Path, out: &Tensor) -> Result<bool, BaselineError> {
 impl Policy for TorchScriptPolicy {
     fn name(&self) -> &str {
         &self.name
+    }
+
+    fn identity(&self) -> MethodIdentity {
+        self.identity
     }
 
     fn reset(&mut self, _ctx: &EpisodeContext<'_>) -> Result<(), PolicyError> {

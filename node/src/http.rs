@@ -59,7 +59,9 @@ async fn submit(State(shared): State<Arc<Shared>>, body: axum::body::Bytes) -> A
                 "state poisoned".to_string(),
             )
         })?;
+        // A file that is not the method it names is the submitter's mistake: 422, named.
         rb2_store::submit::bodies_for(&results, &st.ledger)
+            .map_err(|e| (StatusCode::UNPROCESSABLE_ENTITY, e.to_string()))?
     };
     let recs = crate::daemon::author_and_publish(&shared, bodies)
         .await

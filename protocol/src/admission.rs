@@ -560,12 +560,17 @@ fn genesis_of(rec: &SignedRecord) -> Result<&Genesis, AdmissionError> {
 #[allow(clippy::indexing_slicing)]
 mod tests {
     use super::*;
-    use crate::author::{genesis_body, key_from_seed};
+    use crate::author::{BaselinePreset, genesis_body, key_from_seed};
 
     fn fixture() -> (SignedRecord, Vec<SigningKey>, SigningKey, Request) {
         let roots: Vec<SigningKey> = (1..=3).map(key_from_seed).collect();
         let pubs: Vec<PublicKey> = roots.iter().map(PublicKey::from).collect();
-        let genesis = SignedRecord::genesis(genesis_body("t", &pubs, 2), &roots[0], 1).unwrap();
+        let genesis = SignedRecord::genesis(
+            genesis_body("t", &pubs, 2, BaselinePreset::Cpu),
+            &roots[0],
+            1,
+        )
+        .unwrap();
         let lab = key_from_seed(9);
         let req = Request::cert(
             genesis.federation(),
@@ -632,7 +637,7 @@ mod tests {
         ));
         // Another federation's genesis.
         let other = SignedRecord::genesis(
-            genesis_body("u", &[PublicKey::from(&roots[0])], 1),
+            genesis_body("u", &[PublicKey::from(&roots[0])], 1, BaselinePreset::Cpu),
             &roots[0],
             1,
         )

@@ -7,28 +7,144 @@
 use ed25519_dalek::SigningKey;
 
 use crate::body::{Body, Cosignature, Genesis, KeyRotate, LabCert, MethodDescriptor, Revoke};
-use crate::ids::{FederationId, LabId, RecordId};
+use crate::ids::{Digest, FederationId, LabId, RecordId};
 use crate::keys::PublicKey;
 use crate::record::{BuildError, Header, SignedRecord};
 
 /// The five RB2 baselines, registered by every genesis (DESIGN §9).
 pub const BASELINES: [&str; 5] = ["BC-Open", "NDP", "BC-Closed", "BC-LSTM", "MOReL"];
 
-/// Version string of the built-in baselines' descriptors.
-pub const BASELINE_VERSION: &str = "rb2-1";
+/// Which rb2-baselines recipe a federation's genesis names as "the baselines": the paper's
+/// (`rb2`, meant for a GPU) or the two-core one (`cpu`). Every lab of the federation runs
+/// the same recipe, so the baselines' rows compare like with like.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BaselinePreset {
+    Rb2,
+    Cpu,
+}
 
-/// Descriptors of the five baselines, sorted by method id (the genesis order).
-pub fn baseline_descriptors() -> Vec<MethodDescriptor> {
+impl BaselinePreset {
+    pub fn name(self) -> &'static str {
+        match self {
+            BaselinePreset::Rb2 => "rb2",
+            BaselinePreset::Cpu => "cpu",
+        }
+    }
+}
+
+impl std::str::FromStr for BaselinePreset {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "rb2" => Ok(BaselinePreset::Rb2),
+            "cpu" => Ok(BaselinePreset::Cpu),
+            _ => Err(format!("a baseline preset is rb2 or cpu, not {s:?}")),
+        }
+    }
+}
+
+/// The rb2-baselines implementation version the constants below were computed with.
+pub const BASELINE_IMPLEMENTATION: &str = "1";
+
+/// (name, preset, code hash, config hash) of each baseline as rb2-baselines computes them
+/// (`rb2_baselines::identity`). Constants, because the federation-only build has no libtorch;
+/// `rb2-baselines`' test `the_genesis_baselines_are_this_implementation` checks every one.
+pub const BASELINE_HASHES: [(&str, &str, &str, &str); 10] = [
+    (
+        "BC-Open",
+        "rb2",
+        "a56721b0c8217ed874008447fd3287a861e24e43071cb167a3a8d9cfa397cf1b",
+        "8358bb7f0296645e4e84de69a9261405bb21c8cc714b3885f3b5d79500ffd5e7",
+    ),
+    (
+        "NDP",
+        "rb2",
+        "15eaed74e004d0840253e0da9de47d4a9272cb195aa6e68895b3543afa915bed",
+        "8358bb7f0296645e4e84de69a9261405bb21c8cc714b3885f3b5d79500ffd5e7",
+    ),
+    (
+        "BC-Closed",
+        "rb2",
+        "1606675afaa5654dfd9a48c8ae3809833e72b11e636eaaf0aea51cb79c773f3c",
+        "8358bb7f0296645e4e84de69a9261405bb21c8cc714b3885f3b5d79500ffd5e7",
+    ),
+    (
+        "BC-LSTM",
+        "rb2",
+        "cbf7d70f065281741e39982e2a25ab62b2f681d275ebdaea3ae1389ba0b74fc4",
+        "8358bb7f0296645e4e84de69a9261405bb21c8cc714b3885f3b5d79500ffd5e7",
+    ),
+    (
+        "MOReL",
+        "rb2",
+        "ab7ad228dcb8ed0c6b35208f16125546fdf8bce1030ae85d7b2f4af2660da959",
+        "8358bb7f0296645e4e84de69a9261405bb21c8cc714b3885f3b5d79500ffd5e7",
+    ),
+    (
+        "BC-Open",
+        "cpu",
+        "0784eba2a501d0c17c42e9113871747d0ff0fe94372a4e80d606d57092fc5679",
+        "396e40be4c46ee92c0738407ec69175dc696feddb3a88f330285329f852cd6ad",
+    ),
+    (
+        "NDP",
+        "cpu",
+        "f577a230fea29629c7a626b95d88d892794fde1e9c0a806ddb6a2f8ec28ad188",
+        "396e40be4c46ee92c0738407ec69175dc696feddb3a88f330285329f852cd6ad",
+    ),
+    (
+        "BC-Closed",
+        "cpu",
+        "871fa5c798293b6ff6d0503c3fe1343f24e1da32a0aaeeb83f181d8f546d2b61",
+        "396e40be4c46ee92c0738407ec69175dc696feddb3a88f330285329f852cd6ad",
+    ),
+    (
+        "BC-LSTM",
+        "cpu",
+        "0abfc0cfaf3ad596866fbd4e6450d8ab91bdc25d5949070331b29f89844aa837",
+        "396e40be4c46ee92c0738407ec69175dc696feddb3a88f330285329f852cd6ad",
+    ),
+    (
+        "MOReL",
+        "cpu",
+        "e2a096d80f7d7a88e0804e6fbff643494728ba1f1622e262d89323921ce5395a",
+        "396e40be4c46ee92c0738407ec69175dc696feddb3a88f330285329f852cd6ad",
+    ),
+];
+
+/// The genesis descriptor of baseline `name` at `preset`: the implementation's code and
+/// config hashes, and no canonical weights (every lab trains its own: the zero digest).
+pub fn baseline_descriptor(name: &str, preset: BaselinePreset) -> Option<MethodDescriptor> {
+    let (_, _, code, config) = BASELINE_HASHES
+        .iter()
+        .find(|(n, p, _, _)| *n == name && *p == preset.name())?;
+    Some(MethodDescriptor {
+        name: name.to_owned(),
+        version: format!("rb2-baselines-{BASELINE_IMPLEMENTATION}/{}", preset.name()),
+        code_hash: code.parse().ok()?,
+        config_hash: config.parse().ok()?,
+        weights_hash: Digest::ZERO,
+    })
+}
+
+/// Descriptors of the five baselines at `preset`, sorted by method id (the genesis order).
+pub fn baseline_descriptors(preset: BaselinePreset) -> Vec<MethodDescriptor> {
     let mut v: Vec<MethodDescriptor> = BASELINES
         .iter()
-        .map(|n| MethodDescriptor::builtin(n, BASELINE_VERSION))
+        .filter_map(|n| baseline_descriptor(n, preset))
         .collect();
     v.sort_by_key(|m| m.id());
     v
 }
 
-/// A new federation's genesis body with the RB2 defaults (alpha 0.05, ranking version 1).
-pub fn genesis_body(name: &str, root_keys: &[PublicKey], threshold: u8) -> Genesis {
+/// A new federation's genesis body with the RB2 defaults (alpha 0.05, ranking version 1) and
+/// the five baselines at `preset`.
+pub fn genesis_body(
+    name: &str,
+    root_keys: &[PublicKey],
+    threshold: u8,
+    preset: BaselinePreset,
+) -> Genesis {
     let mut keys = root_keys.to_vec();
     keys.sort();
     keys.dedup();
@@ -38,7 +154,7 @@ pub fn genesis_body(name: &str, root_keys: &[PublicKey], threshold: u8) -> Genes
         threshold,
         alpha_ppm: 50_000,
         ranking_version: 1,
-        baselines: baseline_descriptors(),
+        baselines: baseline_descriptors(preset),
     }
 }
 

@@ -7,7 +7,8 @@
 //!
 //! ```json
 //! {"task": "pouring", "protocol_version": 1,
-//!  "method": {"name": "expert", "version": "0.1.0"},
+//!  "method": {"name": "expert", "version": "0.1.0",
+//!             "code_hash": "…64 hex…", "config_hash": "…", "weights_hash": "…"},
 //!  "campaign": "sim-lab-a", "profile": "lab-a", "seed": 7,
 //!  "trials": [{"object": 3, "position": 0, "split": "test", "metric": 0.8123, "success": true}]}
 //! ```
@@ -16,19 +17,68 @@
 //! parts per million ([`TrialResult::metric_ppm`]) before anything is signed, so no float
 //! ever reaches a record. [`EvalResults::validate`] checks a file against the task protocol
 //! so a malformed or mismatched file is rejected with a reason instead of being signed.
+//!
+//! The method's three hashes ([`MethodIdentity`], DESIGN §9) say what actually ran, not
+//! what it is called: the code (implementation version and preset, or a TorchScript file),
+//! the training configuration, and the weights. Whoever runs a policy fills them from the
+//! policy itself (`rb2_robot::policy::Policy::identity`); `rb2 submit` signs them, so a
+//! verifying re-run is "the same method" only when its code and config hashes match.
 
 // Parses input a peer, a web page or a file controls: no index or slice may panic.
 #![deny(clippy::indexing_slicing, clippy::string_slice)]
 
+use crate::ids::Digest;
 use crate::task::{METRIC_SCALE, PROTOCOL_VERSION, Split, Task};
 use serde::{Deserialize, Serialize};
 
-/// The method that produced a results file.
+/// What ran, as three BLAKE3 digests (DESIGN §9): code = the implementation's version and
+/// preset (or an external module's file), config = the training configuration, weights = the
+/// trained parameters. A verifier re-runs the same code and config with weights of its own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MethodIdentity {
+    pub code_hash: Digest,
+    pub config_hash: Digest,
+    pub weights_hash: Digest,
+}
+
+impl MethodIdentity {
+    /// The weights hash of a method that has none (a scripted policy): BLAKE3 of no bytes.
+    pub fn no_weights() -> Digest {
+        Digest(*blake3::hash(b"").as_bytes())
+    }
+}
+
+/// The method that produced a results file: its name and version (labels a person chose)
+/// and the hashes of what actually ran.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MethodInfo {
     pub name: String,
     pub version: String,
+    pub code_hash: Digest,
+    pub config_hash: Digest,
+    pub weights_hash: Digest,
+}
+
+impl MethodInfo {
+    pub fn new(name: &str, version: &str, identity: MethodIdentity) -> MethodInfo {
+        MethodInfo {
+            name: name.to_owned(),
+            version: version.to_owned(),
+            code_hash: identity.code_hash,
+            config_hash: identity.config_hash,
+            weights_hash: identity.weights_hash,
+        }
+    }
+
+    pub fn identity(&self) -> MethodIdentity {
+        MethodIdentity {
+            code_hash: self.code_hash,
+            config_hash: self.config_hash,
+            weights_hash: self.weights_hash,
+        }
+    }
 }
 
 /// One trial: an object at a position, and how it went.
@@ -225,10 +275,15 @@ mod tests {
         EvalResults {
             task: Task::Pouring,
             protocol_version: PROTOCOL_VERSION,
-            method: MethodInfo {
-                name: "expert".into(),
-                version: "0.1.0".into(),
-            },
+            method: MethodInfo::new(
+                "expert",
+                "0.1.0",
+                MethodIdentity {
+                    code_hash: Digest([1; 32]),
+                    config_hash: Digest([2; 32]),
+                    weights_hash: MethodIdentity::no_weights(),
+                },
+            ),
             campaign: "sim".into(),
             profile: "lab-a".into(),
             seed: 7,
@@ -258,6 +313,12 @@ mod tests {
         let v: serde_json::Value = serde_json::from_str(&json).unwrap();
         assert_eq!(v["task"], "pouring");
         assert_eq!(v["method"]["name"], "expert");
+        assert_eq!(v["method"]["code_hash"], "01".repeat(32));
+        // BLAKE3 of the empty input, from the BLAKE3 reference test vectors.
+        assert_eq!(
+            v["method"]["weights_hash"],
+            "af1349b9f5f9a1a6a0404dea36dcc9499bcb25c9adc112b7cc9a93cae41f3262"
+        );
         assert_eq!(v["trials"][0]["split"], "test");
         assert_eq!(v["trials"][0]["metric"], 0.8123);
         assert_eq!(EvalResults::from_json(json.as_bytes()).unwrap(), r);
@@ -314,6 +375,13 @@ mod tests {
         ));
         let with_extra = sample().to_json().replacen('{', "{\"extra\": 1,", 1);
         assert!(EvalResults::from_json(with_extra.as_bytes()).is_err());
+        // A file that does not say what ran is refused, naming the missing hash.
+        let mut v: serde_json::Value = serde_json::from_str(&sample().to_json()).unwrap();
+        v["method"].as_object_mut().unwrap().remove("config_hash");
+        let err = EvalResults::from_json(v.to_string().as_bytes()).unwrap_err();
+        assert!(err.to_string().contains("config_hash"), "{err}");
+        v["method"]["config_hash"] = "not hex".into();
+        assert!(EvalResults::from_json(v.to_string().as_bytes()).is_err());
     }
 
     #[test]

@@ -3,7 +3,7 @@
 
 use ed25519_dalek::SigningKey;
 
-use crate::author::{Author, CertRequest, genesis_body, key_from_seed};
+use crate::author::{Author, BaselinePreset, CertRequest, genesis_body, key_from_seed};
 use crate::body::{Body, EvalRun, Genesis, MethodDescriptor, MethodRegister, Param, Trial};
 use crate::ids::{Digest, FederationId};
 use crate::keys::PublicKey;
@@ -27,7 +27,7 @@ impl SampleFederation {
     pub fn new() -> SampleFederation {
         let roots: Vec<SigningKey> = (1..=3).map(key_from_seed).collect();
         let pubs: Vec<PublicKey> = roots.iter().map(PublicKey::from).collect();
-        let genesis = genesis_body("rb2-sample", &pubs, 2);
+        let genesis = genesis_body("rb2-sample", &pubs, 2, BaselinePreset::Cpu);
         let genesis_record =
             SignedRecord::genesis(genesis.clone(), &roots[0], T0).expect("sample genesis is valid");
         let federation = genesis_record.federation();

@@ -8,7 +8,9 @@
     clippy::disallowed_types
 )] // tests and benches may panic on a broken fixture and read their fixture files
 
-use rb2_protocol::author::{Author, CertRequest, genesis_body, key_from_seed, revoke};
+use rb2_protocol::author::{
+    Author, BaselinePreset, CertRequest, genesis_body, key_from_seed, revoke,
+};
 use rb2_protocol::body::{Body, EquivocationProof, ProofError};
 use rb2_protocol::feed::{FeedError, FeedValidator, Signature, Verdict};
 use rb2_protocol::ids::RecordId;
@@ -183,8 +185,12 @@ fn a_record_from_another_federation_is_rejected() {
     let fed = SampleFederation::new();
     // Same roots, different name: a different genesis, so a different federation id.
     let pubs: Vec<PublicKey> = fed.roots.iter().map(PublicKey::from).collect();
-    let other =
-        SignedRecord::genesis(genesis_body("elsewhere", &pubs, 2), &fed.roots[0], T0).unwrap();
+    let other = SignedRecord::genesis(
+        genesis_body("elsewhere", &pubs, 2, BaselinePreset::Cpu),
+        &fed.roots[0],
+        T0,
+    )
+    .unwrap();
     assert_ne!(other.federation(), fed.federation);
     let (a, _) = fed.lab(10, "org-a");
     let mut v = FeedValidator::new(other.federation(), fed.genesis.clone(), a.lab());

@@ -17,9 +17,10 @@ use std::path::PathBuf;
 use rb2_protocol::admission::Request;
 use rb2_protocol::author::CertRequest;
 use rb2_protocol::export::Export;
+use rb2_protocol::ids::Digest;
 use rb2_protocol::keys::PublicKey;
 use rb2_protocol::record::SignedRecord;
-use rb2_protocol::results::{EvalResults, MethodInfo, TrialResult};
+use rb2_protocol::results::{EvalResults, MethodIdentity, MethodInfo, TrialResult};
 use rb2_protocol::sample::{SampleFederation, T0, YEAR_MS, golden_lab_records};
 use rb2_protocol::sync;
 use rb2_protocol::task::{Split, Task};
@@ -147,10 +148,15 @@ fn results_file_matches_its_golden_vector() {
     let results = EvalResults {
         task: Task::Insertion,
         protocol_version: 1,
-        method: MethodInfo {
-            name: "expert".into(),
-            version: "0.1.0".into(),
-        },
+        method: MethodInfo::new(
+            "expert",
+            "0.1.0",
+            MethodIdentity {
+                code_hash: Digest([0xc0; 32]),
+                config_hash: Digest([0xcf; 32]),
+                weights_hash: MethodIdentity::no_weights(),
+            },
+        ),
         campaign: "sim-lab-a".into(),
         profile: "lab-a".into(),
         seed: 7,
@@ -164,4 +170,12 @@ fn results_file_matches_its_golden_vector() {
     };
     let want = check("results.json", &(results.to_json() + "\n"));
     assert_eq!(EvalResults::from_json(want.as_bytes()).unwrap(), results);
+}
+
+/// The README's example results file is a valid results file (so its quickstart works).
+#[test]
+fn the_readme_example_results_file_parses() {
+    let r = EvalResults::from_json(include_bytes!("../../examples/results-pouring.json")).unwrap();
+    assert_eq!(r.method.name, "DiffusionPolicy");
+    assert_ne!(r.method.code_hash, r.method.weights_hash);
 }

@@ -30,6 +30,50 @@ fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// A dev federation names the `cpu` recipe as its baselines: the `tiny`-preset run is
+/// refused under a baseline's name, and registers as a new method under its own.
+fn submit_checks_what_ran(dir: &Path, results: &Path) {
+    let fed = dir.join("fed");
+    // A port nothing listens on, so submit signs offline into lab1's store.
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+        .saturating_sub(200)
+        .max(1024)
+        .to_string();
+    ok(&[
+        "dev-federation",
+        "--labs",
+        "2",
+        "--dir",
+        s(&fed),
+        "--base-port",
+        &port,
+    ]);
+    let lab = fed.join("lab1");
+    let mut as_baseline: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(results).unwrap()).unwrap();
+    as_baseline["method"]["name"] = "BC-Closed".into();
+    let forged = dir.join("as-baseline.json");
+    std::fs::write(&forged, as_baseline.to_string()).unwrap();
+    let out = rb2(&["submit", "--dir", s(&lab), s(&forged)]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("genesis baseline BC-Closed"), "{err}");
+
+    let v: serde_json::Value =
+        serde_json::from_str(&ok(&["--json", "submit", "--dir", s(&lab), s(results)])).unwrap();
+    let kinds: Vec<&str> = v["records"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["kind"].as_str().unwrap())
+        .collect();
+    assert_eq!(kinds, ["MethodRegister", "EvalRun"], "{v}");
+}
+
 #[test]
 fn collect_train_and_evaluate_a_baseline_from_the_command_line() {
     let dir = tempfile::tempdir().unwrap();
@@ -84,6 +128,11 @@ fn collect_train_and_evaluate_a_baseline_from_the_command_line() {
     let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&results).unwrap()).unwrap();
     assert_eq!(r["trials"].as_array().unwrap().len(), 1);
     assert_eq!(r["method"]["name"], "bc-closed");
+    // The results say what ran: this checkpoint's code, config and weights.
+    for h in ["code_hash", "config_hash", "weights_hash"] {
+        assert_eq!(r["method"][h], v["identity"][h], "{h}");
+    }
+    submit_checks_what_ran(dir.path(), &results);
 
     // A checkpoint of another task is refused, naming both tasks.
     let mut wrong = vec![

@@ -24,9 +24,11 @@ use crate::episode::{
 };
 use crate::error::RobotError;
 use crate::franka::DOF;
-use crate::policy::{EpisodeContext, ExpertPolicy, PlanPlayer, Policy, PolicyError, check_action};
+use crate::policy::{
+    EpisodeContext, ExpertPolicy, PlanPlayer, Policy, PolicyError, builtin_identity, check_action,
+};
 use crate::profile::LabProfile;
-use crate::results::{EvalResults, MethodInfo, TrialResult, is_success};
+use crate::results::{EvalResults, MethodIdentity, MethodInfo, TrialResult, is_success};
 
 /// Why a collection or evaluation run failed.
 #[derive(Debug, thiserror::Error)]
@@ -191,6 +193,10 @@ impl Policy for FnPolicy<'_> {
         Ok(Action {
             joint_targets: (self.f)(obs.step, &obs.joint_positions),
         })
+    }
+    fn identity(&self) -> MethodIdentity {
+        // A closure has no name worth signing: record_episode's callers never evaluate it.
+        builtin_identity("closure", "", None)
     }
 }
 
@@ -358,14 +364,28 @@ impl EpisodeSink {
 pub struct ReplayPolicy {
     source: ReplaySource,
     plan: Option<PlanPlayer>,
+    identity: MethodIdentity,
 }
 
 impl ReplayPolicy {
     /// Opens the dataset `dir`, which must be of `task`.
     pub fn open(dir: &Path, task: Task) -> Result<ReplayPolicy, CampaignError> {
+        let source = ReplaySource::open(dir, task)?;
+        // What is replayed is the recorded episodes: their bytes are this policy's weights.
+        let mut h = blake3::Hasher::new();
+        for (_, path) in &source.episodes {
+            let io = |source| EpisodeError::Io {
+                path: path.clone(),
+                source,
+            };
+            h.update_reader(std::fs::File::open(path).map_err(io)?)
+                .map_err(io)?;
+        }
+        let weights = rb2_protocol::ids::Digest(*h.finalize().as_bytes());
         Ok(ReplayPolicy {
-            source: ReplaySource::open(dir, task)?,
+            source,
             plan: None,
+            identity: builtin_identity("replay", "nearest recorded position", Some(weights)),
         })
     }
 }
@@ -393,6 +413,10 @@ impl Policy for ReplayPolicy {
         Ok(Action {
             joint_targets: plan.at(obs.step),
         })
+    }
+
+    fn identity(&self) -> MethodIdentity {
+        self.identity
     }
 }
 
@@ -452,7 +476,7 @@ pub fn evaluate(
     profile: &LabProfile,
     policy: &PolicySpec,
     seed: u64,
-    method: MethodInfo,
+    method: (&str, &str),
     campaign: &str,
     limit: Option<usize>,
     config: EnvConfig,
@@ -465,14 +489,15 @@ pub fn evaluate(
 }
 
 /// Runs any `policy` on the protocol's test instances (the first `limit`) and returns the
-/// results file for `rb2 submit`.
+/// results file for `rb2 submit`, labelled `(name, version)` and carrying the policy's own
+/// identity hashes.
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate_policy(
     task: Task,
     profile: &LabProfile,
     policy: &mut dyn Policy,
     seed: u64,
-    method: MethodInfo,
+    (name, version): (&str, &str),
     campaign: &str,
     limit: Option<usize>,
     config: EnvConfig,
@@ -507,7 +532,7 @@ pub fn evaluate_policy(
     Ok(EvalResults {
         task,
         protocol_version: PROTOCOL_VERSION,
-        method,
+        method: MethodInfo::new(name, version, policy.identity()),
         campaign: campaign.to_owned(),
         profile: profile.name.clone(),
         seed,
@@ -564,10 +589,7 @@ mod tests {
         let ep = Episode::read(&DatasetWriter::episode_path(&dir, 1)).unwrap();
         assert_eq!(ep.actions.len(), 299);
         assert_eq!(ep.frames.len(), 300 * 16 * 12 * 3);
-        let method = MethodInfo {
-            name: "replay".into(),
-            version: "1".into(),
-        };
+        let method = ("replay", "1");
         // Test instances are object-major: the first ones are test object 9, which the
         // dataset lacks; replay falls back to the nearest recorded episode.
         let r = evaluate(
@@ -575,7 +597,7 @@ mod tests {
             &profile,
             &PolicySpec::Replay(dir.clone()),
             3,
-            method.clone(),
+            method,
             "ci",
             Some(1),
             tiny(),
@@ -584,6 +606,25 @@ mod tests {
         .unwrap();
         assert_eq!((r.trials.len(), r.trials[0].object), (1, 9));
         r.validate().unwrap();
+        // The results name what was replayed: the recorded episodes' bytes are its weights,
+        // so another recording is another identity; the expert is a different method.
+        let replay = ReplayPolicy::open(&dir, Task::Insertion).unwrap();
+        assert_eq!(r.method.identity(), replay.identity());
+        assert_ne!(replay.identity().weights_hash, MethodIdentity::no_weights());
+        assert_ne!(
+            replay.identity().code_hash,
+            ExpertPolicy::new().identity().code_hash
+        );
+        let episode = DatasetWriter::episode_path(&dir, 1);
+        let mut bytes = std::fs::read(&episode).unwrap();
+        let original = bytes.clone();
+        bytes[0] ^= 1;
+        std::fs::write(&episode, &bytes).unwrap();
+        let changed = ReplayPolicy::open(&dir, Task::Insertion)
+            .unwrap()
+            .identity();
+        assert_ne!(changed.weights_hash, replay.identity().weights_hash);
+        std::fs::write(&episode, original).unwrap();
         assert!(EvalResults::from_json(r.to_json().as_bytes()).is_ok());
         // A dataset of another task is a typed error.
         let err = evaluate(
@@ -632,6 +673,9 @@ mod policies {
             }
             Ok(Action { joint_targets: q })
         }
+        fn identity(&self) -> MethodIdentity {
+            builtin_identity("hold", "", None)
+        }
     }
 
     #[test]
@@ -642,10 +686,7 @@ mod policies {
             horizon: Some(5),
         };
         let profile = LabProfile::lab_a();
-        let method = MethodInfo {
-            name: "hold".into(),
-            version: "1".into(),
-        };
+        let method = ("hold", "1");
         let mut hold = Hold {
             nan_at: u32::MAX,
             resets: 0,
@@ -655,7 +696,7 @@ mod policies {
             &profile,
             &mut hold,
             0,
-            method.clone(),
+            method,
             "ci",
             Some(2),
             config,

@@ -15,7 +15,13 @@
 //! Learned policies must not read the instance's position (it is there for replay, which
 //! looks up the recorded episode nearest to it, and for bookkeeping); the baselines only look
 //! at the task to refuse a checkpoint of another task.
+//!
+//! Every policy also says what it *is* ([`Policy::identity`]: code, config and weights
+//! hashes), so a results file records what ran rather than what someone called it; there is
+//! deliberately no default, so a new policy cannot forget.
 
+use rb2_protocol::ids::Digest;
+use rb2_protocol::results::MethodIdentity;
 use rb2_protocol::task::TaskInstance;
 
 use crate::env::{Action, Observation};
@@ -88,6 +94,27 @@ pub trait Policy {
 
     /// The action for observation `obs` (`obs.step` actions have been taken so far).
     fn act(&mut self, obs: &Observation) -> Result<Action, PolicyError>;
+
+    /// The hashes of what runs: the results file carries them and `rb2 submit` signs them.
+    fn identity(&self) -> MethodIdentity;
+}
+
+/// The identity of a policy built into rb2-robot (no trained weights unless `weights` says
+/// otherwise): code = the crate version and the policy's kind, config = its parameters.
+pub fn builtin_identity(kind: &str, params: &str, weights: Option<Digest>) -> MethodIdentity {
+    let hash = |parts: &[&str]| {
+        let mut h = blake3::Hasher::new();
+        for p in parts {
+            h.update(&(p.len() as u64).to_le_bytes());
+            h.update(p.as_bytes());
+        }
+        Digest(*h.finalize().as_bytes())
+    };
+    MethodIdentity {
+        code_hash: hash(&["rb2-robot policy", env!("CARGO_PKG_VERSION"), kind]),
+        config_hash: hash(&["rb2-robot policy config", kind, params]),
+        weights_hash: weights.unwrap_or_else(MethodIdentity::no_weights),
+    }
 }
 
 impl<P: Policy + ?Sized> Policy for Box<P> {
@@ -102,6 +129,9 @@ impl<P: Policy + ?Sized> Policy for Box<P> {
     }
     fn act(&mut self, obs: &Observation) -> Result<Action, PolicyError> {
         (**self).act(obs)
+    }
+    fn identity(&self) -> MethodIdentity {
+        (**self).identity()
     }
 }
 
@@ -180,6 +210,10 @@ impl Policy for ExpertPolicy {
         Ok(Action {
             joint_targets: plan.at(obs.step),
         })
+    }
+
+    fn identity(&self) -> MethodIdentity {
+        builtin_identity("expert", "", None)
     }
 }
 

@@ -52,6 +52,8 @@ pub enum LabError {
     Results { field: &'static str, why: String },
     #[error(transparent)]
     ResultsFile(#[from] rb2_protocol::results::ResultsError),
+    #[error(transparent)]
+    Identity(#[from] crate::submit::IdentityError),
     #[error("opening the store: {0}")]
     Store(#[from] StoreError),
     #[error(transparent)]

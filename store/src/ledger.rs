@@ -11,9 +11,11 @@
 // Parses input a peer, a web page or a file controls: no index or slice may panic.
 #![deny(clippy::indexing_slicing, clippy::string_slice)]
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 
-use rb2_protocol::body::{Body, CertError, EquivocationProof, Genesis, Kind, ProofError};
+use rb2_protocol::body::{
+    Body, CertError, EquivocationProof, Genesis, Kind, MethodDescriptor, ProofError,
+};
 use rb2_protocol::feed::{FeedError, FeedValidator, Signature, Verdict};
 use rb2_protocol::ids::{FederationId, LabId, MethodId, RecordId};
 use rb2_protocol::keys::PublicKey;
@@ -119,7 +121,7 @@ pub struct Ledger {
     unbound_proofs: Vec<EquivocationProof>,
     pending: BTreeMap<LabId, BTreeMap<u64, SignedRecord>>,
     /// Methods known to the federation: the genesis baselines and every MethodRegister.
-    methods: BTreeSet<MethodId>,
+    methods: BTreeMap<MethodId, MethodDescriptor>,
 }
 
 /// The appends and evidence of one chunk, before commit.
@@ -168,7 +170,11 @@ impl Ledger {
             revocations: Vec::new(),
             unbound_proofs: Vec::new(),
             pending: BTreeMap::new(),
-            methods: genesis.baselines.iter().map(|m| m.id()).collect(),
+            methods: genesis
+                .baselines
+                .iter()
+                .map(|m| (m.id(), m.clone()))
+                .collect(),
         })
     }
 
@@ -227,7 +233,19 @@ impl Ledger {
     }
     /// Whether a method is registered (by the genesis or a MethodRegister record).
     pub fn knows_method(&self, id: &MethodId) -> bool {
-        self.methods.contains(id)
+        self.methods.contains_key(id)
+    }
+
+    /// Registered methods called `name` at `version` (one, unless two labs registered the
+    /// same label for different code at the same time).
+    pub fn methods_named<'a>(
+        &'a self,
+        name: &'a str,
+        version: &'a str,
+    ) -> impl Iterator<Item = &'a MethodDescriptor> + 'a {
+        self.methods
+            .values()
+            .filter(move |m| m.name == name && m.version == version)
     }
 
     /// `{lab: (seq, id)}` of every known feed with at least one record.
@@ -545,7 +563,7 @@ impl Ledger {
             }
             Body::EquivocationProof(p) => self.bind_proof(p.clone()),
             Body::MethodRegister(m) => {
-                self.methods.insert(m.method.id());
+                self.methods.insert(m.method.id(), m.method.clone());
             }
             _ => {}
         }

@@ -51,7 +51,7 @@ pub use rb2::cmd::federation::demo::synthetic_results as results;
 /// The record bodies `rb2 submit` would append for `r` on `node`.
 pub fn submission(node: &NodeHandle, r: &EvalResults) -> Vec<rb2_protocol::body::Body> {
     let st = node.shared.state.lock().unwrap();
-    rb2_store::submit::bodies_for(r, &st.ledger)
+    rb2_store::submit::bodies_for(r, &st.ledger).expect("the results are the method they name")
 }
 
 /// The current board digest of a node ("" until derived).

@@ -119,7 +119,11 @@ fn plan(method: Method, cfg: &TrainConfig, pose: bool) -> Vec<(Stage, usize)> {
 }
 
 /// Copies the encoder of a pose checkpoint into `model`.
-fn take_encoder(model: &Model, from: &Path, task: Task) -> Result<String, BaselineError> {
+fn take_encoder(
+    model: &Model,
+    from: &Path,
+    task: Task,
+) -> Result<rb2_protocol::ids::Digest, BaselineError> {
     let ck = Checkpoint::open(from)?;
     ck.expect(Some(task), Some(Method::Pose))?;
     let src = ck.load_model(tch::Device::Cpu)?;
@@ -214,7 +218,7 @@ pub fn train_with(
     }
     let data_hash = data_hasher.finalize().to_hex().to_string();
     let code_hash = identity::code_hash(method, &config.preset);
-    let config_hash = identity::config_hash(method, task, &config);
+    let config_hash = identity::config_hash(&config);
     let mut norm = match &episodes {
         Some(d) => NormStats::new(d.action_stats(), d.joint_stats()),
         None => NormStats::new(Affine::std_of(&[]), Affine::std_of(&[])),
@@ -237,15 +241,15 @@ pub fn train_with(
     if let Some(dir) = checkpoint::resolve(out_dir)? {
         let ck = Checkpoint::open(&dir)?;
         for (found, expected) in [
-            (&ck.meta.config_hash, &config_hash),
-            (&ck.meta.code_hash, &code_hash),
-            (&ck.meta.data_hash, &data_hash),
+            (ck.meta.config_hash.to_hex(), config_hash.to_hex()),
+            (ck.meta.code_hash.to_hex(), code_hash.to_hex()),
+            (ck.meta.data_hash.clone(), data_hash.clone()),
         ] {
             if found != expected {
                 return Err(BaselineError::ResumeMismatch {
                     path: dir.clone(),
-                    found: found.clone(),
-                    expected: expected.clone(),
+                    found,
+                    expected,
                 });
             }
         }
@@ -343,8 +347,8 @@ pub fn train_with(
                     format_version: CHECKPOINT_FORMAT_VERSION,
                     method,
                     task,
-                    code_hash: code_hash.clone(),
-                    config_hash: config_hash.clone(),
+                    code_hash,
+                    config_hash,
                     data_hash: data_hash.clone(),
                     seed: options.seed,
                     epoch: done,
@@ -374,8 +378,8 @@ pub fn train_with(
                 format_version: CHECKPOINT_FORMAT_VERSION,
                 method,
                 task,
-                code_hash: code_hash.clone(),
-                config_hash: config_hash.clone(),
+                code_hash,
+                config_hash,
                 data_hash,
                 seed: options.seed,
                 epoch: done,

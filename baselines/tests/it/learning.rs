@@ -9,7 +9,6 @@ use rb2_baselines::{
 use rb2_protocol::task::Task;
 use rb2_robot::campaign::evaluate_policy;
 use rb2_robot::profile::LabProfile;
-use rb2_robot::results::MethodInfo;
 
 use crate::common::{env, out_dir, tiny, zipping_data};
 
@@ -61,10 +60,7 @@ fn learns_and_round_trips(method: Method, cfg: TrainConfig) {
             &LabProfile::lab_a(),
             &mut *p,
             0,
-            MethodInfo {
-                name: method.name().into(),
-                version: "test".into(),
-            },
+            (method.name(), "test"),
             "ci",
             Some(1),
             env(Some(8)),
@@ -72,6 +68,9 @@ fn learns_and_round_trips(method: Method, cfg: TrainConfig) {
         )
         .unwrap();
         assert_eq!(r.trials.len(), 1);
+        // The results file says what ran: this checkpoint's code, config and weights.
+        assert_eq!(r.method.identity(), s.identity);
+        assert_eq!(r.method.identity(), ck.identity());
     }
     let _ = std::fs::remove_dir_all(&out);
     let _ = std::fs::remove_dir_all(&again);
@@ -196,6 +195,9 @@ impl rb2_robot::policy::Policy for MeanAction {
         Ok(rb2_robot::env::Action {
             joint_targets: self.0,
         })
+    }
+    fn identity(&self) -> rb2_baselines::MethodIdentity {
+        rb2_robot::policy::builtin_identity("mean-action", &format!("{:?}", self.0), None)
     }
 }
 

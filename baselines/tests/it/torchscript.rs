@@ -11,7 +11,6 @@ use rb2_robot::campaign::evaluate_policy;
 use rb2_robot::franka;
 use rb2_robot::policy::{EpisodeContext, Policy};
 use rb2_robot::profile::LabProfile;
-use rb2_robot::results::MethodInfo;
 use tch::{CModule, Kind, Tensor};
 
 use crate::common::{H, W, cached, env, observation, python};
@@ -90,10 +89,7 @@ fn python_scripted_modules_follow_the_contract() {
         &LabProfile::lab_a(),
         &mut closed,
         0,
-        MethodInfo {
-            name: "ts".into(),
-            version: "1".into(),
-        },
+        ("ts", "1"),
         "ci",
         Some(1),
         env(Some(5)),
@@ -111,10 +107,14 @@ fn python_scripted_modules_follow_the_contract() {
 
     // Every --policy form.
     let spec = format!("torchscript:{}", dir.join("closed.pt").display());
+    // The results file names the module's own bytes as its code and weights.
+    assert_eq!(r.method.identity(), id);
+    assert_eq!(id.code_hash, id.weights_hash);
     let loaded = parse_policy(&spec, Task::Zipping, DeviceChoice::Cpu, (H, W)).unwrap();
-    assert_eq!(loaded.identity.as_ref(), Some(&id));
+    assert_eq!(loaded.identity(), id);
     let expert = parse_policy("expert", Task::Zipping, DeviceChoice::Cpu, (H, W)).unwrap();
-    assert!(expert.identity.is_none() && expert.policy.privileged());
+    assert!(expert.privileged());
+    assert_ne!(expert.identity().code_hash, id.code_hash);
     assert!(matches!(
         parse_policy("bc", Task::Zipping, DeviceChoice::Cpu, (H, W)).err(),
         Some(BaselineError::Config(_))

@@ -26,20 +26,12 @@ impl MethodDescriptor {
         MethodId(*h.finalize().as_bytes())
     }
 
-    /// A descriptor whose hashes are derived from its name and version: what the genesis
-    /// uses for the built-in baselines, whose code ships with rb2 itself.
-    pub fn builtin(name: &str, version: &str) -> MethodDescriptor {
-        let digest = |what: &str| {
-            Digest(
-                *blake3::hash(format!("rb2-builtin/{what}/{name}/{version}").as_bytes()).as_bytes(),
-            )
-        };
-        MethodDescriptor {
-            name: name.to_owned(),
-            version: version.to_owned(),
-            code_hash: digest("code"),
-            config_hash: digest("config"),
-            weights_hash: digest("weights"),
+    /// The three hashes, as a results file carries them.
+    pub fn identity(&self) -> crate::results::MethodIdentity {
+        crate::results::MethodIdentity {
+            code_hash: self.code_hash,
+            config_hash: self.config_hash,
+            weights_hash: self.weights_hash,
         }
     }
 }

@@ -10,6 +10,7 @@ use std::path::Path;
 
 use rand_chacha::ChaCha8Rng;
 use rand_core::{RngCore, SeedableRng};
+use rb2_protocol::results::MethodIdentity;
 use rb2_protocol::task::{Split, Task, TaskInstance};
 
 use super::labels::{self, SuccessLabel};
@@ -17,7 +18,7 @@ use crate::campaign::{CampaignError, CollectSummary, EpisodeSink, episode_seed, 
 use crate::env::{Action, EnvConfig, Observation, SimEnv};
 use crate::episode::EpisodeMeta;
 use crate::franka::{self, DOF};
-use crate::policy::{EpisodeContext, ExpertPolicy, Policy, PolicyError};
+use crate::policy::{EpisodeContext, ExpertPolicy, Policy, PolicyError, builtin_identity};
 use crate::profile::LabProfile;
 
 /// A standard normal draw (Box–Muller on two uniform doubles).
@@ -73,6 +74,15 @@ impl<P: Policy> Policy for NoisyPolicy<P> {
         a.joint_targets = franka::clamp_to_limits(&a.joint_targets);
         Ok(a)
     }
+    fn identity(&self) -> MethodIdentity {
+        // The wrapped policy's code and config, plus the noise level; its weights.
+        let inner = self.inner.identity();
+        builtin_identity(
+            "noise",
+            &format!("{} {} std {}", inner.code_hash, inner.config_hash, self.std),
+            Some(inner.weights_hash),
+        )
+    }
 }
 
 /// Random interaction: a smooth random walk of joint targets that starts at the start pose,
@@ -125,6 +135,13 @@ impl Policy for RandomPolicy {
         Ok(Action {
             joint_targets: self.current,
         })
+    }
+    fn identity(&self) -> MethodIdentity {
+        builtin_identity(
+            "random",
+            &format!("step_std {} spread {}", self.step_std, self.spread),
+            None,
+        )
     }
 }
 

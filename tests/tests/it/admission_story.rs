@@ -168,6 +168,9 @@ async fn admit_three_labs(work: &Path) -> Vec<LabDir> {
         "3",
         "--threshold",
         "2",
+        // The labs run the simulator on CPUs: the two-core baseline recipe.
+        "--baseline-preset",
+        "cpu",
     ])
     .await;
     let genesis = root.join("genesis.rec");

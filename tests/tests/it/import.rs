@@ -12,7 +12,7 @@ fn an_imported_log_rebuilds_the_same_board() {
     let (store, mut st) = rb2_store::lab::open_lab(&labs[0]).unwrap().into_state();
     for (i, m) in ["BC-Open", "NDP", "MOReL"].iter().enumerate() {
         let r = results(Task::Zipping, m, 0.8 - 0.3 * i as f64, i as u64, "c1");
-        let bodies = rb2_store::submit::bodies_for(&r, &st.ledger);
+        let bodies = rb2_store::submit::bodies_for(&r, &st.ledger).unwrap();
         st.author(&store, bodies).unwrap();
     }
     let export = rb2_store::export::snapshot(&store, &st.ledger).unwrap();

@@ -162,6 +162,6 @@ fn a_rotation_interrupted_before_the_key_switch_is_finished_on_reopen() {
     // And it signs: the next record goes in with the new key.
     let (store, mut state) = reopened.into_state();
     let r = results(Task::Insertion, "BC-Open", 0.6, 1, "c1");
-    let bodies = rb2_store::submit::bodies_for(&r, &state.ledger);
+    let bodies = rb2_store::submit::bodies_for(&r, &state.ledger).unwrap();
     assert_eq!(state.author(&store, bodies).unwrap()[0].header().seq, 2);
 }

@@ -15,8 +15,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use rand::{Rng, SeedableRng};
-use rb2_protocol::author::BASELINES;
-use rb2_protocol::results::{EvalResults, MethodInfo, TrialResult};
+use rb2_protocol::author::{BASELINES, BaselinePreset, baseline_descriptor};
+use rb2_protocol::ids::Digest;
+use rb2_protocol::results::{EvalResults, MethodIdentity, MethodInfo, TrialResult};
 use rb2_protocol::task::{MetricKind, Split, Task};
 
 use crate::cmd::federation::dev::{DevFederationArgs, create, use_free_ports};
@@ -56,14 +57,32 @@ pub fn synthetic_results(
     EvalResults {
         task,
         protocol_version: protocol.version,
-        method: MethodInfo {
-            name: method.into(),
-            version: "1.0.0".into(),
-        },
+        method: MethodInfo::new(method, "1.0.0", synthetic_identity(method)),
         campaign: campaign.into(),
         profile: "lab-a".into(),
         seed,
         trials,
+    }
+}
+
+/// The identity the model's results claim: for a baseline's name, the dev federation's
+/// genesis baseline (the `cpu` recipe; the model stands in for it until the demo trains the
+/// real baselines), otherwise hashes derived from the name.
+fn synthetic_identity(method: &str) -> MethodIdentity {
+    if let Some(b) = baseline_descriptor(method, BaselinePreset::Cpu) {
+        return MethodIdentity {
+            code_hash: b.code_hash,
+            config_hash: b.config_hash,
+            weights_hash: Digest(*blake3::hash(format!("rb2-demo/{method}").as_bytes()).as_bytes()),
+        };
+    }
+    let d = |what: &str| {
+        Digest(*blake3::hash(format!("rb2-demo/{what}/{method}").as_bytes()).as_bytes())
+    };
+    MethodIdentity {
+        code_hash: d("code"),
+        config_hash: d("config"),
+        weights_hash: d("weights"),
     }
 }
 
@@ -146,7 +165,7 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
                             .state
                             .lock()
                             .map_err(|_| anyhow::anyhow!("poisoned"))?;
-                        rb2_store::submit::bodies_for(&r, &st.ledger)
+                        rb2_store::submit::bodies_for(&r, &st.ledger)?
                     };
                     submitted += node.author(bodies).await?.len();
                 }

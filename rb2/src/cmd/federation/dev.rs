@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 use anyhow::bail;
 use clap::Args;
-use rb2_protocol::author::{CertRequest, genesis_body};
+use rb2_protocol::author::{BaselinePreset, CertRequest, genesis_body};
 use rb2_protocol::keys::PublicKey;
 use rb2_protocol::record::SignedRecord;
 use rb2_store::keyfile::generate as generate_signing_key;
@@ -88,7 +88,8 @@ pub fn create(args: &DevFederationArgs) -> anyhow::Result<Vec<DevLab>> {
         keyfile::write_new(&root_dir.join(format!("root-{}.key", i + 1)), k)?;
     }
     let pubs: Vec<PublicKey> = roots.iter().map(PublicKey::from).collect();
-    let genesis = genesis_body("rb2-dev", &pubs, 2);
+    // The dev federation runs in the simulator on ordinary machines: the two-core recipe.
+    let genesis = genesis_body("rb2-dev", &pubs, 2, BaselinePreset::Cpu);
     let now = rb2_store::clock::now_ms();
     let genesis_rec = SignedRecord::genesis(genesis.clone(), &roots[0], now)?;
     let federation = genesis_rec.federation();

@@ -14,7 +14,7 @@ use anyhow::{Context, bail};
 
 use clap::{Args, Subcommand};
 use ed25519_dalek::SigningKey;
-use rb2_protocol::author::{Author, genesis_body, revoke};
+use rb2_protocol::author::{Author, BaselinePreset, genesis_body, revoke};
 use rb2_protocol::body::{Body, check_name};
 use rb2_protocol::ids::LabId;
 use rb2_protocol::keys::PublicKey;
@@ -99,6 +99,11 @@ pub struct NewArgs {
     /// Significance level of local and global rankings.
     #[arg(long, default_value_t = 0.05)]
     pub alpha: f64,
+    /// Which rb2-baselines recipe the genesis names as the five baselines: `rb2` (the
+    /// paper's, for labs with a GPU) or `cpu` (two cores, ~30 min per task). Every lab runs
+    /// the same recipe; a baseline trained with another does not count as the baseline.
+    #[arg(long, default_value = "rb2")]
+    pub baseline_preset: BaselinePreset,
     /// Set from the global `--json`.
     #[arg(skip)]
     pub json: bool,
@@ -292,7 +297,7 @@ fn new(args: NewArgs) -> anyhow::Result<()> {
             pubs.len()
         );
     }
-    let mut genesis = genesis_body(&args.name, &pubs, args.threshold);
+    let mut genesis = genesis_body(&args.name, &pubs, args.threshold, args.baseline_preset);
     genesis.alpha_ppm = (args.alpha * 1e6).round() as u32;
     let rec = SignedRecord::genesis(genesis.clone(), &keys[0], rb2_store::clock::now_ms())?;
     rb2_store::fsutil::write_atomic(&args.out.join("genesis.rec"), rec.bytes())?;

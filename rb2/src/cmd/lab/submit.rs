@@ -39,7 +39,7 @@ pub fn run(mut args: SubmitArgs, json: bool) -> anyhow::Result<()> {
             let (store, mut state) = open_lab(&dir)
                 .context("the node is not running and its store cannot be opened")?
                 .into_state();
-            let bodies = rb2_store::submit::bodies_for(&results, &state.ledger);
+            let bodies = rb2_store::submit::bodies_for(&results, &state.ledger)?;
             let recs = state.author(&store, bodies)?;
             serde_json::json!({
                 "records": recs.iter().map(|r| serde_json::json!({"id": r.id(), "seq": r.header().seq, "kind": r.kind()})).collect::<Vec<_>>(),

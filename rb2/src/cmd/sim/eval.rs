@@ -14,7 +14,6 @@ use clap::Args;
 use super::ImageArgs;
 use rb2_protocol::task::Task;
 use rb2_robot::campaign::evaluate_policy;
-use rb2_robot::results::MethodInfo;
 
 /// `--policy`: its form checked when the command line is parsed; loaded once the task and
 /// image size are known.
@@ -78,7 +77,12 @@ fn load(
     size: (u32, u32),
 ) -> anyhow::Result<Box<dyn rb2_robot::policy::Policy>> {
     let device: rb2_baselines::DeviceChoice = device.parse()?;
-    Ok(rb2_baselines::parse_policy(&arg.spec(), task, device, size)?.policy)
+    Ok(rb2_baselines::parse_policy(
+        &arg.spec(),
+        task,
+        device,
+        size,
+    )?)
 }
 
 /// The policy `arg` names (without libtorch: the built-in policies only).
@@ -119,7 +123,9 @@ pub struct EvalArgs {
     /// Seed of the instance sampler and of the per-episode simulator seeds.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Method name recorded in the results (defaults to the policy's name).
+    /// Method name recorded in the results (defaults to the policy's name). A label: the
+    /// results also carry the policy's code, config and weights hashes, and `rb2 submit`
+    /// counts a run as a genesis baseline only when those are the baseline's.
     #[arg(long)]
     pub method: Option<String>,
     /// Method version recorded in the results.
@@ -147,13 +153,10 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         (args.image.height, args.image.width),
     )?;
     let config = args.image.env_config();
-    let method = MethodInfo {
-        name: args
-            .method
-            .clone()
-            .unwrap_or_else(|| args.policy.name().to_owned()),
-        version: args.method_version.clone(),
-    };
+    let name = args
+        .method
+        .clone()
+        .unwrap_or_else(|| args.policy.name().to_owned());
     let total = args
         .limit
         .unwrap_or(usize::MAX)
@@ -164,7 +167,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         &profile,
         &mut *policy,
         args.seed,
-        method,
+        (&name, &args.method_version),
         &args.campaign,
         args.limit,
         config,
