@@ -162,6 +162,15 @@ pub enum ResultsError {
         success: bool,
         threshold: f64,
     },
+    #[error(
+        "trial {index}: object {object} at position {position} ({split:?}) was already run in this file; the protocol runs each instance once"
+    )]
+    RepeatedInstance {
+        index: usize,
+        object: u16,
+        position: u16,
+        split: Split,
+    },
     #[error("the method name is empty")]
     EmptyMethod,
     #[error("the results file has no trials")]
@@ -196,6 +205,17 @@ impl EvalResults {
         }
         if self.trials.is_empty() {
             return Err(ResultsError::NoTrials);
+        }
+        if let Some(index) = crate::task::first_repeated_instance(
+            self.trials.iter().map(|t| (t.object, t.position, t.split)),
+        ) && let Some(t) = self.trials.get(index)
+        {
+            return Err(ResultsError::RepeatedInstance {
+                index,
+                object: t.object,
+                position: t.position,
+                split: t.split,
+            });
         }
         let protocol = self.task.protocol();
         let threshold = f64::from(protocol.metric.success_threshold_ppm) / f64::from(METRIC_SCALE);
@@ -362,6 +382,16 @@ mod tests {
         assert!(matches!(
             r.validate(),
             Err(ResultsError::SplitMismatch { object: 10, .. })
+        ));
+        let mut r = sample();
+        r.trials.push(r.trials[0].clone());
+        assert!(matches!(
+            r.validate(),
+            Err(ResultsError::RepeatedInstance {
+                index: 2,
+                object: 3,
+                ..
+            })
         ));
         let mut r = sample();
         r.protocol_version = 99;

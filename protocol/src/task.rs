@@ -94,6 +94,15 @@ pub enum Split {
     Test,
 }
 
+/// The index of the first trial that repeats an earlier one's instance (object, position,
+/// split): the protocol runs each instance once per evaluation run.
+pub fn first_repeated_instance(
+    trials: impl IntoIterator<Item = (u16, u16, Split)>,
+) -> Option<usize> {
+    let mut seen = std::collections::BTreeSet::new();
+    trials.into_iter().position(|t| !seen.insert(t))
+}
+
 impl Split {
     pub fn code(self) -> u8 {
         match self {

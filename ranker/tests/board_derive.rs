@@ -237,3 +237,48 @@ fn the_local_cache_changes_nothing_but_the_work() {
     assert_ne!(second.digest(), first.digest());
     assert_eq!(cache.len(), 7);
 }
+
+#[test]
+fn a_resubmitted_run_counts_once_and_a_run_repeating_an_instance_not_at_all() {
+    let mut fed = Fed::new();
+    let mut a = fed.lab(10, "org-a");
+    let base = baseline_means(fed.genesis());
+    let run = eval_body(&base[0].0, Task::Pouring, "c1", 60, 200_000);
+    fed.append(&mut a, Body::EvalRun(run.clone()));
+    fed.run(&mut a, &base[1].0, Task::Pouring, 60, 600_000);
+    let once = fed.board();
+    assert_eq!((once.counts.eval_runs, once.counts.test_trials), (2, 120));
+
+    // The same file submitted again (a retry): a second record, the same run on the board.
+    fed.append(&mut a, Body::EvalRun(run.clone()));
+    let twice = fed.board();
+    assert_eq!(
+        twice
+            .counts
+            .excluded
+            .get("EvalRun identical to one its lab already signed"),
+        Some(&1)
+    );
+    assert_eq!((twice.counts.eval_runs, twice.counts.test_trials), (2, 120));
+    assert_eq!(twice.tasks, once.tasks, "the rankings are unchanged");
+
+    // Another seed is another run: it counts.
+    let mut rerun = run.clone();
+    rerun.seed += 1;
+    fed.append(&mut a, Body::EvalRun(rerun));
+    assert_eq!(fed.board().counts.eval_runs, 3);
+
+    // A run naming one instance twice is left out whole, not counted with the repeat.
+    let mut repeated = eval_body(&base[2].0, Task::Pouring, "c1", 60, 900_000);
+    repeated.trials.push(repeated.trials[0]);
+    fed.append(&mut a, Body::EvalRun(repeated));
+    let board = fed.board();
+    assert_eq!(
+        board
+            .counts
+            .excluded
+            .get("EvalRun repeating a test instance within the run"),
+        Some(&1)
+    );
+    assert_eq!(board.counts.eval_runs, 3);
+}

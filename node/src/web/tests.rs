@@ -16,7 +16,7 @@ fn run(m: &MethodDescriptor, task: Task, n: usize, mean: u32) -> Body {
         .map(|i| {
             let v = (i64::from(mean) + 20_000 * ((i % 5) as i64 - 2)).clamp(0, 1_000_000) as u32;
             Trial {
-                object: (i % 3) as u16,
+                object: (i / 5) as u16,
                 position: (i % 5) as u16,
                 split: Split::Test,
                 metric_ppm: v,

@@ -53,6 +53,15 @@ impl EvalRun {
     pub fn test_trials(&self) -> impl Iterator<Item = &Trial> {
         self.trials.iter().filter(|t| t.split == Split::Test)
     }
+
+    /// The first trial repeating an earlier trial's instance, if any (such a run does not
+    /// count: the protocol runs each instance once per run).
+    pub fn repeated_instance(&self) -> Option<&Trial> {
+        let i = crate::task::first_repeated_instance(
+            self.trials.iter().map(|t| (t.object, t.position, t.split)),
+        )?;
+        self.trials.get(i)
+    }
 }
 
 impl Canonical for EvalRun {

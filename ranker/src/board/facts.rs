@@ -10,7 +10,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use rb2_protocol::body::{Body, Genesis, LabCert, MethodDescriptor};
+use rb2_protocol::body::{Body, Canonical, Genesis, LabCert, MethodDescriptor};
 use rb2_protocol::ids::{FederationId, LabId, MethodId, RecordId};
 use rb2_protocol::keys::PublicKey;
 use rb2_protocol::record::SignedRecord;
@@ -396,6 +396,9 @@ fn read_runs(
     counts: &mut Counts,
 ) -> Vec<CountedRun> {
     let mut runs = Vec::new();
+    // (lab, BLAKE3 of the EvalRun body) of every counted run: a lab submitting the same run
+    // twice (a retry, the same file again) counts it once, whatever its submitter does.
+    let mut counted: BTreeSet<(LabId, [u8; 32])> = BTreeSet::new();
     for r in records {
         let Body::EvalRun(run) = r.body() else {
             continue;
@@ -417,6 +420,14 @@ fn read_runs(
         let test_values: Vec<f64> = run.test_trials().map(|t| t.metric()).collect();
         if test_values.is_empty() {
             exclude(counts, "EvalRun without test trials");
+            continue;
+        }
+        if run.repeated_instance().is_some() {
+            exclude(counts, "EvalRun repeating a test instance within the run");
+            continue;
+        }
+        if !counted.insert((lab, *blake3::hash(&run.to_bytes()).as_bytes())) {
+            exclude(counts, "EvalRun identical to one its lab already signed");
             continue;
         }
         if let Some(l) = labs.get_mut(&lab) {

@@ -10,8 +10,9 @@
 //!    `valid_from_ms <= registered_ms` *and* its LabCert record's author time `<=
 //!    registered_ms` (the root-signed validity stops a lab from backdating its admission; the
 //!    record time stops a cert issued with an early `valid_from` after the fact);
-//! 3. B's counted EvalRuns of M on T (same method id, hence same code, config and weights
-//!    hashes; each run inside B's certificate validity, unrevoked) hold at least
+//! 3. B's counted EvalRuns of M on T (same method id, hence the same code and config hashes:
+//!    `rb2 submit` maps a re-run with B's own weights to M and records those weights in the
+//!    run's `weights_hash` param; each run inside B's certificate validity, unrevoked) hold at least
 //!    `T.protocol().min_test_trials` test-split trials in total;
 //! 4. neither A nor B has equivocated (at any point of the records).
 //!

@@ -145,8 +145,9 @@ pub fn eval_body(
         .map(|i| {
             let v = i64::from(mean_ppm) + spread * ((i % 5) as i64 - 2) / 2;
             let metric_ppm = v.clamp(0, 1_000_000) as u32;
+            // Each instance once, as the protocol runs them.
             Trial {
-                object: (i % 3) as u16,
+                object: (i / 5) as u16,
                 position: (i % 5) as u16,
                 split: Split::Test,
                 metric_ppm,
