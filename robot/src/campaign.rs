@@ -45,6 +45,12 @@ pub enum CampaignError {
     ReplayMissing { object: u16 },
     #[error("invalid collection settings: {0}")]
     Settings(String),
+    #[error(
+        "method {method} is not what was planned: its code, config or weights hash changed since `rb2 campaign plan` (plan a new campaign)"
+    )]
+    IdentityChanged { method: String },
+    #[error(transparent)]
+    Journal(#[from] crate::lab_campaign::journal::JournalError),
 }
 
 /// Which built-in policy `evaluate` runs.

@@ -17,6 +17,7 @@ pub mod error;
 pub mod expert;
 pub mod franka;
 pub mod interp;
+pub mod lab_campaign;
 pub mod policy;
 pub mod profile;
 pub mod render;

@@ -92,6 +92,10 @@ pub enum Command {
     /// Record training data: expert demos, noisy demos, random interaction or pose pairs.
     #[cfg(feature = "sim")]
     Collect(sim::collect::CollectArgs),
+    /// A lab's campaign: plan, run (resumable), status, submit.
+    #[cfg(feature = "sim")]
+    #[command(subcommand)]
+    Campaign(sim::campaign::CampaignCommand),
     /// Train a baseline (or the pose pre-training) on collected data.
     #[cfg(feature = "torch")]
     Train(sim::train::TrainArgs),
@@ -121,6 +125,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Sim(cmd) => sim::run(cmd),
         #[cfg(feature = "sim")]
         Command::Collect(args) => sim::collect::run(args),
+        #[cfg(feature = "sim")]
+        Command::Campaign(cmd) => sim::campaign::run(cmd, json),
         #[cfg(feature = "torch")]
         Command::Train(args) => sim::train::run(args, json),
     }

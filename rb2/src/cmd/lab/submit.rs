@@ -29,24 +29,9 @@ pub fn run(mut args: SubmitArgs, json: bool) -> anyhow::Result<()> {
     args.json |= json;
     let bytes = std::fs::read(&args.results)
         .with_context(|| format!("reading {}", args.results.display()))?;
-    let results = rb2_store::submit::parse(&bytes)
+    rb2_store::submit::parse(&bytes)
         .with_context(|| format!("{} is not a valid results file", args.results.display()))?;
-    let dir = LabDir(args.dir);
-    let cfg = dir.load_config()?;
-    let answer = match crate::client::post_to_node(&cfg, "/api/submit", &bytes)? {
-        Some(resp) => resp,
-        None => {
-            let (store, mut state) = open_lab(&dir)
-                .context("the node is not running and its store cannot be opened")?
-                .into_state();
-            let bodies = rb2_store::submit::bodies_for(&results, &state.ledger)?;
-            let recs = state.author(&store, bodies)?;
-            serde_json::json!({
-                "records": recs.iter().map(|r| serde_json::json!({"id": r.id(), "seq": r.header().seq, "kind": r.kind()})).collect::<Vec<_>>(),
-                "offline": true,
-            })
-        }
-    };
+    let answer = sign(&LabDir(args.dir), &bytes)?;
     if args.json {
         crate::cmd::print_json(&answer)?;
     } else {
@@ -65,4 +50,28 @@ pub fn run(mut args: SubmitArgs, json: bool) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// Signs one results file (its JSON bytes) into the lab's feed: through the running node's
+/// API, or straight into the store when no node runs. Returns the records signed (the API's
+/// answer, with `"offline": true` for the second way).
+pub fn sign(dir: &LabDir, bytes: &[u8]) -> anyhow::Result<serde_json::Value> {
+    let results = rb2_store::submit::parse(bytes)?;
+    let cfg = dir.load_config()?;
+    Ok(
+        match crate::client::post_to_node(&cfg, "/api/submit", bytes)? {
+            Some(resp) => resp,
+            None => {
+                let (store, mut state) = open_lab(dir)
+                    .context("the node is not running and its store cannot be opened")?
+                    .into_state();
+                let bodies = rb2_store::submit::bodies_for(&results, &state.ledger)?;
+                let recs = state.author(&store, bodies)?;
+                serde_json::json!({
+                    "records": recs.iter().map(|r| serde_json::json!({"id": r.id(), "seq": r.header().seq, "kind": r.kind()})).collect::<Vec<_>>(),
+                    "offline": true,
+                })
+            }
+        },
+    )
 }

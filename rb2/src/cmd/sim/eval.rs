@@ -25,7 +25,7 @@ pub enum PolicyArg {
     TorchScript(PathBuf),
 }
 
-fn parse_policy(s: &str) -> Result<PolicyArg, String> {
+pub(crate) fn parse_policy(s: &str) -> Result<PolicyArg, String> {
     let path = |rest: &str, form: &str| {
         if rest.is_empty() {
             Err(format!("{form} needs a path after the colon"))
@@ -49,7 +49,7 @@ fn parse_policy(s: &str) -> Result<PolicyArg, String> {
 }
 
 impl PolicyArg {
-    fn name(&self) -> &'static str {
+    pub(crate) fn name(&self) -> &'static str {
         match self {
             PolicyArg::Expert => "expert",
             PolicyArg::Replay(_) => "replay",
@@ -69,40 +69,46 @@ impl PolicyArg {
 }
 
 /// The policy `arg` names, ready for episodes of `task` at `size` (height, width).
-#[cfg(feature = "torch")]
 fn load(
     arg: &PolicyArg,
     task: Task,
     device: &str,
     size: (u32, u32),
 ) -> anyhow::Result<Box<dyn rb2_robot::policy::Policy>> {
-    let device: rb2_baselines::DeviceChoice = device.parse()?;
-    Ok(rb2_baselines::parse_policy(
-        &arg.spec(),
-        task,
-        device,
-        size,
-    )?)
+    load_spec(&arg.spec(), task, device, size)
 }
 
-/// The policy `arg` names (without libtorch: the built-in policies only).
+/// The policy a `--policy` string names (`rb2 sim eval`, `rb2 campaign`).
+#[cfg(feature = "torch")]
+pub(crate) fn load_spec(
+    spec: &str,
+    task: Task,
+    device: &str,
+    size: (u32, u32),
+) -> anyhow::Result<Box<dyn rb2_robot::policy::Policy>> {
+    parse_policy(spec).map_err(anyhow::Error::msg)?;
+    let device: rb2_baselines::DeviceChoice = device.parse()?;
+    Ok(rb2_baselines::parse_policy(spec, task, device, size)?)
+}
+
+/// The policy a `--policy` string names (without libtorch: the built-in policies only).
 #[cfg(not(feature = "torch"))]
-fn load(
-    arg: &PolicyArg,
+pub(crate) fn load_spec(
+    spec: &str,
     task: Task,
     _device: &str,
     _size: (u32, u32),
 ) -> anyhow::Result<Box<dyn rb2_robot::policy::Policy>> {
-    match arg {
-        PolicyArg::Checkpoint(_) | PolicyArg::TorchScript(_) => anyhow::bail!(
-            "--policy {} needs the baselines: this rb2 was built without the `torch` feature",
-            arg.spec()
-        ),
-        _ => {}
+    if let PolicyArg::Checkpoint(_) | PolicyArg::TorchScript(_) =
+        parse_policy(spec).map_err(anyhow::Error::msg)?
+    {
+        anyhow::bail!(
+            "--policy {spec} needs the baselines: this rb2 was built without the `torch` feature"
+        );
     }
-    let spec = rb2_robot::campaign::PolicySpec::parse(&arg.spec())
-        .with_context(|| format!("unknown policy {}", arg.spec()))?;
-    Ok(spec.build(task)?)
+    let built = rb2_robot::campaign::PolicySpec::parse(spec)
+        .with_context(|| format!("unknown policy {spec}"))?;
+    Ok(built.build(task)?)
 }
 
 #[derive(Debug, Args)]

@@ -4,6 +4,7 @@
 //! PNG, so a person can check what a policy sees (camera pose, lighting, objects) before
 //! collecting data or evaluating under that profile.
 
+pub mod campaign;
 pub mod collect;
 pub mod eval;
 #[cfg(feature = "torch")]

@@ -1,0 +1,180 @@
+//! `rb2 campaign` as a lab runs it: plan, run killed with SIGKILL at seeded moments and
+//! resumed, status, submit twice. Every (method, instance) trial ends up journaled exactly
+//! once, and the board counts each method's run once however often it is submitted.
+#![cfg(feature = "sim")]
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on a broken fixture
+
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use rand::{Rng, SeedableRng};
+
+fn rb2(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_rb2"))
+        .args(args)
+        .env("RB2_LOG", "warn")
+        .output()
+        .expect("run rb2")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = rb2(args);
+    assert!(
+        out.status.success(),
+        "rb2 {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn journal_lines(p: &Path) -> usize {
+    std::fs::read(p)
+        .map(|b| b.iter().filter(|&&c| c == b'\n').count())
+        .unwrap_or(0)
+}
+
+#[test]
+fn a_campaign_survives_kill_9_and_counts_each_trial_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+        .saturating_sub(200)
+        .max(1024)
+        .to_string();
+    let fed = dir.join("fed");
+    ok(&[
+        "dev-federation",
+        "--labs",
+        "2",
+        "--dir",
+        s(&fed),
+        "--base-port",
+        &port,
+    ]);
+    let lab = fed.join("lab1");
+    let small = ["--width", "16", "--height", "12"];
+    let demos = dir.join("demos");
+    let mut collect = vec![
+        "collect",
+        "--task",
+        "zipping",
+        "--limit",
+        "1",
+        "--out",
+        s(&demos),
+    ];
+    collect.extend(small);
+    ok(&collect);
+
+    let campaign = dir.join("c.json");
+    let methods = format!("expert,Replay=replay:{}", demos.display());
+    let mut plan = vec![
+        "campaign",
+        "plan",
+        "--dir",
+        s(&lab),
+        "--task",
+        "zipping",
+        "--methods",
+        &methods,
+        "--limit",
+        "4",
+        "--seed",
+        "5",
+        "--out",
+        s(&campaign),
+    ];
+    plan.extend(small);
+    ok(&plan);
+    // A plan is never overwritten (its journal may hold trials).
+    assert!(!rb2(&plan).status.success());
+    let journal = dir.join("c.json.journal");
+
+    // Kill the run with SIGKILL after a seeded number of finished trials, twice.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(19);
+    for _ in 0..2 {
+        let target = journal_lines(&journal) + rng.gen_range(1..=3);
+        let mut child = Command::new(env!("CARGO_BIN_EXE_rb2"))
+            .args(["campaign", "run", "--dir", s(&lab), s(&campaign)])
+            .env("RB2_LOG", "warn")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let t = Instant::now();
+        while journal_lines(&journal) < target && t.elapsed() < Duration::from_secs(120) {
+            if child.try_wait().unwrap().is_some() {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(rng.gen_range(1..40)));
+        }
+        child.kill().ok(); // SIGKILL
+        child.wait().unwrap();
+    }
+    let partial = journal_lines(&journal);
+    assert!(
+        (1..8).contains(&partial),
+        "{partial} trials before the last run"
+    );
+    let v: serde_json::Value = serde_json::from_str(&ok(&[
+        "--json",
+        "campaign",
+        "run",
+        "--dir",
+        s(&lab),
+        s(&campaign),
+    ]))
+    .unwrap();
+    assert_eq!(
+        (v["done"].as_u64(), v["total"].as_u64()),
+        (Some(8), Some(8))
+    );
+
+    // Every slot exactly once, whatever the kills cut.
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let slots: Vec<u64> = text
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["slot"]
+                .as_u64()
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(slots.len(), 8, "{text}");
+    assert_eq!(slots.iter().collect::<BTreeSet<_>>().len(), 8, "{text}");
+    let st: serde_json::Value = serde_json::from_str(&ok(&[
+        "--json",
+        "campaign",
+        "status",
+        "--dir",
+        s(&lab),
+        s(&campaign),
+    ]))
+    .unwrap();
+    assert_eq!(st["done"], 8);
+
+    // Submitted twice (a retry): signed twice, counted once.
+    ok(&["campaign", "submit", "--dir", s(&lab), s(&campaign)]);
+    ok(&["campaign", "submit", "--dir", s(&lab), s(&campaign)]);
+    let log = dir.join("log.rb2");
+    ok(&["export", "--dir", s(&lab), "--out", s(&log)]);
+    let r: serde_json::Value =
+        serde_json::from_str(&ok(&["--json", "reproduce", s(&log)])).unwrap();
+    let counts = &r["board"]["counts"];
+    assert_eq!(counts["eval_runs"], 2, "{counts}");
+    assert_eq!(counts["test_trials"], 8, "{counts}");
+    assert_eq!(
+        counts["excluded"]["EvalRun identical to one its lab already signed"], 2,
+        "{counts}"
+    );
+}
