@@ -10,9 +10,9 @@
 
 use std::time::Instant;
 
-use rb2_baselines::{DeviceChoice, Method, Preset, TrainOptions, train_with};
+use rb2_baselines::suite::{self, SuiteData};
+use rb2_baselines::{DeviceChoice, Preset, TrainOptions};
 use rb2_protocol::task::Task;
-use rb2_robot::collect;
 use rb2_robot::env::EnvConfig;
 use rb2_robot::profile::LabProfile;
 
@@ -40,77 +40,31 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         horizon: None,
     };
     let profile = LabProfile::lab_a();
-    let data = dir.join("data");
-    if !data.join("READY").exists() {
-        let t = Instant::now();
-        rb2_robot::campaign::collect(
-            task,
-            &profile,
-            &data.join("demos"),
-            0,
-            demos,
-            env,
-            &mut |_, _, _| {},
-        )?;
-        println!("collect demos: {:.1} s", t.elapsed().as_secs_f64());
-        let t = Instant::now();
-        collect::collect_pose_pairs(
-            task,
-            &profile,
-            &data.join("poses.rb2pose"),
-            pairs,
-            0,
-            env,
-            &mut |_, _| {},
-        )?;
-        println!("pose pairs ({pairs}): {:.1} s", t.elapsed().as_secs_f64());
-        let t = Instant::now();
-        collect::collect_noisy_demos(
-            task,
-            &profile,
-            &data.join("noisy"),
-            0,
-            demos.map(|d| d / 2),
-            &[0.02, 0.05],
-            env,
-            &mut |_, _, _| {},
-        )?;
-        collect::collect_random_interaction(
-            task,
-            &profile,
-            &data.join("random"),
-            0,
-            demos.unwrap_or(60) / 2,
-            0.02,
-            0.3,
-            env,
-            &mut |_, _, _| {},
-        )?;
-        println!("noisy + random: {:.1} s", t.elapsed().as_secs_f64());
-        std::fs::write(data.join("READY"), b"")?;
-    }
+    let t = Instant::now();
+    let data = SuiteData {
+        demos,
+        pose_pairs: pairs,
+        random_episodes: demos.unwrap_or(60) / 2,
+        ..SuiteData::default()
+    };
+    suite::collect_data(task, &profile, &dir, env, &data, &mut |part| {
+        println!("{part}: {:.1} s", t.elapsed().as_secs_f64());
+    })?;
     let opts = TrainOptions {
         device: DeviceChoice::Auto,
         seed: 0,
         ..Default::default()
     };
-    let pose = dir.join("pose");
-    let mut total = 0.0;
     let train = std::env::var("RB2_EVAL_ONLY").is_err();
-    for method in rb2_baselines::Method::ALL.into_iter().filter(|_| train) {
-        let out = dir.join(method.name());
-        let o = TrainOptions {
-            encoder_from: (method != Method::Pose).then(|| pose.clone()),
-            ..opts.clone()
-        };
-        let s = train_with(method, task, &data, &out, config.clone(), &o, &mut |_| {})?;
-        total += s.seconds;
-        println!(
-            "{method}: {:.1} s, {} epochs, {:.0} samples/s, losses {:?}",
-            s.seconds, s.epochs_run, s.samples_per_s, s.losses
-        );
-    }
     if train {
+        let mut total = 0.0;
+        for (method, s) in suite::train(task, &dir, &config, &opts, &mut |_, _| {})? {
+            total += s.seconds;
+            println!(
+                "{method}: {:.1} s, {} epochs, {:.0} samples/s, losses {:?}",
+                s.seconds, s.epochs_run, s.samples_per_s, s.losses
+            );
+        }
         println!("whole suite: {:.1} s ({:.1} min)", total, total / 60.0);
     }
     // Evaluate every policy on the first RB2_EVAL (10) test instances under lab-a.

@@ -20,6 +20,8 @@ pub enum BaselineError {
     },
     #[error(transparent)]
     Episode(#[from] rb2_robot::episode::EpisodeError),
+    #[error("collecting training data: {0}")]
+    Collect(Box<rb2_robot::campaign::CampaignError>),
     #[error(
         "--device cuda was asked for, but libtorch sees no CUDA device (a CPU-only machine, or \
          a binary linked without -Wl,--no-as-needed -ltorch)"

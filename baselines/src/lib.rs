@@ -42,6 +42,7 @@ pub mod nn;
 mod planner;
 pub mod policy;
 pub mod spec;
+pub mod suite;
 pub mod torchscript;
 pub mod train;
 

@@ -169,3 +169,122 @@ fn collect_train_and_evaluate_a_baseline_from_the_command_line() {
     ]);
     assert!(!out.status.success());
 }
+
+/// `rb2 campaign plan --train`: the lab trains its own five baselines on the simulator, then
+/// plans them. At the `tiny` preset they are not this (cpu-recipe) federation's baselines,
+/// so they are planned under `NAME/tiny`, and naming one as the genesis baseline is refused
+/// before any robot time is spent.
+#[test]
+fn a_campaign_trains_the_labs_own_baselines_first() {
+    let dir = tempfile::tempdir().unwrap();
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+        .saturating_sub(300)
+        .max(1024)
+        .to_string();
+    let fed = dir.path().join("fed");
+    ok(&[
+        "dev-federation",
+        "--labs",
+        "2",
+        "--dir",
+        s(&fed),
+        "--base-port",
+        &port,
+    ]);
+    let lab = fed.join("lab1");
+    let campaign = dir.path().join("c.json");
+    let plan = [
+        "campaign",
+        "plan",
+        "--dir",
+        s(&lab),
+        "--task",
+        "zipping",
+        "--train",
+        "--preset",
+        "tiny",
+        "--demos",
+        "2",
+        "--pose-pairs",
+        "16",
+        "--random-episodes",
+        "1",
+        "--device",
+        "cpu",
+        "--limit",
+        "1",
+        "--width",
+        "32",
+        "--height",
+        "24",
+        "--out",
+        s(&campaign),
+    ];
+    ok(&plan);
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&campaign).unwrap()).unwrap();
+    let names: Vec<&str> = v["methods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "BC-Open/tiny",
+            "NDP/tiny",
+            "BC-Closed/tiny",
+            "BC-LSTM/tiny",
+            "MOReL/tiny"
+        ]
+    );
+    let ckpt = lab.join("baselines/zipping-tiny/bc-closed");
+    assert!(ckpt.join("LATEST").exists() || ckpt.join("manifest.json").exists());
+
+    // The same checkpoint named as the genesis baseline: refused at plan time.
+    let methods = format!("BC-Closed=ckpt:{}", ckpt.display());
+    let out = rb2(&[
+        "campaign",
+        "plan",
+        "--dir",
+        s(&lab),
+        "--task",
+        "zipping",
+        "--methods",
+        &methods,
+        "--device",
+        "cpu",
+        "--limit",
+        "1",
+        "--out",
+        s(&dir.path().join("d.json")),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("genesis baseline BC-Closed"), "{err}");
+
+    // Run and submit: five new methods, each registered with its run.
+    ok(&[
+        "campaign",
+        "run",
+        "--dir",
+        s(&lab),
+        "--device",
+        "cpu",
+        s(&campaign),
+    ]);
+    let v: serde_json::Value = serde_json::from_str(&ok(&[
+        "--json",
+        "campaign",
+        "submit",
+        "--dir",
+        s(&lab),
+        s(&campaign),
+    ]))
+    .unwrap();
+    assert_eq!(v.as_array().unwrap().len(), 5, "{v}");
+}

@@ -51,6 +51,37 @@ pub enum IdentityError {
     OtherCode(Box<Mismatch>),
 }
 
+/// Whether `ran`, called `name`, is one of the genesis's baselines: `Ok(Some)` when the name
+/// and the code and config hashes are the baseline's, `Ok(None)` when `name` is no
+/// baseline's, and [`IdentityError::NotTheBaseline`] when the name is a baseline's but what
+/// ran is not (never counted as the baseline). `rb2 campaign plan` asks this before a
+/// campaign starts, `rb2 submit` again when it signs.
+pub fn genesis_baseline<'a>(
+    genesis: &'a rb2_protocol::body::Genesis,
+    name: &str,
+    ran: &MethodIdentity,
+) -> Result<Option<&'a MethodDescriptor>, IdentityError> {
+    let Some(b) = genesis.baselines.iter().find(|b| b.name == name) else {
+        return Ok(None);
+    };
+    if b.code_hash == ran.code_hash && b.config_hash == ran.config_hash {
+        Ok(Some(b))
+    } else {
+        Err(IdentityError::NotTheBaseline(mismatch(b, ran)))
+    }
+}
+
+fn mismatch(d: &MethodDescriptor, ran: &MethodIdentity) -> Box<Mismatch> {
+    Box::new(Mismatch {
+        name: d.name.clone(),
+        version: d.version.clone(),
+        code: ran.code_hash,
+        config: ran.config_hash,
+        want_code: d.code_hash,
+        want_config: d.config_hash,
+    })
+}
+
 /// The registered method a results file is a run of, or the descriptor to register.
 ///
 /// - A genesis baseline's name: the genesis descriptor, if the code and config hashes are
@@ -63,43 +94,20 @@ pub fn descriptor_for(
     ledger: &Ledger,
 ) -> Result<MethodDescriptor, IdentityError> {
     let ran = results.method.identity();
+    if let Some(b) = genesis_baseline(ledger.genesis(), &results.method.name, &ran)? {
+        return Ok(b.clone());
+    }
     let same_recipe =
         |d: &MethodDescriptor| d.code_hash == ran.code_hash && d.config_hash == ran.config_hash;
-    let mismatch = |d: &MethodDescriptor| {
-        Box::new(Mismatch {
-            name: d.name.clone(),
-            version: d.version.clone(),
-            code: ran.code_hash,
-            config: ran.config_hash,
-            want_code: d.code_hash,
-            want_config: d.config_hash,
-        })
-    };
-    if let Some(b) = ledger
-        .genesis()
-        .baselines
-        .iter()
-        .find(|b| b.name == results.method.name)
-    {
-        if same_recipe(b) {
-            return Ok(b.clone());
-        }
-        return Err(IdentityError::NotTheBaseline(mismatch(b)));
-    }
     let mut registered = ledger
         .methods_named(&results.method.name, &results.method.version)
         .peekable();
-    if registered.peek().is_some() {
-        let mut first = None;
-        for d in registered {
-            if same_recipe(d) {
-                return Ok(d.clone());
-            }
-            first.get_or_insert(d);
-        }
-        if let Some(d) = first {
-            return Err(IdentityError::OtherCode(mismatch(d)));
-        }
+    let first = registered.peek().copied();
+    if let Some(d) = registered.find(|d| same_recipe(d)) {
+        return Ok(d.clone());
+    }
+    if let Some(d) = first {
+        return Err(IdentityError::OtherCode(mismatch(d, &ran)));
     }
     Ok(MethodDescriptor {
         name: results.method.name.clone(),

@@ -44,9 +44,16 @@ pub struct PlanArgs {
     #[arg(long)]
     pub task: Task,
     /// Comma-separated methods, each `NAME=POLICY` or `POLICY` (named after the policy):
-    /// e.g. `BC-Closed=ckpt:ckpt/bc-closed,expert,MyMethod=torchscript:m.pt`.
-    #[arg(long)]
+    /// e.g. `BC-Closed=ckpt:ckpt/bc-closed,expert,MyMethod=torchscript:m.pt`. Optional with
+    /// `--train`, which adds the five baselines it trains.
+    #[arg(long, default_value = "")]
     pub methods: String,
+    /// First train the five baselines for this lab on the simulator (expert demos, pose
+    /// pairs, noisy demos, random interaction under `--profile`; then the pose pre-training
+    /// and each baseline), into LAB/baselines/TASK-PRESET; resumes if interrupted.
+    #[cfg(feature = "torch")]
+    #[command(flatten)]
+    pub train: TrainStage,
     /// Version recorded for every method.
     #[arg(long, default_value = env!("CARGO_PKG_VERSION"))]
     pub method_version: String,
@@ -70,6 +77,84 @@ pub struct PlanArgs {
     /// The campaign file to write (default: LAB/campaigns/CAMPAIGN.json).
     #[arg(long)]
     pub out: Option<PathBuf>,
+}
+
+/// `rb2 campaign plan --train`: the lab's own baseline suite before the campaign.
+#[cfg(feature = "torch")]
+#[derive(Debug, Args)]
+pub struct TrainStage {
+    #[arg(long = "train")]
+    pub enabled: bool,
+    /// Training preset: rb2 (the paper's, for a GPU), cpu or tiny.
+    #[arg(long, default_value = "cpu")]
+    pub preset: String,
+    /// Expert demos to collect (the task's whole training grid when absent).
+    #[arg(long)]
+    pub demos: Option<usize>,
+    /// (image, pose) pairs for the encoder's pre-training.
+    #[arg(long, default_value_t = 1200)]
+    pub pose_pairs: u32,
+    /// Random-interaction episodes for MOReL.
+    #[arg(long, default_value_t = 30)]
+    pub random_episodes: usize,
+}
+
+/// Trains the suite for `args` and returns its five baselines as `(name, --policy)`: named
+/// as the genesis baselines when they are the federation's recipe, else `NAME/PRESET`
+/// (a different recipe is a different method, never counted as the baseline).
+#[cfg(feature = "torch")]
+fn train_suite(
+    args: &PlanArgs,
+    genesis: &rb2_protocol::body::Genesis,
+) -> anyhow::Result<Vec<(String, String)>> {
+    use rb2_baselines::suite::{self, SuiteData};
+    use rb2_baselines::{Preset, TrainOptions};
+    let preset: Preset = args.train.preset.parse()?;
+    let config = preset.config();
+    let profile = super::load_profile(&args.profile)?;
+    let root = args
+        .dir
+        .join("baselines")
+        .join(format!("{}-{}", args.task, preset.name()));
+    let env = rb2_robot::env::EnvConfig {
+        width: u32::try_from(config.encoder.width)?,
+        height: u32::try_from(config.encoder.height)?,
+        horizon: None,
+    };
+    let data = SuiteData {
+        demos: args.train.demos,
+        pose_pairs: args.train.pose_pairs,
+        random_episodes: args.train.random_episodes,
+        ..SuiteData::default()
+    };
+    // Progress goes to stderr, beside the bars: stdout is the command's result.
+    suite::collect_data(args.task, &profile, &root, env, &data, &mut |part| {
+        eprintln!("  collected {part}");
+    })?;
+    let device: rb2_baselines::DeviceChoice = args.device.parse()?;
+    let options = TrainOptions {
+        device,
+        seed: args.seed,
+        ..TrainOptions::default()
+    };
+    let bar = super::collect::progress_bar(0, "train");
+    let trained = suite::train(args.task, &root, &config, &options, &mut |m, p| {
+        bar.set_length(p.total_epochs as u64);
+        bar.set_position(p.epoch as u64);
+        bar.set_message(format!("{m} {} loss {:.4}", p.stage, p.loss));
+    })?;
+    bar.finish_and_clear();
+    let mut methods = Vec::new();
+    for (method, summary) in trained.into_iter().filter(|(m, _)| m.is_policy()) {
+        let base = rb2_baselines::identity::genesis_name(method).unwrap_or(method.name());
+        let name = match rb2_store::submit::genesis_baseline(genesis, base, &summary.identity) {
+            Ok(Some(_)) => base.to_owned(),
+            _ => format!("{base}/{}", preset.name()),
+        };
+        outln!("  trained {name} ({:.0} s)", summary.seconds);
+        methods.push((name, format!("ckpt:{}", summary.checkpoint.display())));
+    }
+    Ok(methods)
 }
 
 #[derive(Debug, Args)]
@@ -148,14 +233,28 @@ fn plan(args: PlanArgs, json: bool) -> anyhow::Result<()> {
     let dir = LabDir(args.dir.clone());
     let cfg = dir.load_config()?;
     super::load_profile(&args.profile)?;
+    let genesis_rec = rb2_store::lab::read_record(&dir.genesis())?;
+    let rb2_protocol::body::Body::Genesis(genesis) = genesis_rec.body() else {
+        bail!("{} is not a genesis record", dir.genesis().display());
+    };
     let size = (args.image.height, args.image.width);
+    let mut named: Vec<(String, String)> = Vec::new();
+    #[cfg(feature = "torch")]
+    if args.train.enabled {
+        named.extend(train_suite(&args, genesis)?);
+    }
+    if !args.methods.trim().is_empty() || named.is_empty() {
+        named.extend(parse_methods(&args.methods)?);
+    }
     let mut methods = Vec::new();
-    for (name, spec) in parse_methods(&args.methods)? {
+    for (name, spec) in named {
         let policy = load_spec(&spec, args.task, &args.device, size)
             .with_context(|| format!("loading method {name} ({spec})"))?;
         if policy.privileged() && name != "expert" {
             bail!("method {name} ({spec}) reads ground truth: only the scripted expert may");
         }
+        // Refused now rather than at submit, after the robot time is spent.
+        rb2_store::submit::genesis_baseline(genesis, &name, &policy.identity())?;
         methods.push(PlannedMethod {
             name,
             version: args.method_version.clone(),
