@@ -66,6 +66,10 @@ pub struct SyncSection {
     /// Period of the heads round that repairs anything the live push missed.
     #[serde(default = "default_interval")]
     pub interval_ms: u64,
+    /// Bytes a node may hold of records it has not accepted yet (the live queue and records
+    /// buffered behind gaps, together); beyond it records are dropped and pulled again.
+    #[serde(default = "default_unverified_budget")]
+    pub unverified_budget_bytes: usize,
 }
 
 fn default_mode() -> String {
@@ -73,6 +77,9 @@ fn default_mode() -> String {
 }
 fn default_interval() -> u64 {
     2000
+}
+fn default_unverified_budget() -> usize {
+    crate::budget::DEFAULT_UNVERIFIED_BYTES
 }
 
 impl Default for ZenohSection {
@@ -89,6 +96,7 @@ impl Default for SyncSection {
     fn default() -> Self {
         SyncSection {
             interval_ms: default_interval(),
+            unverified_budget_bytes: default_unverified_budget(),
         }
     }
 }

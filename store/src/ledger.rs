@@ -4,9 +4,13 @@
 //! `ingest_chunks` does the same for a run of chunks, overlapping each chunk's commit (mostly
 //! waiting for the fsync) with the preparation of the next.
 //!
-//! Nothing a peer sends is trusted before it passes here. Records from the future are
-//! buffered until their gap is filled; a second valid record at an occupied slot is kept as
-//! evidence, its proof stored and published, and the lab frozen.
+//! Nothing a peer sends is trusted before it passes here. A record of a lab with no
+//! certificate here is refused (record 0 of a feed comes first), and a failed record 0 leaves
+//! no trace; a record ahead of its feed is buffered until its gap is filled only if its
+//! signature verifies under the key its seq will need and it fits the byte budget shared
+//! with the live queue ([`crate::budget`]), otherwise it is dropped and fetched again from a
+//! peer. A second valid record at an occupied slot is kept as evidence, its proof stored and
+//! published, and the lab frozen.
 
 // Parses input a peer, a web page or a file controls: no index or slice may panic.
 #![deny(clippy::indexing_slicing, clippy::string_slice)]
@@ -21,6 +25,9 @@ use rb2_protocol::record::SignedRecord;
 use rb2_protocol::verify::verify_records;
 use serde::Serialize;
 
+use std::sync::Arc;
+
+use crate::budget::{ByteBudget, Held};
 use crate::db::{Chunk, Store, StoreError};
 
 /// Most out-of-order records buffered per lab while their gap is fetched.
@@ -72,6 +79,27 @@ pub enum Rejected {
     InvalidProof(ProofError),
     #[error("not the next record of its feed ({0})")]
     OutOfOrder(String),
+    #[error("a lab with no certificate here yet (record 0 of its feed comes first)")]
+    UnknownLab,
+    #[error(
+        "ahead of its feed (seq {seq} while {next} comes next) and not signed by the key that seq needs"
+    )]
+    AheadUnverified { seq: u64, next: u64 },
+    #[error(
+        "ahead of its feed (seq {seq} while {next} comes next) and the buffer for records not yet accepted is full"
+    )]
+    BufferFull { seq: u64, next: u64 },
+}
+
+impl Rejected {
+    /// A record refused only because the node cannot place it yet: what it lacks is to be
+    /// fetched from a peer, in order. Not evidence of misbehaviour on its own.
+    pub fn is_ahead(&self) -> bool {
+        matches!(
+            self,
+            Rejected::UnknownLab | Rejected::AheadUnverified { .. } | Rejected::BufferFull { .. }
+        )
+    }
 }
 
 fn as_sentence<S: serde::Serializer>(r: &Rejected, s: S) -> Result<S::Ok, S::Error> {
@@ -117,7 +145,9 @@ pub struct Ledger {
     revocations: Vec<(LabId, PublicKey, u64)>,
     /// Proofs against labs whose feed is not known yet.
     unbound_proofs: Vec<EquivocationProof>,
-    pending: BTreeMap<LabId, BTreeMap<u64, SignedRecord>>,
+    /// Verified records ahead of their feed, each holding its bytes in `budget`.
+    pending: BTreeMap<LabId, BTreeMap<u64, (SignedRecord, Held)>>,
+    budget: Arc<ByteBudget>,
     /// Methods known to the federation: the genesis baselines and every MethodRegister.
     methods: BTreeSet<MethodId>,
 }
@@ -168,6 +198,7 @@ impl Ledger {
             revocations: Vec::new(),
             unbound_proofs: Vec::new(),
             pending: BTreeMap::new(),
+            budget: Arc::new(ByteBudget::default()),
             methods: genesis.baselines.iter().map(|m| m.id()).collect(),
         })
     }
@@ -258,18 +289,27 @@ impl Ledger {
             .collect()
     }
 
+    /// The budget records buffered behind gaps hold their bytes in (the node gives the
+    /// ledger its share of the budget for records not accepted yet). Set it before ingest.
+    pub fn set_budget(&mut self, budget: Arc<ByteBudget>) {
+        self.budget = budget;
+    }
+    /// Bytes of the records buffered behind gaps.
+    pub fn pending_bytes(&self) -> usize {
+        self.budget.used()
+    }
+
+    /// A validator for a lab not seen yet, with the revocations already known against it.
+    fn new_feed(&self, lab: LabId) -> FeedValidator {
+        fresh_feed(self.federation, &self.genesis, &self.revocations, lab)
+    }
+
     fn feed_mut(&mut self, lab: LabId) -> &mut FeedValidator {
-        let (federation, genesis) = (self.federation, &self.genesis);
-        let revocations = &self.revocations;
-        self.feeds.entry(lab).or_insert_with(|| {
-            let mut f = FeedValidator::new(federation, genesis.clone(), lab);
-            for (l, key, seq) in revocations {
-                if *l == lab {
-                    f.revoke(*key, *seq);
-                }
-            }
-            f
-        })
+        let (federation, genesis, revocations) =
+            (self.federation, &self.genesis, &self.revocations);
+        self.feeds
+            .entry(lab)
+            .or_insert_with(|| fresh_feed(federation, genesis, revocations, lab))
     }
 
     /// Ingests one chunk of envelopes from a peer (or from this node itself) and commits it.
@@ -452,16 +492,31 @@ impl Ledger {
             });
             return;
         }
-        if !self.feeds.contains_key(&h.lab) && h.seq > 0 {
-            self.buffer(rec, report);
-            return;
-        }
-        let feed = self.feed_mut(h.lab);
+        // A lab's feed exists here only once its record 0 (its certificate) was accepted:
+        // until then its other records cannot be checked, and a refused record 0 leaves
+        // nothing behind.
+        let fresh;
+        let feed = match self.feeds.get(&h.lab) {
+            Some(f) => f,
+            None if h.seq > 0 => {
+                report.rejected.push(Rejection {
+                    lab: Some(h.lab),
+                    seq: Some(h.seq),
+                    reason: Rejected::UnknownLab,
+                });
+                return;
+            }
+            None => {
+                fresh = self.new_feed(h.lab);
+                &fresh
+            }
+        };
         let expected_key = feed.key_for(h.seq).or(match rec.body() {
             Body::LabCert(c) if h.seq == 0 => Some(c.lab_key),
             _ => None,
         });
-        let sig = if pre.is_some() && pre == expected_key {
+        let verified = pre.is_some() && pre == expected_key;
+        let sig = if verified {
             Signature::Verified
         } else {
             Signature::Unchecked
@@ -481,7 +536,12 @@ impl Ledger {
                 batch.appends.push(rec);
             }
             Ok(Verdict::Duplicate) => report.duplicates += 1,
-            Ok(Verdict::Gap { .. }) => self.buffer(rec, report),
+            Ok(Verdict::Gap { next, seq }) if !verified => report.rejected.push(Rejection {
+                lab: Some(h.lab),
+                seq: Some(seq),
+                reason: Rejected::AheadUnverified { seq, next },
+            }),
+            Ok(Verdict::Gap { next, .. }) => self.buffer(rec, next, report),
             Ok(Verdict::Equivocation { seq, existing, key }) => {
                 let existing_bytes = batch
                     .appends
@@ -566,19 +626,42 @@ impl Ledger {
         }
     }
 
-    fn buffer(&mut self, rec: SignedRecord, report: &mut IngestReport) {
-        let p = self.pending.entry(rec.header().lab).or_default();
-        if p.len() < MAX_PENDING_PER_LAB
-            || p.keys()
-                .next_back()
-                .is_some_and(|max| rec.header().seq < *max)
-        {
-            p.insert(rec.header().seq, rec);
-            if p.len() > MAX_PENDING_PER_LAB {
-                p.pop_last();
-            }
-            report.buffered += 1;
+    /// Keeps a verified record that is ahead of its feed until its gap is filled, within the
+    /// per-lab count and the shared byte budget; what does not fit is dropped (peers serve it
+    /// again once the gap is fetched).
+    fn buffer(&mut self, rec: SignedRecord, next: u64, report: &mut IngestReport) {
+        let (lab, seq) = (rec.header().lab, rec.header().seq);
+        let full = Rejection {
+            lab: Some(lab),
+            seq: Some(seq),
+            reason: Rejected::BufferFull { seq, next },
+        };
+        let p = self.pending.entry(lab).or_default();
+        if p.contains_key(&seq) {
+            report.duplicates += 1;
+            return;
         }
+        if p.len() >= MAX_PENDING_PER_LAB {
+            // Keep the records nearest the gap: give up the furthest if this one is nearer.
+            match p.last_key_value() {
+                Some((max, _)) if seq < *max => {
+                    p.pop_last();
+                }
+                _ => {
+                    report.rejected.push(full);
+                    return;
+                }
+            }
+        }
+        let Some(held) = self.budget.take(rec.bytes().len()) else {
+            if p.is_empty() {
+                self.pending.remove(&lab);
+            }
+            report.rejected.push(full);
+            return;
+        };
+        p.insert(seq, (rec, held));
+        report.buffered += 1;
     }
 
     fn drain_pending(&mut self, ctx: &Context<'_>, batch: &mut Batch, report: &mut IngestReport) {
@@ -592,7 +675,7 @@ impl Ledger {
                     while p.first_key_value().is_some_and(|(s, _)| *s < next) {
                         p.pop_first();
                     }
-                    p.remove(&next)
+                    p.remove(&next).map(|(rec, _held)| rec)
                 })
                 .collect();
             self.pending.retain(|_, p| !p.is_empty());
@@ -647,6 +730,21 @@ impl Ledger {
     }
 }
 
+fn fresh_feed(
+    federation: FederationId,
+    genesis: &Genesis,
+    revocations: &[(LabId, PublicKey, u64)],
+    lab: LabId,
+) -> FeedValidator {
+    let mut f = FeedValidator::new(federation, genesis.clone(), lab);
+    for (l, key, seq) in revocations {
+        if *l == lab {
+            f.revoke(*key, *seq);
+        }
+    }
+    f
+}
+
 /// A verdict other than `Append`, as the sentence a replay error shows.
 fn verdict_sentence(v: &Verdict) -> String {
     match v {
@@ -665,6 +763,7 @@ fn verdict_sentence(v: &Verdict) -> String {
 #[cfg(test)]
 #[allow(clippy::indexing_slicing)]
 mod tests {
+    use rb2_protocol::author::{Author, key_from_seed};
     use rb2_protocol::body::Body;
     use rb2_protocol::sample::{SampleFederation, T0, method};
 
@@ -710,6 +809,88 @@ mod tests {
         assert_eq!(s2.len().unwrap(), 301);
         assert_eq!(s2.heads().unwrap(), s1.heads().unwrap());
         assert_eq!(many.heads(), one.heads());
+    }
+
+    #[test]
+    fn nothing_unverifiable_is_kept_and_the_gap_buffer_stays_within_its_budget() {
+        let fed = SampleFederation::new();
+        let (mut a, cert) = fed.lab(10, "org-a");
+        let dir = tempfile::tempdir().unwrap();
+        let s = store(&dir, &fed);
+        let mut ledger = Ledger::new(&fed.genesis_record).unwrap();
+        ledger.set_budget(ByteBudget::new(4096));
+        ledger.ingest(&s, vec![cert.bytes().to_vec()]).unwrap();
+        let feeds = ledger.feeds().count();
+
+        // A made-up lab: its seq 1 cannot be checked, its seq 0 is no certificate.
+        let stranger = Author::new(fed.genesis_record.federation(), key_from_seed(99));
+        let r1 = stranger
+            .sign_at(1, RecordId([1; 32]), Body::MethodRegister(method("x")), T0)
+            .unwrap();
+        let r0 = stranger
+            .sign_at(0, RecordId::ZERO, Body::MethodRegister(method("x")), T0)
+            .unwrap();
+        let rep = ledger
+            .ingest(&s, vec![r1.bytes().to_vec(), r0.bytes().to_vec()])
+            .unwrap();
+        assert_eq!(rep.buffered, 0);
+        assert_eq!(rep.rejected.len(), 2, "{:?}", rep.rejected);
+        assert!(
+            rep.rejected
+                .iter()
+                .any(|r| r.reason == Rejected::UnknownLab)
+        );
+        assert!(ledger.gaps().is_empty());
+        assert_eq!(
+            ledger.feeds().count(),
+            feeds,
+            "a refused record 0 left a feed"
+        );
+
+        // A known lab's future records: only those signed by the key their seq needs are
+        // buffered, and only while they fit the budget.
+        let regs: Vec<SignedRecord> = (0..40)
+            .map(|i| {
+                a.append(
+                    Body::MethodRegister(method(&format!("m{i}"))),
+                    T0 + 2000 + i,
+                )
+                .unwrap()
+            })
+            .collect();
+        let forger = Author::resume(
+            fed.genesis_record.federation(),
+            a.lab(),
+            key_from_seed(98),
+            Some((1, regs[0].id())),
+        );
+        let forged = forger
+            .sign_at(
+                5,
+                regs[3].id(),
+                Body::MethodRegister(method("f")),
+                T0 + 2004,
+            )
+            .unwrap();
+        let rep = ledger.ingest(&s, vec![forged.bytes().to_vec()]).unwrap();
+        assert!(matches!(
+            rep.rejected[0].reason,
+            Rejected::AheadUnverified { seq: 5, next: 1 }
+        ));
+        let ahead: Vec<Vec<u8>> = regs[1..].iter().map(|r| r.bytes().to_vec()).collect();
+        let rep = ledger.ingest(&s, ahead).unwrap();
+        let buffered = rep.buffered;
+        assert!(buffered > 0 && buffered < 39, "{buffered}");
+        assert!(
+            rep.rejected
+                .iter()
+                .all(|r| matches!(r.reason, Rejected::BufferFull { .. }))
+        );
+        assert!(ledger.pending_bytes() <= 4096);
+        // Filling the gap appends what was buffered and frees its bytes.
+        let rep = ledger.ingest(&s, vec![regs[0].bytes().to_vec()]).unwrap();
+        assert_eq!(rep.appended.len(), 1 + buffered);
+        assert_eq!(ledger.pending_bytes(), 0);
     }
 
     #[test]

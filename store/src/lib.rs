@@ -5,10 +5,11 @@
 //! derives the board from what the ledger counts; `export` makes an export of a store and
 //! replays one strictly; `submit` turns a results file into the bodies a lab signs; `lab`
 //! is the lab directory (`rb2.toml`, keys, genesis, certificate) and opening it for signing;
-//! `keyfile` the secret key files. The daemon (`rb2-node`) and the `rb2` binary build on
+//! `keyfile` the secret key files; `budget` the byte budget for records not yet accepted. The daemon (`rb2-node`) and the `rb2` binary build on
 //! this; neither opens a store file any other way.
 
 pub mod board;
+pub mod budget;
 pub mod clock;
 pub mod db;
 pub mod error;

@@ -20,6 +20,7 @@ use tokio::sync::{Notify, watch};
 use tokio::task::JoinHandle;
 
 use rb2_store::board::DerivedBoard;
+use rb2_store::budget::ByteBudget;
 use rb2_store::db::Store;
 
 use crate::error::{NodeError, NodeResult};
@@ -29,6 +30,9 @@ use rb2_store::ledger::IngestReport;
 /// Everything the node's tasks share.
 pub struct Shared {
     pub store: Store,
+    /// Bytes held of records not accepted yet in the live queue and in fetched replies
+    /// awaiting ingest (half the configured budget; the ledger's gap buffer has the other).
+    pub budget: Arc<ByteBudget>,
     pub state: Mutex<State>,
     pub board: RwLock<Arc<DerivedBoard>>,
     /// Local rankings memoised across re-derivations.
@@ -87,10 +91,15 @@ impl NodeHandle {
     pub async fn start(dir: &LabDir, cfg: &Config) -> NodeResult<NodeHandle> {
         let OpenedLab {
             store,
-            ledger,
+            mut ledger,
             key,
             lab: me,
         } = tokio::task::block_in_place(|| open_lab(dir))?;
+        // One budget for records not accepted yet, split so neither part can starve the
+        // other: half for the live queue and fetched replies, half for gap buffering.
+        let limit = cfg.sync.unverified_budget_bytes;
+        let budget = ByteBudget::new(limit / 2);
+        ledger.set_budget(ByteBudget::new(limit - limit / 2));
         let keys = KeyExprs::new(&ledger.federation());
         let records = tokio::task::block_in_place(|| store.all_records())?;
         let first = tokio::task::block_in_place(|| rb2_store::board::derive_from(&ledger, records));
@@ -102,6 +111,7 @@ impl NodeHandle {
             .map_err(|e| NodeError::Zenoh(format!("opening the session: {e}")))?;
         let shared = Arc::new(Shared {
             store,
+            budget,
             state: Mutex::new(State::new(ledger, key, me)),
             board: RwLock::new(Arc::new(first)),
             board_cache: Mutex::new(rb2_ranker::board::LocalCache::default()),
@@ -237,13 +247,20 @@ pub async fn ingest_chunks(
 /// What follows an ingested chunk: log rejections, re-derive the board, fetch gaps, and
 /// publish proofs of new equivocations in the node's own feed.
 async fn after_ingest(shared: &Arc<Shared>, report: &IngestReport) {
+    let mut ahead = false;
     for r in &report.rejected {
-        tracing::warn!(lab = ?r.lab.map(|l| l.short()), seq = ?r.seq, reason = %r.reason, "record rejected");
+        if r.reason.is_ahead() {
+            // Not misbehaviour on its own (live pushes overtake each other): pull in order.
+            ahead = true;
+            tracing::debug!(lab = ?r.lab.map(|l| l.short()), seq = ?r.seq, reason = %r.reason, "record not placed yet");
+        } else {
+            tracing::warn!(lab = ?r.lab.map(|l| l.short()), seq = ?r.seq, reason = %r.reason, "record rejected");
+        }
     }
     if report.changed() {
         shared.board_dirty.notify_one();
     }
-    if report.buffered > 0 {
+    if report.buffered > 0 || ahead {
         shared.sync_now.notify_one();
     }
     if !report.equivocations.is_empty() {

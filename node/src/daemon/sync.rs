@@ -22,9 +22,11 @@ use zenoh::query::ConsolidationMode;
 use super::Shared;
 use crate::error::{NodeError, NodeResult};
 use rb2_protocol::sync::{self, Heads, MAX_CHUNK, MAX_RANGE};
+use rb2_store::budget::Held;
 
-/// Live records buffered between the subscriber and the ingest loop; beyond it records are
-/// dropped (and fetched by the next pull round).
+/// Live records buffered between the subscriber and the ingest loop; beyond it, or beyond
+/// the node's byte budget for records not yet accepted, records are dropped (and fetched by
+/// the next pull round).
 const LIVE_QUEUE: usize = 65_536;
 /// Records ingested per chunk from the live queue.
 const LIVE_BATCH: usize = 1024;
@@ -62,11 +64,16 @@ pub async fn spawn(
     let mut tasks = Vec::new();
 
     // Live push: subscriber → bounded queue → batched ingest.
-    let (tx, rx) = mpsc::channel::<Vec<u8>>(LIVE_QUEUE);
+    let (tx, rx) = mpsc::channel::<(Vec<u8>, Held)>(LIVE_QUEUE);
+    let budget = shared.budget.clone();
     let sub = s
         .declare_subscriber(shared.keys.all_records())
         .callback(move |sample| {
-            let _ = tx.try_send(sample.payload().to_bytes().into_owned());
+            // The budget is taken before the payload is copied out of zenoh's buffers.
+            let payload = sample.payload();
+            if let Some(held) = budget.take(payload.len()) {
+                let _ = tx.try_send((payload.to_bytes().into_owned(), held));
+            }
         })
         .await
         .map_err(zerr)?;
@@ -131,7 +138,7 @@ pub async fn spawn(
 
 async fn ingest_loop(
     shared: Arc<Shared>,
-    mut rx: mpsc::Receiver<Vec<u8>>,
+    mut rx: mpsc::Receiver<(Vec<u8>, Held)>,
     mut stop: watch::Receiver<bool>,
     _sub: zenoh::pubsub::Subscriber<()>,
 ) {
@@ -140,16 +147,20 @@ async fn ingest_loop(
             r = rx.recv() => match r { Some(r) => r, None => break },
             _ = stop.changed() => break,
         };
-        let mut batch = vec![first];
-        while batch.len() < LIVE_BATCH {
-            match rx.try_recv() {
-                Ok(r) => batch.push(r),
-                Err(_) => break,
+        let (mut batch, mut held) = (Vec::new(), Vec::new());
+        let mut next = Some(first);
+        while let Some((bytes, h)) = next.take() {
+            batch.push(bytes);
+            held.push(h);
+            if batch.len() < LIVE_BATCH {
+                next = rx.try_recv().ok();
             }
         }
         if let Err(e) = super::ingest(&shared, batch).await {
             tracing::error!(error = %e, "ingest failed");
         }
+        // The batch is accepted or refused: its bytes leave the budget.
+        drop(held);
         if stopped(&stop) {
             break;
         }
@@ -363,15 +374,24 @@ async fn fetch_range(
         .await
         .map_err(zerr)?;
     let mut appended = 0;
-    let mut window = Vec::new();
+    let (mut window, mut held) = (Vec::new(), Vec::new());
     let mut in_flight: Option<JoinHandle<NodeResult<usize>>> = None;
     loop {
         let reply = replies.recv_async().await;
-        let done = reply.is_err();
+        let mut done = reply.is_err();
         if let Ok(Ok(sample)) = reply.as_ref().map(|r| r.result()) {
-            let recs = sync::decode_chunk(&sample.payload().to_bytes());
-            if !recs.is_empty() {
-                window.push(recs);
+            // A reply is held against the budget until ingested; past it, the rest of the
+            // range waits for the next round.
+            let payload = sample.payload();
+            match shared.budget.take(payload.len()) {
+                Some(h) => {
+                    let recs = sync::decode_chunk(&payload.to_bytes());
+                    if !recs.is_empty() {
+                        window.push(recs);
+                        held.push(h);
+                    }
+                }
+                None => done = true,
             }
         }
         if !done && window.len() < WINDOW {
@@ -382,9 +402,11 @@ async fn fetch_range(
         }
         if !window.is_empty() {
             let (s, w) = (shared.clone(), std::mem::take(&mut window));
+            let h = std::mem::take(&mut held);
             in_flight = Some(tokio::spawn(async move {
-                let reports = super::ingest_chunks(&s, w).await?;
-                Ok(reports.iter().map(|r| r.appended.len()).sum())
+                let reports = super::ingest_chunks(&s, w).await;
+                drop(h);
+                Ok(reports?.iter().map(|r| r.appended.len()).sum())
             }));
         }
         if done {

@@ -10,6 +10,7 @@ mod adversary;
 mod catchup;
 mod crash;
 mod federation;
+mod flood;
 mod forged_board;
 mod import;
 mod revocation;

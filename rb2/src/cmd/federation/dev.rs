@@ -130,6 +130,7 @@ pub fn create(args: &DevFederationArgs) -> anyhow::Result<Vec<DevLab>> {
             },
             sync: SyncSection {
                 interval_ms: args.sync_interval_ms,
+                ..SyncSection::default()
             },
         };
         dir.write_config(&cfg)?;
