@@ -78,3 +78,16 @@ pub async fn cli<S: AsRef<std::ffi::OsStr>>(bin: &str, args: &[S]) -> (bool, Str
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
 }
+
+/// A record body of about `kb` KiB that decodes: an EvalRun whose parameter values are long
+/// (what a flood of large records is made of).
+pub fn big_body(kb: usize) -> rb2_protocol::body::Body {
+    let mut run = rb2_protocol::sample::eval_run(&rb2_protocol::sample::method("flood").method, 1);
+    run.params = (0..kb / 16)
+        .map(|i| rb2_protocol::body::Param {
+            key: format!("p{i:04}"),
+            value: "x".repeat(16_000),
+        })
+        .collect();
+    rb2_protocol::body::Body::EvalRun(run)
+}

@@ -8,27 +8,15 @@ use std::time::Duration;
 
 use rb2_node::daemon::{KeyExprs, NodeHandle, zenoh_config};
 use rb2_protocol::author::Author;
-use rb2_protocol::body::{Body, Param};
+use rb2_protocol::body::Body;
 use rb2_protocol::ids::RecordId;
 use rb2_protocol::keys::PublicKey;
 use rb2_protocol::record::SignedRecord;
-use rb2_protocol::sample::{eval_run, method};
-use rb2_tests::{eventually, federation, record_count, start};
+use rb2_protocol::sample::method;
+use rb2_tests::{big_body, eventually, federation, record_count, start};
 use zenoh::qos::CongestionControl;
 
 const BUDGET: usize = 8 << 20;
-
-/// A body of about `kb` KiB that decodes (an EvalRun with long parameter values).
-fn big_body(kb: usize) -> Body {
-    let mut run = eval_run(&method("flood").method, 1);
-    run.params = (0..kb / 16)
-        .map(|i| Param {
-            key: format!("p{i:04}"),
-            value: "x".repeat(16_000),
-        })
-        .collect();
-    Body::EvalRun(run)
-}
 
 async fn push(session: &zenoh::Session, keys: &KeyExprs, rec: &SignedRecord) {
     session
