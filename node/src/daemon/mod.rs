@@ -8,6 +8,8 @@
 mod keyexpr;
 mod sync;
 
+pub use sync::{Claim, plan};
+
 pub use keyexpr::KeyExprs;
 
 use std::sync::{Arc, Mutex, RwLock};
@@ -39,6 +41,8 @@ pub struct Shared {
     pub board_cache: Mutex<rb2_ranker::board::LocalCache>,
     pub board_dirty: Notify,
     pub sync_now: Notify,
+    /// Peers that did not serve a head they claimed, passed over by pull rounds until then.
+    pub demoted: Mutex<std::collections::BTreeMap<LabId, std::time::Instant>>,
     pub keys: KeyExprs,
     pub me: LabId,
     pub session: zenoh::Session,
@@ -117,6 +121,7 @@ impl NodeHandle {
             board_cache: Mutex::new(rb2_ranker::board::LocalCache::default()),
             board_dirty: Notify::new(),
             sync_now: Notify::new(),
+            demoted: Mutex::new(Default::default()),
             keys,
             me,
             session,

@@ -2,17 +2,21 @@
 //! and the pull rounds that make every node converge whatever the live push lost.
 //!
 //! Correctness rests on the pull: at start, on every liveliness change and every sync
-//! interval, the node asks all peers for their heads and fetches each range it lacks from
-//! the peer that has the most of it. Nothing depends on Zenoh storages or caches.
+//! interval, the node asks all peers for their heads and fetches each range it lacks. A
+//! heads answer is a claim anyone on the network can make, so claims are ranked (admitted
+//! labs' nodes first, then the highest), checked against what the peer then serves, and a
+//! peer that fails its claim is demoted and the next one tried: one honest peer among any
+//! number of liars is enough. Nothing depends on Zenoh storages or caches.
 
 // Parses input a peer, a web page or a file controls: no index or slice may panic.
 #![deny(clippy::indexing_slicing, clippy::string_slice)]
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
-use rb2_protocol::ids::LabId;
+use rb2_protocol::feed::FeedValidator;
+use rb2_protocol::ids::{LabId, RecordId};
 use rb2_protocol::record::SignedRecord;
 use tokio::sync::{mpsc, watch};
 use tokio::task::JoinHandle;
@@ -293,8 +297,63 @@ async fn sync_loop(shared: Arc<Shared>, interval: Duration, mut stop: watch::Rec
     }
 }
 
-/// Asks every peer for its heads and fetches what this node lacks. Returns the number of
-/// records appended.
+/// How long a peer that did not serve a head it claimed is passed over by pull rounds.
+const DEMOTION: Duration = Duration::from_secs(60);
+/// Peers tried for one lab in one round (admitted labs' nodes first, so any number of
+/// made-up node ids cannot crowd out an honest one).
+const TRIES_PER_LAB: usize = 8;
+/// Heads answers read in one round, and the largest heads document read.
+const MAX_HEADS_ANSWERS: usize = 1024;
+const MAX_HEADS_BYTES: usize = 16 << 20;
+
+/// One peer's claim about one lab's feed: it holds up to `seq`, whose record is `id`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Claim {
+    pub node: LabId,
+    pub seq: u64,
+    pub id: RecordId,
+}
+
+/// Which peers to ask for each lab, in order: nothing a peer claims is believed, so every
+/// claim ahead of this node is a candidate; peers demoted for a claim they did not serve are
+/// left out; the nodes of admitted labs come before made-up node ids, then higher claims
+/// first. A node that answered twice counts once, with its highest claim.
+pub fn plan(
+    answers: &[(LabId, Heads)],
+    admitted: impl Fn(&LabId) -> bool,
+    demoted: impl Fn(&LabId) -> bool,
+    next: impl Fn(&LabId) -> u64,
+) -> BTreeMap<LabId, Vec<Claim>> {
+    let mut best: BTreeMap<(LabId, LabId), (u64, RecordId)> = BTreeMap::new();
+    for (node, heads) in answers {
+        if demoted(node) {
+            continue;
+        }
+        for (lab, (seq, id)) in heads {
+            if *seq < next(lab) {
+                continue;
+            }
+            let e = best.entry((*lab, *node)).or_insert((*seq, *id));
+            if *seq > e.0 {
+                *e = (*seq, *id);
+            }
+        }
+    }
+    let mut out: BTreeMap<LabId, Vec<Claim>> = BTreeMap::new();
+    for ((lab, node), (seq, id)) in best {
+        out.entry(lab).or_default().push(Claim { node, seq, id });
+    }
+    for claims in out.values_mut() {
+        claims.sort_by_key(|c| (!admitted(&c.node), std::cmp::Reverse(c.seq), c.node));
+        claims.truncate(TRIES_PER_LAB);
+    }
+    out
+}
+
+/// Asks every peer for its heads and fetches what this node lacks, checking each claim
+/// against what the peer actually serves: a peer that does not bring this node up to the
+/// head it claimed is demoted for a while and the next candidate is tried. Returns the
+/// number of records appended.
 pub async fn pull_round(shared: &Arc<Shared>) -> NodeResult<usize> {
     let replies = shared
         .session
@@ -303,54 +362,142 @@ pub async fn pull_round(shared: &Arc<Shared>) -> NodeResult<usize> {
         .timeout(QUERY_TIMEOUT)
         .await
         .map_err(zerr)?;
-    let mut peers: Vec<(LabId, Heads)> = Vec::new();
+    let mut answers: Vec<(LabId, Heads)> = Vec::new();
+    let mut read = 0;
     while let Ok(reply) = replies.recv_async().await {
+        read += 1;
+        if read > MAX_HEADS_ANSWERS {
+            break;
+        }
         let Ok(sample) = reply.result() else { continue };
-        let (Some(node), Some(heads)) = (
-            shared.keys.node_of(sample.key_expr().as_str()),
-            sync::decode_heads(&sample.payload().to_bytes()),
-        ) else {
+        let Some(node) = shared.keys.node_of(sample.key_expr().as_str()) else {
             continue;
         };
-        if node != shared.me {
-            peers.push((node, heads));
+        let payload = sample.payload();
+        if node == shared.me || payload.len() > MAX_HEADS_BYTES {
+            continue;
+        }
+        if let Some(heads) = sync::decode_heads(&payload.to_bytes()) {
+            answers.push((node, heads));
         }
     }
-    // For each lab, the peer with the highest head (ties: the smallest node id).
-    let mut best: BTreeMap<LabId, (u64, LabId)> = BTreeMap::new();
-    for (node, heads) in &peers {
-        for (lab, (seq, _)) in heads {
-            let e = best.entry(*lab).or_insert((*seq, *node));
-            if *seq > e.0 {
-                *e = (*seq, *node);
-            }
-        }
-    }
+    let now = Instant::now();
+    let plan = {
+        let st = shared.state.lock().map_err(|_| NodeError::Poisoned)?;
+        let mut demoted = shared.demoted.lock().map_err(|_| NodeError::Poisoned)?;
+        demoted.retain(|_, until| *until > now);
+        plan(
+            &answers,
+            |n| st.ledger.feed(n).is_some(),
+            |n| demoted.contains_key(n),
+            |l| st.ledger.feed(l).map_or(0, FeedValidator::next_seq),
+        )
+    };
+    // In passes: every lab's best candidate first, all labs at once, so a liar that holds
+    // its queries until they time out delays the round, not the honest peers' records.
     let mut appended = 0;
-    for (lab, (peer_seq, node)) in best {
-        loop {
-            let next = {
-                let st = shared.state.lock().map_err(|_| NodeError::Poisoned)?;
-                st.ledger.feed(&lab).map_or(0, |f| f.next_seq())
-            };
-            if next > peer_seq {
-                break;
-            }
-            let got = fetch_range(
-                shared,
-                &node,
-                &lab,
-                next,
-                (peer_seq + 1).min(next + MAX_RANGE),
-            )
-            .await?;
+    let mut plan: Vec<(LabId, std::vec::IntoIter<Claim>)> = plan
+        .into_iter()
+        .map(|(lab, claims)| (lab, claims.into_iter()))
+        .collect();
+    loop {
+        let mut pass = tokio::task::JoinSet::new();
+        for (lab, claims) in &mut plan {
+            let Some(claim) = claims.next() else { continue };
+            let (shared, lab) = (shared.clone(), *lab);
+            pass.spawn(async move { try_claim(&shared, &lab, claim, now).await });
+        }
+        if pass.is_empty() {
+            break;
+        }
+        let mut cut = false;
+        while let Some(r) = pass.join_next().await {
+            let (got, was_cut) = r??;
             appended += got;
-            if got == 0 {
-                break;
-            }
+            cut |= was_cut;
+        }
+        if cut {
+            // Out of budget for replies: the rest waits for the next round.
+            break;
         }
     }
     Ok(appended)
+}
+
+/// Fetches what `claim` says its peer has of `lab`, and demotes the peer if it did not
+/// bring this node up to the claimed head. Returns the records appended, and whether the
+/// reply budget cut the fetch short (then the claim is not judged).
+async fn try_claim(
+    shared: &Arc<Shared>,
+    lab: &LabId,
+    claim: Claim,
+    now: Instant,
+) -> NodeResult<(usize, bool)> {
+    if next_of(shared, lab)? > claim.seq {
+        return Ok((0, false));
+    }
+    let (got, cut) = match fetch_up_to(shared, lab, &claim).await {
+        Ok(r) => r,
+        Err(e) => {
+            tracing::debug!(peer = %claim.node.short(), lab = %lab.short(), error = %e, "fetch failed");
+            (0, false)
+        }
+    };
+    if cut {
+        return Ok((got, true));
+    }
+    let (next, id) = position_at(shared, lab, claim.seq)?;
+    if next <= claim.seq || id != Some(claim.id) {
+        tracing::info!(
+            peer = %claim.node.short(), lab = %lab.short(), claimed = claim.seq, reached = next,
+            "peer did not serve the head it claimed; demoted, trying the next"
+        );
+        shared
+            .demoted
+            .lock()
+            .map_err(|_| NodeError::Poisoned)?
+            .insert(claim.node, now + DEMOTION);
+    }
+    Ok((got, false))
+}
+
+/// The next seq this node expects of `lab`, and the id it holds at `seq`.
+fn position_at(shared: &Shared, lab: &LabId, seq: u64) -> NodeResult<(u64, Option<RecordId>)> {
+    let st = shared.state.lock().map_err(|_| NodeError::Poisoned)?;
+    let feed = st.ledger.feed(lab);
+    Ok((
+        feed.map_or(0, FeedValidator::next_seq),
+        feed.and_then(|f| f.id_at(seq)),
+    ))
+}
+
+fn next_of(shared: &Shared, lab: &LabId) -> NodeResult<u64> {
+    Ok(position_at(shared, lab, 0)?.0)
+}
+
+/// Fetches `lab` from `claim.node` in ranges until this node is past the claimed seq or the
+/// peer serves nothing more. Returns the records appended and whether the budget cut it.
+async fn fetch_up_to(
+    shared: &Arc<Shared>,
+    lab: &LabId,
+    claim: &Claim,
+) -> NodeResult<(usize, bool)> {
+    let mut appended = 0;
+    loop {
+        let next = next_of(shared, lab)?;
+        if next > claim.seq {
+            return Ok((appended, false));
+        }
+        let to = claim
+            .seq
+            .saturating_add(1)
+            .min(next.saturating_add(MAX_RANGE));
+        let (got, cut) = fetch_range(shared, &claim.node, lab, next, to).await?;
+        appended += got;
+        if got == 0 || cut {
+            return Ok((appended, cut));
+        }
+    }
 }
 
 /// Fetches `from..to` of `lab` from `node`. Reply chunks are gathered into windows of
@@ -364,7 +511,7 @@ async fn fetch_range(
     lab: &LabId,
     from: u64,
     to: u64,
-) -> NodeResult<usize> {
+) -> NodeResult<(usize, bool)> {
     const WINDOW: usize = 4;
     let replies = shared
         .session
@@ -373,7 +520,7 @@ async fn fetch_range(
         .timeout(QUERY_TIMEOUT)
         .await
         .map_err(zerr)?;
-    let mut appended = 0;
+    let (mut appended, mut cut) = (0, false);
     let (mut window, mut held) = (Vec::new(), Vec::new());
     let mut in_flight: Option<JoinHandle<NodeResult<usize>>> = None;
     loop {
@@ -391,7 +538,7 @@ async fn fetch_range(
                         held.push(h);
                     }
                 }
-                None => done = true,
+                None => (done, cut) = (true, true),
             }
         }
         if !done && window.len() < WINDOW {
@@ -416,5 +563,46 @@ async fn fetch_range(
     if let Some(h) = in_flight {
         appended += h.await??;
     }
-    Ok(appended)
+    Ok((appended, cut))
+}
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn honest_admitted_peers_are_asked_before_any_number_of_liars() {
+        let lab = LabId([1; 32]);
+        let honest = LabId([2; 32]);
+        let id = RecordId([9; 32]);
+        let mut answers: Vec<(LabId, Heads)> = (10..40u8)
+            .map(|n| {
+                (
+                    LabId([n; 32]),
+                    Heads::from([(lab, (u64::MAX - u64::from(n), id))]),
+                )
+            })
+            .collect();
+        answers.push((honest, Heads::from([(lab, (500, id))])));
+        // The same node answering twice counts once, with its highest claim.
+        answers.push((honest, Heads::from([(lab, (400, id))])));
+        let demoted = LabId([10; 32]);
+        let plan = plan(&answers, |n| *n == honest, |n| *n == demoted, |_| 100);
+        let claims = &plan[&lab];
+        assert_eq!(claims.len(), TRIES_PER_LAB);
+        assert_eq!(
+            claims[0],
+            Claim {
+                node: honest,
+                seq: 500,
+                id
+            }
+        );
+        assert!(claims.iter().all(|c| c.node != demoted));
+        assert!(claims[1..].windows(2).all(|w| w[0].seq >= w[1].seq));
+        // Nothing is planned for a lab this node is already past.
+        let plan2 = super::plan(&answers[30..], |_| true, |_| false, |_| 501);
+        assert!(plan2.is_empty());
+    }
 }

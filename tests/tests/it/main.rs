@@ -9,6 +9,7 @@ mod admission_story;
 mod adversary;
 mod catchup;
 mod crash;
+mod eclipse;
 mod federation;
 mod flood;
 mod forged_board;
