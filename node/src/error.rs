@@ -24,6 +24,10 @@ pub enum NodeError {
         #[source]
         source: std::io::Error,
     },
+    #[error(
+        "the admin surface must listen on a loopback IP address and port, not {addr:?} ({why})"
+    )]
+    AdminAddress { addr: String, why: String },
     #[error("the node's state is poisoned (a task panicked while holding it)")]
     Poisoned,
     #[error("a node task stopped: {0}")]

@@ -1,15 +1,17 @@
-//! The node's HTTP server: the leaderboard page and board JSON (`web`), plus the lab's own
-//! API (`POST /api/submit`, `POST /api/records`, `GET /api/heads`, `GET /api/export`).
+//! The node's public HTTP surface, read-only: the leaderboard page and board JSON (`web`),
+//! `GET /api/heads` and `GET /api/export`. Nothing here can make the node sign or ingest:
+//! that is the admin surface (`admin`), on a loopback listener of its own behind a token.
 
 // Parses input a peer, a web page or a file controls: no index or slice may panic.
 #![deny(clippy::indexing_slicing, clippy::string_slice)]
 
+use std::future::Future;
 use std::sync::Arc;
 
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
-use axum::routing::{get, post};
+use axum::routing::get;
 use tokio::net::TcpListener;
 use tokio::sync::watch;
 
@@ -33,13 +35,11 @@ impl crate::web::BoardSource for NodeBoards {
 pub async fn serve(shared: Arc<Shared>, listener: TcpListener, mut stop: watch::Receiver<bool>) {
     let source: Arc<dyn crate::web::BoardSource> = Arc::new(NodeBoards(shared.clone()));
     let api = axum::Router::new()
-        .route("/api/submit", post(submit))
-        .route("/api/records", post(records))
         .route("/api/heads", get(heads))
         .route("/api/export", get(export))
         .with_state(shared);
     let app = crate::web::router(source).merge(api);
-    let served = axum::serve(listener, app).with_graceful_shutdown(async move {
+    let served = serve_limited(listener, app, async move {
         let _ = stop.changed().await;
     });
     if let Err(e) = served.await {
@@ -47,35 +47,18 @@ pub async fn serve(shared: Arc<Shared>, listener: TcpListener, mut stop: watch::
     }
 }
 
+/// Serves `app` on `listener` until `shutdown` completes.
+pub(crate) async fn serve_limited(
+    listener: TcpListener,
+    app: axum::Router,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> std::io::Result<()> {
+    axum::serve(listener, app)
+        .with_graceful_shutdown(shutdown)
+        .await
+}
+
 type ApiResult = Result<Json<serde_json::Value>, (StatusCode, String)>;
-
-async fn submit(State(shared): State<Arc<Shared>>, body: axum::body::Bytes) -> ApiResult {
-    let results =
-        rb2_store::submit::parse(&body).map_err(|e| (StatusCode::BAD_REQUEST, format!("{e:#}")))?;
-    let bodies = {
-        let st = shared.state.lock().map_err(|_| {
-            (
-                StatusCode::INTERNAL_SERVER_ERROR,
-                "state poisoned".to_string(),
-            )
-        })?;
-        rb2_store::submit::bodies_for(&results, &st.ledger)
-    };
-    let recs = crate::daemon::author_and_publish(&shared, bodies)
-        .await
-        .map_err(|e| (StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")))?;
-    Ok(Json(serde_json::json!({
-        "records": recs.iter().map(|r| serde_json::json!({"id": r.id(), "seq": r.header().seq, "kind": r.kind()})).collect::<Vec<_>>(),
-    })))
-}
-
-/// One signed record (its canonical bytes) for the ingest pipeline, then the live push.
-async fn records(State(shared): State<Arc<Shared>>, body: axum::body::Bytes) -> ApiResult {
-    let report = crate::daemon::ingest_and_publish(&shared, vec![body.to_vec()])
-        .await
-        .map_err(|e| (StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")))?;
-    Ok(Json(report.to_json()))
-}
 
 async fn heads(State(shared): State<Arc<Shared>>) -> ApiResult {
     let heads = shared
@@ -94,7 +77,11 @@ async fn heads(State(shared): State<Arc<Shared>>) -> ApiResult {
 
 /// The node's whole log as an export file (what `rb2 export` writes).
 async fn export(State(shared): State<Arc<Shared>>) -> Result<Vec<u8>, (StatusCode, String)> {
-    crate::daemon::with_state(&shared, |st, store| {
+    export_bytes(&shared).await
+}
+
+pub(crate) async fn export_bytes(shared: &Arc<Shared>) -> Result<Vec<u8>, (StatusCode, String)> {
+    crate::daemon::with_state(shared, |st, store| {
         Ok(rb2_store::export::snapshot(store, &st.ledger)?.to_bytes())
     })
     .await

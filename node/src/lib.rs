@@ -2,9 +2,11 @@
 //!
 //! The only crate that opens sockets. `daemon` wires the store and ledger (`rb2-store`) to a
 //! Zenoh session (live push, `heads`/`feed`/`board` queryables, liveliness, pull rounds);
-//! `refresh` keeps the derived board current; `web`/`http` serve the leaderboard page and
-//! the lab's API. It never ranks anything itself and never trusts a peer's board.
+//! `refresh` keeps the derived board current; `web`/`http` serve the public, read-only
+//! leaderboard page and API; `admin` the lab's signing API (loopback, behind a token). It
+//! never ranks anything itself and never trusts a peer's board.
 
+pub mod admin;
 pub mod daemon;
 pub mod error;
 pub mod http;

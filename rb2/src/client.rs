@@ -1,11 +1,16 @@
 //! The `rb2` commands' HTTP client for the lab's own node (`rb2 submit`, `rb2 publish`,
 //! `rb2 export` while the node runs), on ureq: no hand-written HTTP framing or chunked
 //! decoding here.
+//!
+//! The node is found through its admin file (`LABDIR/node.admin`: the loopback address of its
+//! signing surface and the token it requires), so this works whether or not the lab's config
+//! has a public `[http]` listener.
 
 use std::time::Duration;
 
 use anyhow::{Context, bail};
-use rb2_store::lab::Config;
+use rb2_store::admin::AdminFile;
+use rb2_store::lab::LabDir;
 
 /// Longest answer accepted from the node (an export of a large federation).
 const MAX_ANSWER: u64 = 4 << 30;
@@ -18,41 +23,75 @@ fn agent() -> ureq::Agent {
         .into()
 }
 
-/// The base URL of the lab's node, when its config names an HTTP address that answers.
-pub fn node_url(cfg: &Config) -> Option<String> {
-    let addr = cfg.http.listen.as_deref()?;
-    std::net::TcpStream::connect(addr).ok()?;
-    Some(format!("http://{addr}"))
+/// The lab's running node, as its admin file names it.
+#[derive(Debug, Clone)]
+pub struct NodeApi {
+    base: String,
+    token: String,
 }
 
-/// POSTs `body` to the lab's running node. `None` when the node is not running (no HTTP
-/// address configured, or nothing listening there); an error when it answered with one.
+impl NodeApi {
+    pub fn new(admin: &AdminFile) -> NodeApi {
+        NodeApi {
+            base: format!("http://{}", admin.addr),
+            token: admin.token.clone(),
+        }
+    }
+
+    /// The node running in `dir`: `None` when there is no admin file, or nothing listens at
+    /// its address any more (a node that was killed leaves its file behind).
+    pub fn find(dir: &LabDir) -> anyhow::Result<Option<NodeApi>> {
+        let Some(admin) = AdminFile::read(dir)? else {
+            return Ok(None);
+        };
+        if std::net::TcpStream::connect_timeout(&admin.addr, Duration::from_secs(2)).is_err() {
+            return Ok(None);
+        }
+        Ok(Some(NodeApi::new(&admin)))
+    }
+
+    /// `POST path` with `body` of `content_type`; the answer's body when the status is 200.
+    pub fn post(&self, path: &str, body: &[u8], content_type: &str) -> anyhow::Result<Vec<u8>> {
+        let resp = agent()
+            .post(format!("{}{path}", self.base))
+            .header("Content-Type", content_type)
+            .header("Authorization", format!("Bearer {}", self.token))
+            .send(body)
+            .with_context(|| format!("POST {}{path}", self.base))?;
+        read(resp)
+    }
+
+    /// `GET path`; the answer's body when the status is 200.
+    pub fn get(&self, path: &str) -> anyhow::Result<Vec<u8>> {
+        let resp = agent()
+            .get(format!("{}{path}", self.base))
+            .header("Authorization", format!("Bearer {}", self.token))
+            .call()
+            .with_context(|| format!("GET {}{path}", self.base))?;
+        read(resp)
+    }
+}
+
+/// POSTs `body` to the lab's running node and parses its JSON answer. `None` when the node is
+/// not running; an error when it answered with one.
 pub fn post_to_node(
-    cfg: &Config,
+    dir: &LabDir,
     path: &str,
     body: &[u8],
+    content_type: &str,
 ) -> anyhow::Result<Option<serde_json::Value>> {
-    let Some(base) = node_url(cfg) else {
+    let Some(node) = NodeApi::find(dir)? else {
         return Ok(None);
     };
-    let answer =
-        post(&base, path, body).with_context(|| format!("the node at {base} refused it"))?;
+    let answer = node
+        .post(path, body, content_type)
+        .with_context(|| format!("the node at {} refused it", node.base))?;
     Ok(Some(
         serde_json::from_slice(&answer).context("the node's answer is not JSON")?,
     ))
 }
 
-/// `POST base+path` with a JSON body; the answer's body when the status is 200.
-pub fn post(base: &str, path: &str, body: &[u8]) -> anyhow::Result<Vec<u8>> {
-    let resp = agent()
-        .post(format!("{base}{path}"))
-        .header("Content-Type", "application/json")
-        .send(body)
-        .with_context(|| format!("POST {base}{path}"))?;
-    read(resp)
-}
-
-/// `GET base+path`; the answer's body when the status is 200.
+/// `GET base+path` on a public listener (the leaderboard); the body when the status is 200.
 pub fn get(base: &str, path: &str) -> anyhow::Result<Vec<u8>> {
     let resp = agent()
         .get(format!("{base}{path}"))

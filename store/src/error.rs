@@ -25,6 +25,8 @@ pub enum LabError {
     ConfigWrite(#[from] toml::ser::Error),
     #[error("{}: {why}", path.display())]
     KeyFile { path: PathBuf, why: String },
+    #[error("{} is not a node admin file: {why}", path.display())]
+    AdminFile { path: PathBuf, why: String },
     #[error("public key {arg}: {why}")]
     PublicKey { arg: String, why: String },
     #[error("{}: not a valid RB2 record: {source}", path.display())]

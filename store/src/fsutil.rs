@@ -7,6 +7,16 @@ use crate::error::LabError;
 
 /// Writes `bytes` to a temporary file beside `path`, fsyncs it, and renames it into place.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), LabError> {
+    write_atomic_with(path, bytes, false)
+}
+
+/// Like [`write_atomic`], for a secret: the file is readable by its owner only (mode 0600)
+/// from the moment it exists.
+pub fn write_atomic_private(path: &Path, bytes: &[u8]) -> Result<(), LabError> {
+    write_atomic_with(path, bytes, true)
+}
+
+fn write_atomic_with(path: &Path, bytes: &[u8], private: bool) -> Result<(), LabError> {
     let dir = path
         .parent()
         .filter(|d| !d.as_os_str().is_empty())
@@ -15,7 +25,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), LabError> {
     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     let result = (|| -> std::io::Result<()> {
-        let mut f = std::fs::File::create(&tmp)?;
+        let mut opts = std::fs::OpenOptions::new();
+        opts.write(true).create(true).truncate(true);
+        #[cfg(unix)]
+        if private {
+            std::os::unix::fs::OpenOptionsExt::mode(&mut opts, 0o600);
+        }
+        #[cfg(not(unix))]
+        let _ = private;
+        let mut f = opts.open(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
         std::fs::rename(&tmp, path)

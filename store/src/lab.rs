@@ -7,6 +7,7 @@
 //! LABDIR/genesis.rec  the federation's genesis record
 //! LABDIR/cert.rec     the lab's root-approved certificate, as record 0 of its feed
 //! LABDIR/store.redb   the store (created by the node)
+//! LABDIR/node.admin   the running node's admin address and token (mode 0600; see `admin`)
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -33,6 +34,29 @@ pub struct Config {
     pub http: HttpSection,
     #[serde(default)]
     pub sync: SyncSection,
+    #[serde(default)]
+    pub admin: AdminSection,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdminSection {
+    /// Address of the node's signing surface (`POST /api/submit`, `/api/records`); it must be
+    /// a loopback address. Port 0 picks a free one; `node.admin` says which.
+    #[serde(default = "default_admin_listen")]
+    pub listen: String,
+}
+
+impl Default for AdminSection {
+    fn default() -> Self {
+        AdminSection {
+            listen: default_admin_listen(),
+        }
+    }
+}
+
+fn default_admin_listen() -> String {
+    "127.0.0.1:0".into()
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -133,6 +157,10 @@ impl LabDir {
     }
     pub fn cert(&self) -> PathBuf {
         self.0.join("cert.rec")
+    }
+    /// The running node's admin address and token ([`crate::admin::AdminFile`]).
+    pub fn admin(&self) -> PathBuf {
+        self.0.join("node.admin")
     }
     pub fn store(&self) -> PathBuf {
         self.0.join("store.redb")

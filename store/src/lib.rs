@@ -8,6 +8,7 @@
 //! `keyfile` the secret key files; `budget` the byte budget for records not yet accepted. The daemon (`rb2-node`) and the `rb2` binary build on
 //! this; neither opens a store file any other way.
 
+pub mod admin;
 pub mod board;
 pub mod budget;
 pub mod clock;

@@ -21,6 +21,7 @@ use rb2_protocol::record::SignedRecord;
 use tokio::sync::{Notify, watch};
 use tokio::task::JoinHandle;
 
+use rb2_store::admin::AdminFile;
 use rb2_store::board::DerivedBoard;
 use rb2_store::budget::ByteBudget;
 use rb2_store::db::Store;
@@ -56,6 +57,58 @@ pub struct NodeHandle {
     stop: watch::Sender<bool>,
     tasks: Vec<JoinHandle<()>>,
     http_addr: Option<std::net::SocketAddr>,
+    admin: AdminFile,
+    dir: LabDir,
+}
+
+/// The configured admin address, refused unless it is a loopback IP address.
+fn admin_address(cfg: &Config) -> NodeResult<std::net::SocketAddr> {
+    let listen = &cfg.admin.listen;
+    let refuse = |why: &str| NodeError::AdminAddress {
+        addr: listen.clone(),
+        why: why.to_owned(),
+    };
+    let addr: std::net::SocketAddr = listen
+        .parse()
+        .map_err(|e: std::net::AddrParseError| refuse(&e.to_string()))?;
+    if !addr.ip().is_loopback() {
+        return Err(refuse("anyone who can reach it could make the node sign"));
+    }
+    Ok(addr)
+}
+
+/// Binds the admin surface (loopback only), writes `node.admin` with a fresh token, and
+/// starts serving it.
+async fn start_admin(
+    dir: &LabDir,
+    cfg: &Config,
+    shared: &Arc<Shared>,
+    stop: &watch::Receiver<bool>,
+    tasks: &mut Vec<JoinHandle<()>>,
+) -> NodeResult<AdminFile> {
+    let listen = &cfg.admin.listen;
+    let addr = admin_address(cfg)?;
+    let listener = tokio::net::TcpListener::bind(addr)
+        .await
+        .map_err(|source| NodeError::Bind {
+            addr: listen.clone(),
+            source,
+        })?;
+    let bound = listener.local_addr().map_err(|source| NodeError::Bind {
+        addr: listen.clone(),
+        source,
+    })?;
+    let file = tokio::task::block_in_place(|| AdminFile::create(dir, bound))?;
+    let admin = Arc::new(crate::admin::Admin {
+        shared: shared.clone(),
+        file: file.clone(),
+    });
+    tasks.push(tokio::spawn(crate::admin::serve(
+        admin,
+        listener,
+        stop.clone(),
+    )));
+    Ok(file)
 }
 
 /// Builds the Zenoh configuration from the lab's config.
@@ -93,6 +146,7 @@ pub fn zenoh_config(cfg: &Config) -> NodeResult<zenoh::Config> {
 impl NodeHandle {
     /// Starts the node: store and ledger, Zenoh session, queryables, sync, board, HTTP.
     pub async fn start(dir: &LabDir, cfg: &Config) -> NodeResult<NodeHandle> {
+        admin_address(cfg)?;
         let OpenedLab {
             store,
             mut ledger,
@@ -138,6 +192,7 @@ impl NodeHandle {
             shared.clone(),
             stop_rx.clone(),
         )));
+        let admin_addr = start_admin(dir, cfg, &shared, &stop_rx, &mut tasks).await?;
         let mut http_addr = None;
         if let Some(addr) = &cfg.http.listen {
             let listener = tokio::net::TcpListener::bind(addr)
@@ -153,17 +208,24 @@ impl NodeHandle {
                 stop_rx,
             )));
         }
-        tracing::info!(lab = %me.short(), http = ?http_addr, "node started");
+        tracing::info!(lab = %me.short(), http = ?http_addr, admin = %admin_addr.addr, "node started");
         Ok(NodeHandle {
             shared,
             stop,
             tasks,
             http_addr,
+            admin: admin_addr,
+            dir: dir.clone(),
         })
     }
 
     pub fn http_addr(&self) -> Option<std::net::SocketAddr> {
         self.http_addr
+    }
+
+    /// Where the signing surface listens and its token (also in `LABDIR/node.admin`).
+    pub fn admin(&self) -> &AdminFile {
+        &self.admin
     }
 
     /// Signs and publishes records of this lab's own feed.
@@ -178,6 +240,7 @@ impl NodeHandle {
             let _ = tokio::time::timeout(Duration::from_secs(5), t).await;
         }
         let _ = self.shared.session.close().await;
+        self.admin.remove(&self.dir);
         tracing::info!("node stopped");
     }
 }

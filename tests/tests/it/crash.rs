@@ -48,7 +48,8 @@ fn kill_nine_during_ingest_loses_no_acknowledged_record() {
         let deadline = Instant::now() + Duration::from_millis(rng.gen_range(300..1500));
         // Submit concurrently from a thread while the main thread picks the kill moment.
         let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let (a2, s2) = (addr.clone(), stop.clone());
+        let admin = rb2_store::admin::AdminFile::read(lab).unwrap().unwrap();
+        let (api, s2) = (rb2::client::NodeApi::new(&admin), stop.clone());
         let submitter = std::thread::spawn(move || {
             let mut ok = Vec::new();
             while !s2.load(std::sync::atomic::Ordering::Relaxed) {
@@ -61,7 +62,8 @@ fn kill_nine_during_ingest_loses_no_acknowledged_record() {
                     "crash",
                 );
                 let body = serde_json::to_vec(&r).unwrap();
-                match rb2::client::post(&format!("http://{a2}"), "/api/submit", &body)
+                match api
+                    .post("/api/submit", &body, "application/json")
                     .and_then(|b| Ok(serde_json::from_slice::<serde_json::Value>(&b)?))
                 {
                     Ok(v) => ok.extend(

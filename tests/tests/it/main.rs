@@ -16,5 +16,6 @@ mod forged_board;
 mod import;
 mod revocation;
 mod rotation;
+mod signing_surface;
 mod startup;
 mod strangers;

@@ -132,6 +132,7 @@ pub fn create(args: &DevFederationArgs) -> anyhow::Result<Vec<DevLab>> {
                 interval_ms: args.sync_interval_ms,
                 ..SyncSection::default()
             },
+            admin: Default::default(),
         };
         dir.write_config(&cfg)?;
         out.push(DevLab {

@@ -129,6 +129,7 @@ fn init(args: InitArgs) -> anyhow::Result<()> {
         zenoh: ZenohSection::default(),
         http: HttpSection::default(),
         sync: SyncSection::default(),
+        admin: Default::default(),
     };
     args.network.apply(&mut cfg);
     let genesis = read_record(&args.genesis)?;

@@ -30,7 +30,6 @@ pub struct PublishArgs {
 pub fn run(mut args: PublishArgs, json: bool) -> anyhow::Result<()> {
     args.json |= json;
     let dir = LabDir(args.dir.clone());
-    let cfg = dir.load_config()?;
     let raws: Vec<Vec<u8>> = args
         .records
         .iter()
@@ -39,7 +38,12 @@ pub fn run(mut args: PublishArgs, json: bool) -> anyhow::Result<()> {
     let mut answers = Vec::new();
     let mut offline = None;
     for (path, raw) in args.records.iter().zip(&raws) {
-        let answer = match crate::client::post_to_node(&cfg, "/api/records", raw)? {
+        let answer = match crate::client::post_to_node(
+            &dir,
+            "/api/records",
+            raw,
+            "application/octet-stream",
+        )? {
             Some(a) => a,
             None => {
                 let lab = match &mut offline {

@@ -1,6 +1,7 @@
 //! `rb2 submit --dir LABDIR RESULTS.json`: sign a results file into the lab's feed.
 //!
-//! With the lab's node running, the file goes to its HTTP API (the daemon owns the store);
+//! With the lab's node running, the file goes to its admin surface (the daemon owns the
+//! store; `LABDIR/node.admin` says where, with or without a public `[http]`);
 //! otherwise the records are appended to the store directly and reach peers when the node
 //! next starts. Either way the file is validated first, and nothing is half-written: both
 //! records of a submission commit in one transaction.
@@ -32,8 +33,8 @@ pub fn run(mut args: SubmitArgs, json: bool) -> anyhow::Result<()> {
     let results = rb2_store::submit::parse(&bytes)
         .with_context(|| format!("{} is not a valid results file", args.results.display()))?;
     let dir = LabDir(args.dir);
-    let cfg = dir.load_config()?;
-    let answer = match crate::client::post_to_node(&cfg, "/api/submit", &bytes)? {
+    let answer = match crate::client::post_to_node(&dir, "/api/submit", &bytes, "application/json")?
+    {
         Some(resp) => resp,
         None => {
             let (store, mut state) = open_lab(&dir)

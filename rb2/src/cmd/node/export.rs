@@ -55,11 +55,8 @@ pub fn export(mut args: ExportArgs, json: bool) -> anyhow::Result<()> {
     args.json |= json;
     let dir = LabDir(args.dir);
     // A running node owns the store: ask it; otherwise read the store directly.
-    let cfg = dir.load_config()?;
-    let bytes = match crate::client::node_url(&cfg)
-        .and_then(|base| crate::client::get(&base, "/api/export").ok())
-    {
-        Some(b) => b,
+    let bytes = match crate::client::NodeApi::find(&dir)? {
+        Some(node) => node.get("/api/export")?,
         None => {
             let (store, ledger) = open_store(&dir)?;
             rb2_store::export::snapshot(&store, &ledger)?.to_bytes()

@@ -1,0 +1,147 @@
+//! The lab's signing surface: `POST /api/submit` (a results file, signed into the lab's feed)
+//! and `POST /api/records` (signed records handed over, `rb2 publish`), plus `GET
+//! /api/export` for the lab's own tools, on a listener of their own.
+//!
+//! Why apart from the public web (`http`): anything that can make the node sign is the lab's
+//! key. The listener is loopback only (the node refuses any other address) and every request
+//! must carry the token of `LABDIR/node.admin` (`rb2_store::admin`), name this listener as
+//! its `Host` (a DNS-rebinding page names its own), come from no web page (no `Origin` or
+//! `Sec-Fetch-Site`, which browsers add) and declare the content type its route takes (a
+//! form or `text/plain` POST, the kind a page may send without asking, is refused).
+
+// Parses input a peer, a web page or a file controls: no index or slice may panic.
+#![deny(clippy::indexing_slicing, clippy::string_slice)]
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::extract::State;
+use axum::http::{HeaderMap, StatusCode, header};
+use axum::routing::{get, post};
+use rb2_store::admin::AdminFile;
+use tokio::net::TcpListener;
+use tokio::sync::watch;
+
+use crate::daemon::Shared;
+
+/// What the admin routes share: the node and the admin file that opens them.
+pub struct Admin {
+    pub shared: Arc<Shared>,
+    pub file: AdminFile,
+}
+
+type Refusal = (StatusCode, String);
+type ApiResult = Result<Json<serde_json::Value>, Refusal>;
+
+pub async fn serve(admin: Arc<Admin>, listener: TcpListener, mut stop: watch::Receiver<bool>) {
+    let app = axum::Router::new()
+        .route("/api/submit", post(submit))
+        .route("/api/records", post(records))
+        .route("/api/export", get(export))
+        .with_state(admin);
+    let served = crate::http::serve_limited(listener, app, async move {
+        let _ = stop.changed().await;
+    });
+    if let Err(e) = served.await {
+        tracing::error!(error = %e, "admin HTTP server stopped");
+    }
+}
+
+fn header_str<'a>(headers: &'a HeaderMap, name: &header::HeaderName) -> Option<&'a str> {
+    headers.get(name).and_then(|v| v.to_str().ok())
+}
+
+/// The checks every admin request passes; `content_type` is what a POST route takes.
+pub fn guard(
+    file: &AdminFile,
+    headers: &HeaderMap,
+    content_type: Option<&str>,
+) -> Result<(), Refusal> {
+    let forbidden = |why: String| Err((StatusCode::FORBIDDEN, why));
+    let port = file.addr.port();
+    let host = header_str(headers, &header::HOST).unwrap_or("");
+    let ours = [
+        format!("127.0.0.1:{port}"),
+        format!("localhost:{port}"),
+        format!("[::1]:{port}"),
+    ];
+    if !ours.iter().any(|h| h == host) {
+        return forbidden(format!(
+            "Host {host:?} is not this node's admin address (127.0.0.1:{port})"
+        ));
+    }
+    if let Some(origin) = header_str(headers, &header::ORIGIN) {
+        return forbidden(format!(
+            "a request from a web page (Origin {origin:?}) is refused"
+        ));
+    }
+    if headers.contains_key("sec-fetch-site") {
+        return forbidden("a request from a browser (Sec-Fetch-Site) is refused".into());
+    }
+    let presented = header_str(headers, &header::AUTHORIZATION)
+        .and_then(|v| v.strip_prefix("Bearer "))
+        .unwrap_or("");
+    if !file.accepts(presented) {
+        return Err((
+            StatusCode::UNAUTHORIZED,
+            "missing or wrong admin token (the node writes it to LABDIR/node.admin)".into(),
+        ));
+    }
+    if let Some(wanted) = content_type {
+        let got = header_str(headers, &header::CONTENT_TYPE).unwrap_or("");
+        let media = got.split(';').next().unwrap_or("").trim();
+        if !media.eq_ignore_ascii_case(wanted) {
+            return Err((
+                StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                format!("this route takes {wanted}, not {got:?}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn internal(e: impl std::fmt::Display) -> Refusal {
+    (StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}"))
+}
+
+async fn submit(
+    State(admin): State<Arc<Admin>>,
+    headers: HeaderMap,
+    body: axum::body::Bytes,
+) -> ApiResult {
+    guard(&admin.file, &headers, Some("application/json"))?;
+    let shared = &admin.shared;
+    let results =
+        rb2_store::submit::parse(&body).map_err(|e| (StatusCode::BAD_REQUEST, format!("{e:#}")))?;
+    let bodies = {
+        let st = shared
+            .state
+            .lock()
+            .map_err(|_| internal("state poisoned"))?;
+        rb2_store::submit::bodies_for(&results, &st.ledger)
+    };
+    let recs = crate::daemon::author_and_publish(shared, bodies)
+        .await
+        .map_err(internal)?;
+    Ok(Json(serde_json::json!({
+        "records": recs.iter().map(|r| serde_json::json!({"id": r.id(), "seq": r.header().seq, "kind": r.kind()})).collect::<Vec<_>>(),
+    })))
+}
+
+/// One signed record (its canonical bytes) for the ingest pipeline, then the live push.
+async fn records(
+    State(admin): State<Arc<Admin>>,
+    headers: HeaderMap,
+    body: axum::body::Bytes,
+) -> ApiResult {
+    guard(&admin.file, &headers, Some("application/octet-stream"))?;
+    let report = crate::daemon::ingest_and_publish(&admin.shared, vec![body.to_vec()])
+        .await
+        .map_err(internal)?;
+    Ok(Json(report.to_json()))
+}
+
+async fn export(State(admin): State<Arc<Admin>>, headers: HeaderMap) -> Result<Vec<u8>, Refusal> {
+    guard(&admin.file, &headers, None)?;
+    crate::http::export_bytes(&admin.shared).await
+}
