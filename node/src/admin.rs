@@ -33,15 +33,25 @@ pub struct Admin {
 type Refusal = (StatusCode, String);
 type ApiResult = Result<Json<serde_json::Value>, Refusal>;
 
-pub async fn serve(admin: Arc<Admin>, listener: TcpListener, mut stop: watch::Receiver<bool>) {
+pub async fn serve(
+    admin: Arc<Admin>,
+    listener: TcpListener,
+    mut stop: watch::Receiver<bool>,
+    limits: crate::http::Limits,
+) {
     let app = axum::Router::new()
         .route("/api/submit", post(submit))
         .route("/api/records", post(records))
         .route("/api/export", get(export))
         .with_state(admin);
-    let served = crate::http::serve_limited(listener, app, async move {
-        let _ = stop.changed().await;
-    });
+    let served = crate::http::serve_limited(
+        listener,
+        app,
+        async move {
+            let _ = stop.changed().await;
+        },
+        limits,
+    );
     if let Err(e) = served.await {
         tracing::error!(error = %e, "admin HTTP server stopped");
     }

@@ -7,13 +7,15 @@
 
 use std::future::Future;
 use std::sync::Arc;
+use std::time::Duration;
 
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
+use axum::response::IntoResponse;
 use axum::routing::get;
 use tokio::net::TcpListener;
-use tokio::sync::watch;
+use tokio::sync::{Semaphore, watch};
 
 use crate::daemon::Shared;
 
@@ -32,30 +34,152 @@ impl crate::web::BoardSource for NodeBoards {
     }
 }
 
-pub async fn serve(shared: Arc<Shared>, listener: TcpListener, mut stop: watch::Receiver<bool>) {
+pub async fn serve(
+    shared: Arc<Shared>,
+    listener: TcpListener,
+    mut stop: watch::Receiver<bool>,
+    limits: Limits,
+) {
     let source: Arc<dyn crate::web::BoardSource> = Arc::new(NodeBoards(shared.clone()));
     let api = axum::Router::new()
         .route("/api/heads", get(heads))
         .route("/api/export", get(export))
         .with_state(shared);
     let app = crate::web::router(source).merge(api);
-    let served = serve_limited(listener, app, async move {
-        let _ = stop.changed().await;
-    });
+    let served = serve_limited(
+        listener,
+        app,
+        async move {
+            let _ = stop.changed().await;
+        },
+        limits,
+    );
     if let Err(e) = served.await {
         tracing::error!(error = %e, "HTTP server stopped");
     }
 }
 
-/// Serves `app` on `listener` until `shutdown` completes.
+/// What one HTTP listener allows a client (`[http]` in `rb2.toml`).
+#[derive(Debug, Clone, Copy)]
+pub struct Limits {
+    /// Until a request's headers are in; an idle keep-alive connection waits this long for
+    /// the next request's, so idle and slowly trickling connections are closed.
+    pub header_timeout: Duration,
+    /// For reading a request's body and answering it (408 past it).
+    pub request_timeout: Duration,
+    /// Open connections; one more is closed as soon as it is accepted.
+    pub max_connections: usize,
+}
+
+/// Longest a connection stays open whatever it does (a client that never reads its answer).
+const CONNECTION_LIFETIME: Duration = Duration::from_secs(600);
+
+impl Limits {
+    /// The configured limits, with the connection cap at most a quarter of the process's
+    /// file-descriptor limit (raised to its hard limit first, where the system allows): the
+    /// two listeners together take at most half, the rest is Zenoh's and the store's.
+    pub fn from_config(http: &rb2_store::lab::HttpSection) -> Limits {
+        let fds = rlimit::increase_nofile_limit(u64::MAX)
+            .ok()
+            .or_else(|| {
+                rlimit::getrlimit(rlimit::Resource::NOFILE)
+                    .ok()
+                    .map(|l| l.0)
+            })
+            .unwrap_or(1024);
+        let cap = usize::try_from(fds / 4).unwrap_or(usize::MAX).max(16);
+        if http.max_connections > cap {
+            tracing::warn!(
+                configured = http.max_connections,
+                cap,
+                fds,
+                "HTTP connection cap lowered below the file-descriptor limit"
+            );
+        }
+        Limits {
+            header_timeout: Duration::from_millis(http.header_timeout_ms.max(1)),
+            request_timeout: Duration::from_millis(http.request_timeout_ms.max(1)),
+            max_connections: http.max_connections.clamp(1, cap),
+        }
+    }
+}
+
+/// Serves `app` on `listener` until `shutdown` completes, within `limits`: every connection
+/// holds a slot of the cap while open, its request heads are read under a timeout (which
+/// also closes it once idle), each request has a deadline, and no connection outlives
+/// `CONNECTION_LIFETIME`. axum::serve has none of these: idle connections stayed forever.
 pub(crate) async fn serve_limited(
     listener: TcpListener,
     app: axum::Router,
     shutdown: impl Future<Output = ()> + Send + 'static,
+    limits: Limits,
 ) -> std::io::Result<()> {
-    axum::serve(listener, app)
-        .with_graceful_shutdown(shutdown)
-        .await
+    let app = app.layer(axum::middleware::from_fn_with_state(
+        limits.request_timeout,
+        deadline,
+    ));
+    let slots = Arc::new(Semaphore::new(limits.max_connections));
+    let (closing, closed) = watch::channel(false);
+    let mut shutdown = std::pin::pin!(shutdown);
+    loop {
+        let stream = tokio::select! {
+            r = listener.accept() => match r {
+                Ok((stream, _)) => stream,
+                Err(e) => {
+                    // Out of descriptors, most likely: let connections close, then go on.
+                    tracing::warn!(error = %e, "HTTP accept failed");
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                    continue;
+                }
+            },
+            () = &mut shutdown => break,
+        };
+        let Ok(slot) = slots.clone().try_acquire_owned() else {
+            tracing::debug!(
+                cap = limits.max_connections,
+                "HTTP connection refused: at the cap"
+            );
+            drop(stream);
+            continue;
+        };
+        let service = hyper_util::service::TowerToHyperService::new(app.clone());
+        let mut closed = closed.clone();
+        tokio::spawn(async move {
+            let _slot = slot;
+            let mut builder = hyper::server::conn::http1::Builder::new();
+            builder
+                .timer(hyper_util::rt::TokioTimer::new())
+                .header_read_timeout(limits.header_timeout);
+            let conn = builder.serve_connection(hyper_util::rt::TokioIo::new(stream), service);
+            let mut conn = std::pin::pin!(conn);
+            tokio::select! {
+                _ = conn.as_mut() => {}
+                _ = closed.changed() => {
+                    conn.as_mut().graceful_shutdown();
+                    let _ = tokio::time::timeout(Duration::from_secs(5), conn).await;
+                }
+                () = tokio::time::sleep(CONNECTION_LIFETIME) => {}
+            }
+        });
+    }
+    let _ = closing.send(true);
+    Ok(())
+}
+
+/// Answers 408 to a request (its body included) that takes longer than `limit`.
+async fn deadline(
+    State(limit): State<Duration>,
+    req: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> axum::response::Response {
+    match tokio::time::timeout(limit, next.run(req)).await {
+        Ok(resp) => resp,
+        Err(_) => (
+            StatusCode::REQUEST_TIMEOUT,
+            format!("the request took longer than {} ms", limit.as_millis()),
+        )
+            .into_response(),
+    }
 }
 
 type ApiResult = Result<Json<serde_json::Value>, (StatusCode, String)>;

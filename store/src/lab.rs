@@ -76,12 +76,44 @@ pub struct ZenohSection {
     pub multicast_scouting: bool,
 }
 
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HttpSection {
     /// Address of the HTTP leaderboard and API, e.g. `127.0.0.1:8080`; none = no HTTP.
     #[serde(default)]
     pub listen: Option<String>,
+    /// A connection is closed when a request's headers (or, once idle, the next request's)
+    /// have not arrived within this time.
+    #[serde(default = "default_header_timeout")]
+    pub header_timeout_ms: u64,
+    /// A request (reading its body and answering it) taking longer is answered 408.
+    #[serde(default = "default_request_timeout")]
+    pub request_timeout_ms: u64,
+    /// Open connections per listener; beyond it new ones are closed at once. The node lowers
+    /// it to half its file-descriptor limit (which it raises at start where allowed).
+    #[serde(default = "default_max_connections")]
+    pub max_connections: usize,
+}
+
+impl Default for HttpSection {
+    fn default() -> Self {
+        HttpSection {
+            listen: None,
+            header_timeout_ms: default_header_timeout(),
+            request_timeout_ms: default_request_timeout(),
+            max_connections: default_max_connections(),
+        }
+    }
+}
+
+fn default_header_timeout() -> u64 {
+    10_000
+}
+fn default_request_timeout() -> u64 {
+    60_000
+}
+fn default_max_connections() -> usize {
+    1024
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

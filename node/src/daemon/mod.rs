@@ -85,6 +85,7 @@ async fn start_admin(
     shared: &Arc<Shared>,
     stop: &watch::Receiver<bool>,
     tasks: &mut Vec<JoinHandle<()>>,
+    limits: crate::http::Limits,
 ) -> NodeResult<AdminFile> {
     let listen = &cfg.admin.listen;
     let addr = admin_address(cfg)?;
@@ -107,6 +108,7 @@ async fn start_admin(
         admin,
         listener,
         stop.clone(),
+        limits,
     )));
     Ok(file)
 }
@@ -192,7 +194,8 @@ impl NodeHandle {
             shared.clone(),
             stop_rx.clone(),
         )));
-        let admin_addr = start_admin(dir, cfg, &shared, &stop_rx, &mut tasks).await?;
+        let limits = crate::http::Limits::from_config(&cfg.http);
+        let admin_addr = start_admin(dir, cfg, &shared, &stop_rx, &mut tasks, limits).await?;
         let mut http_addr = None;
         if let Some(addr) = &cfg.http.listen {
             let listener = tokio::net::TcpListener::bind(addr)
@@ -206,6 +209,7 @@ impl NodeHandle {
                 shared.clone(),
                 listener,
                 stop_rx,
+                limits,
             )));
         }
         tracing::info!(lab = %me.short(), http = ?http_addr, admin = %admin_addr.addr, "node started");

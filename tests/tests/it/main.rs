@@ -13,6 +13,7 @@ mod eclipse;
 mod federation;
 mod flood;
 mod forged_board;
+mod http_limits;
 mod import;
 mod revocation;
 mod rotation;

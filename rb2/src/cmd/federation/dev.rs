@@ -127,6 +127,7 @@ pub fn create(args: &DevFederationArgs) -> anyhow::Result<Vec<DevLab>> {
             },
             http: HttpSection {
                 listen: Some(http.clone()),
+                ..HttpSection::default()
             },
             sync: SyncSection {
                 interval_ms: args.sync_interval_ms,
