@@ -4,7 +4,8 @@
 //! Every reply is untrusted: at most `MAX_ANSWERS` are kept, a document larger than
 //! `MAX_DOCUMENT` is refused unread, and a document is kept only if its digest is the BLAKE3
 //! of the board bytes it carries and those bytes are JSON. What was refused is returned with
-//! the reason, so the caller can say which peer misbehaved.
+//! the reason, so the caller can say which peer misbehaved. A node counts once however often
+//! it answers, and not at all if two of the answers in its name differ.
 
 use std::time::Duration;
 
@@ -34,6 +35,36 @@ pub struct PeerBoard {
 pub struct Answers {
     pub boards: Vec<PeerBoard>,
     pub refused: Vec<(LabId, String)>,
+    /// Nodes that answered twice with different boards: anyone can answer in a node's name,
+    /// so none of their answers counts.
+    pub spoofed: std::collections::BTreeSet<LabId>,
+}
+
+impl Answers {
+    /// Adds one checked answer. A node counts once: the same board again is ignored, and a
+    /// different board under the same node id refuses every answer of that id.
+    pub fn add(&mut self, node: LabId, checked: Result<PeerBoard, String>) {
+        if self.spoofed.contains(&node) {
+            return;
+        }
+        match checked {
+            Err(why) => self.refused.push((node, why)),
+            Ok(b) => match self.boards.iter().position(|p| p.node == node) {
+                None => self.boards.push(b),
+                Some(i) if self.boards.get(i).is_some_and(|p| p.digest == b.digest) => {}
+                Some(i) => {
+                    self.boards.remove(i);
+                    self.spoofed.insert(node);
+                    self.refused.push((
+                        node,
+                        "answered twice with different boards (someone answers in its name); \
+                         neither counts"
+                            .into(),
+                    ));
+                }
+            },
+        }
+    }
 }
 
 fn size_ok(len: usize) -> Result<(), String> {
@@ -96,10 +127,7 @@ pub async fn boards(
             let payload = sample.payload();
             let checked =
                 size_ok(payload.len()).and_then(|()| check_document(node, &payload.to_bytes()));
-            match checked {
-                Ok(b) => out.boards.push(b),
-                Err(why) => out.refused.push((node, why)),
-            }
+            out.add(node, checked);
         }
         if !out.boards.is_empty() {
             break;
@@ -133,6 +161,18 @@ mod tests {
                 .contains("not JSON")
         );
         let huge = vec![b' '; MAX_DOCUMENT + 1];
+        assert!(check_document(node, &huge).unwrap_err().contains("limit"));
+
+        // One node answering twice counts once; two different boards in its name, never.
+        let mut answers = Answers::default();
+        let other = rb2_protocol::board::document(br#"{"tasks":[1]}"#);
+        answers.add(node, check_document(node, &good));
+        answers.add(node, check_document(node, &good));
+        assert_eq!(answers.boards.len(), 1);
+        answers.add(node, check_document(node, &other));
+        answers.add(node, check_document(node, &good));
+        assert!(answers.boards.is_empty());
+        assert_eq!(answers.refused.len(), 1, "{:?}", answers.refused);
         assert!(check_document(node, &huge).unwrap_err().contains("limit"));
     }
 }

@@ -66,3 +66,53 @@ async fn a_forged_board_document_is_refused_and_the_honest_one_kept() {
     let _ = session.close().await;
     honest.shutdown().await;
 }
+
+/// Mallory answers in the honest node's name with a board whose digest is right for its
+/// bytes: the node answered twice, so it counts once at most — here not at all, since the
+/// two answers differ. (Its cut digest is not ASCII: `rb2 leaderboard` shortens peer strings
+/// by character now, where a byte slice panicked.)
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_second_answer_in_a_nodes_name_does_not_count_as_another_peer() {
+    let tmp = tempfile::tempdir().unwrap();
+    let labs = federation(tmp.path(), 2, 300);
+    let honest = start(&labs[0]).await;
+    let fed = honest.shared.state.lock().unwrap().ledger.federation();
+    let keys = KeyExprs::new(&fed);
+    let me = honest.shared.me;
+
+    let mut cfg = labs[1].load_config().unwrap();
+    cfg.zenoh.listen.clear();
+    cfg.zenoh.connect = labs[0].load_config().unwrap().zenoh.listen;
+    let session = zenoh::open(zenoh_config(&cfg).unwrap()).await.unwrap();
+    let queryable = session
+        .declare_queryable(keys.board_queryable(&me))
+        .await
+        .unwrap();
+    let key = keys.board_of(&me, "all");
+    let board = format!(
+        r#"{{"tasks":[],"cut":{{"digest":"{}","heads":[]}}}}"#,
+        "é".repeat(20)
+    );
+    let spoof = rb2_protocol::board::document(board.as_bytes());
+    let answering = tokio::spawn(async move {
+        while let Ok(q) = queryable.recv_async().await {
+            let _ = q.reply(key.clone(), spoof.clone()).await;
+        }
+    });
+
+    let mut client = labs[0].load_config().unwrap();
+    client.zenoh.mode = "client".into();
+    client.zenoh.connect = client.zenoh.listen.clone();
+    client.zenoh.listen.clear();
+    let answers = rb2_node::query::boards(&client, &fed, Duration::from_secs(3))
+        .await
+        .unwrap();
+    assert!(
+        answers.boards.iter().filter(|b| b.node == me).count() <= 1,
+        "one node counted twice"
+    );
+    assert!(answers.spoofed.contains(&me), "{:?}", answers.refused);
+    answering.abort();
+    let _ = session.close().await;
+    honest.shutdown().await;
+}

@@ -123,17 +123,28 @@ pub fn run(mut args: LeaderboardArgs, json: bool) -> anyhow::Result<()> {
         peers.len(),
         if agree { "AGREE" } else { "DIFFER" }
     );
+    let reference_cut = &peers[0].cut_digest;
     for p in &peers {
-        let mark = if &p.digest == reference { "=" } else { "≠" };
+        let (mark, why) = if &p.digest == reference {
+            ("=", "")
+        } else if &p.cut_digest == reference_cut {
+            ("≠", "  same cut, another board")
+        } else {
+            ("≠", "  another cut")
+        };
         outln!(
-            "  {mark} node {}  digest {}  cut {} ({} heads)",
-            &p.node[..16.min(p.node.len())],
-            &p.digest[..16.min(p.digest.len())],
-            p.cut_digest
-                .as_deref()
-                .map_or("?", |d| &d[..16.min(d.len())]),
+            "  {mark} node {}  digest {}  cut {} ({} heads){why}",
+            short(&p.node),
+            short(&p.digest),
+            p.cut_digest.as_deref().map_or("?".into(), short),
             p.cut_heads
         );
     }
     Ok(())
+}
+
+/// The first 16 characters of a peer-supplied string (by character: a peer's board may hold
+/// any text where a hex digest belongs, and a byte slice could split a character).
+fn short(s: &str) -> String {
+    s.chars().take(16).collect()
 }
