@@ -393,7 +393,8 @@ fn the_earliest_registration_names_the_proposer() {
 }
 
 /// The paper's worked example, with DESIGN §6's two-org rule for a new leader: A1 is proposed
-/// (suggested, pending); lab B proposes A2 and confirms A1 (A1 verified by one org, held below
+/// (pending, and not suggested: a pending method's name and results are its proposer's
+/// say-so, hardening #13 item 11); lab B proposes A2 and confirms A1 (A1 verified by one org, held below
 /// the incumbent); lab C confirms A1 (A1 leads) and A2.
 #[test]
 fn the_a1_a2_story() {
@@ -404,15 +405,16 @@ fn the_a1_a2_story() {
     let a1 = fed.register(&mut a, "A1");
     run_all(&mut fed, &mut a, &a1, Task::Pouring, POURING_MIN, 800_000);
 
-    // Step 1: A1 proposed -> pending, and the first suggested baseline.
+    // Step 1: A1 proposed -> pending; it would top a fit of every method, but only
+    // baselines and verified methods are suggested.
     let board = fed.board();
     assert_eq!(state(&board, &a1), MethodState::Pending);
     assert_eq!(
         suggested_labels(&board, Task::Pouring),
-        vec!["A1", "MOReL", "BC-LSTM"]
+        vec!["MOReL", "BC-LSTM", "BC-Closed"]
     );
     assert_eq!(ranked_labels(&board, Task::Pouring)[0], "MOReL");
-    assert_eq!(board.overall.suggested[0].label, "A1");
+    assert_eq!(board.overall.suggested[0].label, "MOReL");
 
     // Step 2: lab B proposes A2, runs the suggested baselines, confirms A1.
     let a2 = fed.register(&mut b, "A2");
@@ -439,9 +441,10 @@ fn the_a1_a2_story() {
     assert!(rows[1].rank >= rows[0].rank);
     assert!(rows[1].statistical_rank <= rows[0].statistical_rank);
     assert!(reasons(&board, &a1).contains("verified only by labs of org-b"));
+    // A1 (verified by one org, held) is suggested; A2 (pending) is not.
     assert_eq!(
         suggested_labels(&board, Task::Pouring),
-        vec!["A1", "A2", "MOReL"]
+        vec!["A1", "MOReL", "BC-LSTM"]
     );
 
     // Step 3: lab C runs the suggested baselines: A1 confirmed by a second org, and A2.

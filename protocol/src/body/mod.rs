@@ -196,12 +196,80 @@ pub fn check_name(s: &str) -> Result<(), String> {
     if s.chars().any(char::is_control) {
         return Err(format!("a name with control characters: {s:?}"));
     }
+    if let Some(c) = s.chars().find(|c| is_format_or_separator(*c)) {
+        return Err(format!(
+            "a name with the invisible character U+{:04X} (format, bidi and line-separator \
+             characters are refused, so a name reads as what it is): {s:?}",
+            u32::from(c)
+        ));
+    }
     Ok(())
+}
+
+/// Unicode's format characters (general category Cf, Unicode 15: bidi embeddings, overrides
+/// and isolates, zero-width spaces and joiners, the BOM, invisible operators, tag
+/// characters…) and the line and paragraph separators (Zl, Zp): characters that change how
+/// the text around them is shown, or show nothing, so a name holding one can pass for
+/// another (`"BC-Open\u{202E}"`).
+pub fn is_format_or_separator(c: char) -> bool {
+    matches!(
+        u32::from(c),
+        0x00AD
+            | 0x0600..=0x0605
+            | 0x061C
+            | 0x06DD
+            | 0x070F
+            | 0x0890..=0x0891
+            | 0x08E2
+            | 0x180E
+            | 0x200B..=0x200F
+            | 0x2028..=0x202E
+            | 0x2060..=0x2064
+            | 0x2066..=0x206F
+            | 0xFEFF
+            | 0xFFF9..=0xFFFB
+            | 0x110BD
+            | 0x110CD
+            | 0x13430..=0x1343F
+            | 0x1BCA0..=0x1BCA3
+            | 0x1D173..=0x1D17A
+            | 0xE0001
+            | 0xE0020..=0xE007F
+    )
 }
 
 pub(crate) mod hex_bytes {
     use serde::Serializer;
     pub fn serialize<S: Serializer>(b: &[u8], s: S) -> Result<S::Ok, S::Error> {
         s.serialize_str(&hex::encode(b))
+    }
+}
+
+#[cfg(test)]
+mod name_tests {
+    use super::check_name;
+
+    #[test]
+    fn names_with_invisible_or_reordering_characters_are_refused() {
+        for bad in [
+            "BC-Open\u{202E}nepO",
+            "a\u{200B}b",
+            "x\u{2028}y",
+            "\u{FEFF}bom",
+            "tag\u{E0041}",
+            "iso\u{2067}late",
+            "soft\u{00AD}hyphen",
+        ] {
+            let why = check_name(bad).unwrap_err();
+            assert!(why.contains("invisible character"), "{bad:?}: {why}");
+        }
+        for good in [
+            "BC-Open",
+            "Université de Montréal",
+            "東京大学",
+            "MOReL v2 (α=0.1)",
+        ] {
+            assert!(check_name(good).is_ok(), "{good:?}");
+        }
     }
 }

@@ -550,6 +550,9 @@ impl<'a> Context<'a> {
                         worth: finite(e.worth),
                     })
                 })
+                // Only baselines and verified methods: a pending method's name and results
+                // are whatever its proposer chose, and this list tells new labs what to run.
+                .filter(|s| s.state != MethodState::Pending)
                 .take(SUGGESTED)
                 .collect(),
             _ => Vec::new(),

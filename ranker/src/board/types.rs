@@ -173,8 +173,8 @@ pub struct ScopeBoard {
     pub error: Option<String>,
     /// Methods with results in this scope that are not on the ranking, with the reason.
     pub pending: Vec<PendingEntry>,
-    /// The top three verified-or-pending methods of a fit over every method: what a new lab
-    /// should run next to its own.
+    /// The top three baselines or verified methods of a fit over every method (pending
+    /// ones are fitted but never listed): what a new lab should run next to its own.
     pub suggested: Vec<Suggested>,
 }
 

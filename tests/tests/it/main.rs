@@ -15,6 +15,7 @@ mod flood;
 mod forged_board;
 mod http_limits;
 mod import;
+mod names;
 mod revocation;
 mod rotation;
 mod signing_surface;
