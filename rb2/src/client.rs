@@ -72,23 +72,34 @@ impl NodeApi {
     }
 }
 
-/// POSTs `body` to the lab's running node and parses its JSON answer. `None` when the node is
-/// not running; an error when it answered with one.
-pub fn post_to_node(
-    dir: &LabDir,
-    path: &str,
-    body: &[u8],
-    content_type: &str,
-) -> anyhow::Result<Option<serde_json::Value>> {
-    let Some(node) = NodeApi::find(dir)? else {
-        return Ok(None);
-    };
-    let answer = node
-        .post(path, body, content_type)
-        .with_context(|| format!("the node at {} refused it", node.base))?;
-    Ok(Some(
-        serde_json::from_slice(&answer).context("the node's answer is not JSON")?,
-    ))
+/// Where a command's records go: the lab's running node, or (none running) its store.
+pub enum Route {
+    Node(NodeApi),
+    Store(Box<rb2_store::lab::OpenedLab>),
+}
+
+/// How long a command waits for a node that is starting, or another command holding the
+/// store, before it gives up.
+const ROUTE_WAIT: Duration = Duration::from_secs(30);
+
+/// The node running in `dir` if there is one, else the lab's store — opened only while no
+/// node has it: a store held by a node that is starting (its admin file not written yet) or
+/// by another command is waited for, and the node is used as soon as it answers.
+pub fn node_or_store(dir: &LabDir) -> anyhow::Result<Route> {
+    let started = std::time::Instant::now();
+    loop {
+        if let Some(node) = NodeApi::find(dir)? {
+            return Ok(Route::Node(node));
+        }
+        match rb2_store::lab::open_lab_waiting(dir, Duration::from_millis(300)) {
+            Ok(lab) => return Ok(Route::Store(Box::new(lab))),
+            Err(rb2_store::LabError::Store(rb2_store::StoreError::Locked { .. }))
+                if started.elapsed() < ROUTE_WAIT => {}
+            Err(e) => {
+                return Err(e).context("the node is not running and its store cannot be opened");
+            }
+        }
+    }
 }
 
 /// `GET base+path` on a public listener (the leaderboard); the body when the status is 200.

@@ -241,11 +241,17 @@ impl OpenedLab {
 
 /// Opens the lab's store, seeds it from the lab directory on first start, and rebuilds
 /// the ledger. Used by the daemon and by offline commands (submit without a daemon).
+/// Waits up to `crate::db::LOCK_WAIT` for another process holding the store.
 pub fn open_lab(dir: &LabDir) -> Result<OpenedLab, LabError> {
+    open_lab_waiting(dir, crate::db::LOCK_WAIT)
+}
+
+/// Like [`open_lab`], waiting at most `wait` for the store's lock.
+pub fn open_lab_waiting(dir: &LabDir, wait: std::time::Duration) -> Result<OpenedLab, LabError> {
     let genesis = read_record(&dir.genesis())?;
     let cert = read_record(&dir.cert())?;
     let lab = cert.header().lab;
-    let store = Store::open(&dir.store())?;
+    let store = Store::open_waiting(&dir.store(), wait)?;
     store.init_genesis(&genesis)?;
     let mut ledger = Ledger::load(&store, &genesis)?;
     if ledger.feed(&lab).and_then(|f| f.head()).is_none() {

@@ -48,7 +48,14 @@ pub enum StoreError {
     Corrupt { what: String, why: String },
     #[error("the store belongs to federation {found}, not {expected}")]
     OtherFederation { found: String, expected: String },
+    #[error(
+        "the store {path} is held by another process (a node or another rb2 command); waited {waited_ms} ms"
+    )]
+    Locked { path: String, waited_ms: u64 },
 }
+
+/// How long opening a store waits for another process to release it.
+pub const LOCK_WAIT: std::time::Duration = std::time::Duration::from_secs(10);
 
 macro_rules! db_err {
     ($($t:ty),*) => {$(
@@ -103,8 +110,31 @@ pub struct Store {
 
 impl Store {
     /// Opens (or creates) the store file.
+    /// Opens (creating if need be) the store at `path`, waiting up to [`LOCK_WAIT`] while
+    /// another process holds it (a node starting while `rb2 submit` finishes, two offline
+    /// submits at once).
     pub fn open(path: &Path) -> Result<Store, StoreError> {
-        let db = Database::create(path)?;
+        Store::open_waiting(path, LOCK_WAIT)
+    }
+
+    /// Like [`Store::open`], waiting at most `wait` for the store's lock.
+    pub fn open_waiting(path: &Path, wait: std::time::Duration) -> Result<Store, StoreError> {
+        let started = std::time::Instant::now();
+        let db = loop {
+            match Database::create(path) {
+                Ok(db) => break db,
+                Err(redb::DatabaseError::DatabaseAlreadyOpen) if started.elapsed() < wait => {
+                    std::thread::sleep(std::time::Duration::from_millis(50));
+                }
+                Err(redb::DatabaseError::DatabaseAlreadyOpen) => {
+                    return Err(StoreError::Locked {
+                        path: path.display().to_string(),
+                        waited_ms: started.elapsed().as_millis() as u64,
+                    });
+                }
+                Err(e) => return Err(e.into()),
+            }
+        };
         let txn = db.begin_write()?;
         for t in [RECORDS, HEADS, CONFLICTS, PROOFS] {
             txn.open_table(t)?;

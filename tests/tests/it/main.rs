@@ -20,4 +20,5 @@ mod revocation;
 mod rotation;
 mod signing_surface;
 mod startup;
+mod store_lock;
 mod strangers;

@@ -11,7 +11,6 @@ use anyhow::{Context, bail};
 use clap::Args;
 
 use rb2_store::lab::LabDir;
-use rb2_store::lab::open_lab;
 use rb2_store::lab::read_record_bytes;
 
 #[derive(Debug, Args)]
@@ -36,27 +35,19 @@ pub fn run(mut args: PublishArgs, json: bool) -> anyhow::Result<()> {
         .map(|p| read_record_bytes(p))
         .collect::<Result<_, _>>()?;
     let mut answers = Vec::new();
-    let mut offline = None;
+    let mut route = crate::client::node_or_store(&dir)?;
+    let offline = matches!(route, crate::client::Route::Store(_));
     for (path, raw) in args.records.iter().zip(&raws) {
-        let answer = match crate::client::post_to_node(
-            &dir,
-            "/api/records",
-            raw,
-            "application/octet-stream",
-        )? {
-            Some(a) => a,
-            None => {
-                let lab = match &mut offline {
-                    Some(lab) => lab,
-                    None => offline.insert(
-                        open_lab(&dir)
-                            .context("the node is not running and its store cannot be opened")?,
-                    ),
-                };
-                rb2_store::ledger::IngestReport::to_json(
-                    &lab.ledger.ingest(&lab.store, vec![raw.clone()])?,
-                )
-            }
+        let answer = match &mut route {
+            crate::client::Route::Node(node) => serde_json::from_slice(
+                &node
+                    .post("/api/records", raw, "application/octet-stream")
+                    .context("the node refused it")?,
+            )
+            .context("the node's answer is not JSON")?,
+            crate::client::Route::Store(lab) => rb2_store::ledger::IngestReport::to_json(
+                &lab.ledger.ingest(&lab.store, vec![raw.clone()])?,
+            ),
         };
         answers.push((path, answer));
     }
@@ -94,7 +85,7 @@ pub fn run(mut args: PublishArgs, json: bool) -> anyhow::Result<()> {
                 outln!("{}: held until the records before it arrive", p.display());
             }
         }
-        if offline.is_some() {
+        if offline {
             outln!(
                 "(the node is not running: the records are stored and will sync when it starts)"
             );

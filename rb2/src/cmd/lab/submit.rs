@@ -12,7 +12,6 @@ use anyhow::Context;
 use clap::Args;
 
 use rb2_store::lab::LabDir;
-use rb2_store::lab::open_lab;
 
 #[derive(Debug, Args)]
 pub struct SubmitArgs {
@@ -33,13 +32,15 @@ pub fn run(mut args: SubmitArgs, json: bool) -> anyhow::Result<()> {
     let results = rb2_store::submit::parse(&bytes)
         .with_context(|| format!("{} is not a valid results file", args.results.display()))?;
     let dir = LabDir(args.dir);
-    let answer = match crate::client::post_to_node(&dir, "/api/submit", &bytes, "application/json")?
-    {
-        Some(resp) => resp,
-        None => {
-            let (store, mut state) = open_lab(&dir)
-                .context("the node is not running and its store cannot be opened")?
-                .into_state();
+    let answer = match crate::client::node_or_store(&dir)? {
+        crate::client::Route::Node(node) => {
+            let answer = node
+                .post("/api/submit", &bytes, "application/json")
+                .context("the node refused it")?;
+            serde_json::from_slice(&answer).context("the node's answer is not JSON")?
+        }
+        crate::client::Route::Store(lab) => {
+            let (store, mut state) = lab.into_state();
             let bodies = rb2_store::submit::bodies_for(&results, &state.ledger);
             let recs = state.author(&store, bodies)?;
             serde_json::json!({
