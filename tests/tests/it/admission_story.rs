@@ -4,9 +4,10 @@
 //! suggested baselines checked at every step and every node agreeing on the board.
 //!
 //! Lab C (org-c) has run the baselines; lab A (org-a) proposes A1 and runs it next to the
-//! suggested baselines; lab B (org-b) proposes A2 and re-runs the suggested ones, A1 among
-//! them, so A1 is verified by one other org and held below the incumbent; lab C re-runs the
-//! suggested methods, A1 is verified by a second org and takes the lead.
+//! suggested baselines; lab B (org-b) proposes A2 and re-runs the suggested ones and the
+//! pending A1 (a pending method is listed as pending, never suggested: hardening #13), so A1
+//! is verified by one other org and held below the incumbent; lab C re-runs the suggested
+//! methods and the pending A2, A1 is verified by a second org and takes the lead.
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -282,15 +283,15 @@ async fn the_a1_a2_story_on_three_nodes() {
         "BC-Open",
         "a pending method is not ranked"
     );
-    assert_eq!(suggested(&board), ["A1", "BC-Open", "NDP"]);
+    assert_eq!(suggested(&board), ["BC-Open", "NDP", "BC-Closed"]);
 
-    // Step 2: lab B proposes A2 and runs it next to the suggested methods (A1 among them):
+    // Step 2: lab B proposes A2 and runs it next to the suggested methods and the pending A1:
     // A1 is verified by one org other than its proposer's, so it stays below the incumbent.
-    for (k, m) in suggested(&board).iter().enumerate() {
+    for (k, m) in suggested(&board).iter().chain(&pending(&board)).enumerate() {
         submit(b, work, m, 300 + k as u64, "b1").await;
     }
     submit(b, work, "A2", 310, "b1").await;
-    total += 3 + 2;
+    total += 4 + 2;
     converged(&nodes, total).await;
     let board = leaderboard(c).await;
     let a1 = method(&board, "A1");
@@ -313,14 +314,14 @@ async fn the_a1_a2_story_on_three_nodes() {
         "A1 is held below the incumbent: {rows:?}"
     );
     assert_eq!(pending(&board), ["A2"]);
-    assert_eq!(suggested(&board), ["A1", "A2", "BC-Open"]);
+    assert_eq!(suggested(&board), ["A1", "BC-Open", "NDP"]);
 
-    // Step 3: lab C runs the suggested methods: A1 is verified by a second other org and leads;
-    // A2 is verified by org-c and, not taking the lead, is verified outright.
-    for (k, m) in suggested(&board).iter().enumerate() {
+    // Step 3: lab C runs the suggested methods and the pending A2: A1 is verified by a second
+    // other org and leads; A2 is verified by org-c and, not taking the lead, outright.
+    for (k, m) in suggested(&board).iter().chain(&pending(&board)).enumerate() {
         submit(c, work, m, 400 + k as u64, "c1").await;
     }
-    total += 3;
+    total += 4;
     converged(&nodes, total).await;
     let board = leaderboard(a).await;
     let a1 = method(&board, "A1");
