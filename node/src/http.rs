@@ -204,10 +204,16 @@ async fn export(State(shared): State<Arc<Shared>>) -> Result<Vec<u8>, (StatusCod
     export_bytes(&shared).await
 }
 
+/// The export: records read under the state lock, the board derived after it is released
+/// (a derivation takes far longer than the reads, and ingest waits on that lock).
 pub(crate) async fn export_bytes(shared: &Arc<Shared>) -> Result<Vec<u8>, (StatusCode, String)> {
-    crate::daemon::with_state(shared, |st, store| {
-        Ok(rb2_store::export::snapshot(store, &st.ledger)?.to_bytes())
+    let failed = |e: String| (StatusCode::INTERNAL_SERVER_ERROR, e);
+    let pending = crate::daemon::with_state(shared, |st, store| {
+        Ok(rb2_store::export::begin_snapshot(store, &st.ledger)?)
     })
     .await
-    .map_err(|e| (StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")))
+    .map_err(|e| failed(format!("{e:#}")))?;
+    tokio::task::spawn_blocking(move || pending.finish().to_bytes())
+        .await
+        .map_err(|e| failed(e.to_string()))
 }

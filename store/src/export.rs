@@ -5,7 +5,7 @@
 use rb2_protocol::export::Export;
 use rb2_protocol::record::SignedRecord;
 
-use crate::board::{DerivedBoard, derive_from};
+use crate::board::{DerivedBoard, board_input, derive_from, derive_input};
 use crate::db::{Store, StoreError};
 use crate::ledger::{Ledger, LedgerError};
 
@@ -27,14 +27,42 @@ pub enum ReproduceError {
 
 /// The export of a store as `ledger` (loaded from it) sees it, with the board digest.
 pub fn snapshot(store: &Store, ledger: &Ledger) -> Result<Export, ReproduceError> {
+    Ok(begin_snapshot(store, ledger)?.finish())
+}
+
+/// An export read from the store with what the board needs of the ledger, its board not
+/// derived yet. A node takes this under its state lock (the reads are quick) and derives the
+/// board — the slow part — with [`PendingExport::finish`] after releasing it, so exports
+/// never hold up ingest.
+pub struct PendingExport {
+    genesis: SignedRecord,
+    records: Vec<SignedRecord>,
+    proofs: Vec<rb2_protocol::body::EquivocationProof>,
+    input: rb2_ranker::board::BoardInput,
+}
+
+/// The reads of [`snapshot`], without the derivation.
+pub fn begin_snapshot(store: &Store, ledger: &Ledger) -> Result<PendingExport, ReproduceError> {
     let records = store.all_records()?;
-    let board = derive_from(ledger, records.clone());
-    Ok(Export {
+    Ok(PendingExport {
         genesis: ledger.genesis_record().clone(),
+        input: board_input(ledger, records.clone()),
         records,
         proofs: store.proofs()?,
-        digest: board.digest,
     })
+}
+
+impl PendingExport {
+    /// Derives the board and completes the export; needs neither the store nor the ledger.
+    pub fn finish(self) -> Export {
+        let board = derive_input(&self.input, &mut rb2_ranker::board::LocalCache::default());
+        Export {
+            genesis: self.genesis,
+            records: self.records,
+            proofs: self.proofs,
+            digest: board.digest,
+        }
+    }
 }
 
 /// Rebuilds the ledger from an export with strict signature checks (lab feeds first, the

@@ -10,6 +10,7 @@ mod adversary;
 mod catchup;
 mod crash;
 mod eclipse;
+mod export_ingest;
 mod federation;
 mod flood;
 mod forged_board;
