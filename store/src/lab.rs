@@ -7,6 +7,7 @@
 //! LABDIR/genesis.rec  the federation's genesis record
 //! LABDIR/cert.rec     the lab's root-approved certificate, as record 0 of its feed
 //! LABDIR/store.redb   the store (created by the node)
+//! LABDIR/node.admin   the running node's admin address and token (mode 0600; see `admin`)
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -33,6 +34,29 @@ pub struct Config {
     pub http: HttpSection,
     #[serde(default)]
     pub sync: SyncSection,
+    #[serde(default)]
+    pub admin: AdminSection,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdminSection {
+    /// Address of the node's signing surface (`POST /api/submit`, `/api/records`); it must be
+    /// a loopback address. Port 0 picks a free one; `node.admin` says which.
+    #[serde(default = "default_admin_listen")]
+    pub listen: String,
+}
+
+impl Default for AdminSection {
+    fn default() -> Self {
+        AdminSection {
+            listen: default_admin_listen(),
+        }
+    }
+}
+
+fn default_admin_listen() -> String {
+    "127.0.0.1:0".into()
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -52,12 +76,44 @@ pub struct ZenohSection {
     pub multicast_scouting: bool,
 }
 
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HttpSection {
     /// Address of the HTTP leaderboard and API, e.g. `127.0.0.1:8080`; none = no HTTP.
     #[serde(default)]
     pub listen: Option<String>,
+    /// A connection is closed when a request's headers (or, once idle, the next request's)
+    /// have not arrived within this time.
+    #[serde(default = "default_header_timeout")]
+    pub header_timeout_ms: u64,
+    /// A request (reading its body and answering it) taking longer is answered 408.
+    #[serde(default = "default_request_timeout")]
+    pub request_timeout_ms: u64,
+    /// Open connections per listener; beyond it new ones are closed at once. The node lowers
+    /// it to half its file-descriptor limit (which it raises at start where allowed).
+    #[serde(default = "default_max_connections")]
+    pub max_connections: usize,
+}
+
+impl Default for HttpSection {
+    fn default() -> Self {
+        HttpSection {
+            listen: None,
+            header_timeout_ms: default_header_timeout(),
+            request_timeout_ms: default_request_timeout(),
+            max_connections: default_max_connections(),
+        }
+    }
+}
+
+fn default_header_timeout() -> u64 {
+    10_000
+}
+fn default_request_timeout() -> u64 {
+    60_000
+}
+fn default_max_connections() -> usize {
+    1024
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -66,6 +122,10 @@ pub struct SyncSection {
     /// Period of the heads round that repairs anything the live push missed.
     #[serde(default = "default_interval")]
     pub interval_ms: u64,
+    /// Bytes a node may hold of records it has not accepted yet (the live queue and records
+    /// buffered behind gaps, together); beyond it records are dropped and pulled again.
+    #[serde(default = "default_unverified_budget")]
+    pub unverified_budget_bytes: usize,
 }
 
 fn default_mode() -> String {
@@ -73,6 +133,9 @@ fn default_mode() -> String {
 }
 fn default_interval() -> u64 {
     2000
+}
+fn default_unverified_budget() -> usize {
+    crate::budget::DEFAULT_UNVERIFIED_BYTES
 }
 
 impl Default for ZenohSection {
@@ -89,6 +152,7 @@ impl Default for SyncSection {
     fn default() -> Self {
         SyncSection {
             interval_ms: default_interval(),
+            unverified_budget_bytes: default_unverified_budget(),
         }
     }
 }
@@ -125,6 +189,10 @@ impl LabDir {
     }
     pub fn cert(&self) -> PathBuf {
         self.0.join("cert.rec")
+    }
+    /// The running node's admin address and token ([`crate::admin::AdminFile`]).
+    pub fn admin(&self) -> PathBuf {
+        self.0.join("node.admin")
     }
     pub fn store(&self) -> PathBuf {
         self.0.join("store.redb")
@@ -173,11 +241,17 @@ impl OpenedLab {
 
 /// Opens the lab's store, seeds it from the lab directory on first start, and rebuilds
 /// the ledger. Used by the daemon and by offline commands (submit without a daemon).
+/// Waits up to `crate::db::LOCK_WAIT` for another process holding the store.
 pub fn open_lab(dir: &LabDir) -> Result<OpenedLab, LabError> {
+    open_lab_waiting(dir, crate::db::LOCK_WAIT)
+}
+
+/// Like [`open_lab`], waiting at most `wait` for the store's lock.
+pub fn open_lab_waiting(dir: &LabDir, wait: std::time::Duration) -> Result<OpenedLab, LabError> {
     let genesis = read_record(&dir.genesis())?;
     let cert = read_record(&dir.cert())?;
     let lab = cert.header().lab;
-    let store = Store::open(&dir.store())?;
+    let store = Store::open_waiting(&dir.store(), wait)?;
     store.init_genesis(&genesis)?;
     let mut ledger = Ledger::load(&store, &genesis)?;
     if ledger.feed(&lab).and_then(|f| f.head()).is_none() {

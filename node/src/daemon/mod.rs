@@ -8,6 +8,8 @@
 mod keyexpr;
 mod sync;
 
+pub use sync::{Claim, plan};
+
 pub use keyexpr::KeyExprs;
 
 use std::sync::{Arc, Mutex, RwLock};
@@ -19,7 +21,9 @@ use rb2_protocol::record::SignedRecord;
 use tokio::sync::{Notify, watch};
 use tokio::task::JoinHandle;
 
+use rb2_store::admin::AdminFile;
 use rb2_store::board::DerivedBoard;
+use rb2_store::budget::ByteBudget;
 use rb2_store::db::Store;
 
 use crate::error::{NodeError, NodeResult};
@@ -29,12 +33,17 @@ use rb2_store::ledger::IngestReport;
 /// Everything the node's tasks share.
 pub struct Shared {
     pub store: Store,
+    /// Bytes held of records not accepted yet in the live queue and in fetched replies
+    /// awaiting ingest (half the configured budget; the ledger's gap buffer has the other).
+    pub budget: Arc<ByteBudget>,
     pub state: Mutex<State>,
     pub board: RwLock<Arc<DerivedBoard>>,
     /// Local rankings memoised across re-derivations.
     pub board_cache: Mutex<rb2_ranker::board::LocalCache>,
     pub board_dirty: Notify,
     pub sync_now: Notify,
+    /// Peers that did not serve a head they claimed, passed over by pull rounds until then.
+    pub demoted: Mutex<std::collections::BTreeMap<LabId, std::time::Instant>>,
     pub keys: KeyExprs,
     pub me: LabId,
     pub session: zenoh::Session,
@@ -48,6 +57,60 @@ pub struct NodeHandle {
     stop: watch::Sender<bool>,
     tasks: Vec<JoinHandle<()>>,
     http_addr: Option<std::net::SocketAddr>,
+    admin: AdminFile,
+    dir: LabDir,
+}
+
+/// The configured admin address, refused unless it is a loopback IP address.
+fn admin_address(cfg: &Config) -> NodeResult<std::net::SocketAddr> {
+    let listen = &cfg.admin.listen;
+    let refuse = |why: &str| NodeError::AdminAddress {
+        addr: listen.clone(),
+        why: why.to_owned(),
+    };
+    let addr: std::net::SocketAddr = listen
+        .parse()
+        .map_err(|e: std::net::AddrParseError| refuse(&e.to_string()))?;
+    if !addr.ip().is_loopback() {
+        return Err(refuse("anyone who can reach it could make the node sign"));
+    }
+    Ok(addr)
+}
+
+/// Binds the admin surface (loopback only), writes `node.admin` with a fresh token, and
+/// starts serving it.
+async fn start_admin(
+    dir: &LabDir,
+    cfg: &Config,
+    shared: &Arc<Shared>,
+    stop: &watch::Receiver<bool>,
+    tasks: &mut Vec<JoinHandle<()>>,
+    limits: crate::http::Limits,
+) -> NodeResult<AdminFile> {
+    let listen = &cfg.admin.listen;
+    let addr = admin_address(cfg)?;
+    let listener = tokio::net::TcpListener::bind(addr)
+        .await
+        .map_err(|source| NodeError::Bind {
+            addr: listen.clone(),
+            source,
+        })?;
+    let bound = listener.local_addr().map_err(|source| NodeError::Bind {
+        addr: listen.clone(),
+        source,
+    })?;
+    let file = tokio::task::block_in_place(|| AdminFile::create(dir, bound))?;
+    let admin = Arc::new(crate::admin::Admin {
+        shared: shared.clone(),
+        file: file.clone(),
+    });
+    tasks.push(tokio::spawn(crate::admin::serve(
+        admin,
+        listener,
+        stop.clone(),
+        limits,
+    )));
+    Ok(file)
 }
 
 /// Builds the Zenoh configuration from the lab's config.
@@ -85,12 +148,18 @@ pub fn zenoh_config(cfg: &Config) -> NodeResult<zenoh::Config> {
 impl NodeHandle {
     /// Starts the node: store and ledger, Zenoh session, queryables, sync, board, HTTP.
     pub async fn start(dir: &LabDir, cfg: &Config) -> NodeResult<NodeHandle> {
+        admin_address(cfg)?;
         let OpenedLab {
             store,
-            ledger,
+            mut ledger,
             key,
             lab: me,
         } = tokio::task::block_in_place(|| open_lab(dir))?;
+        // One budget for records not accepted yet, split so neither part can starve the
+        // other: half for the live queue and fetched replies, half for gap buffering.
+        let limit = cfg.sync.unverified_budget_bytes;
+        let budget = ByteBudget::new(limit / 2);
+        ledger.set_budget(ByteBudget::new(limit - limit / 2));
         let keys = KeyExprs::new(&ledger.federation());
         let records = tokio::task::block_in_place(|| store.all_records())?;
         let first = tokio::task::block_in_place(|| rb2_store::board::derive_from(&ledger, records));
@@ -102,11 +171,13 @@ impl NodeHandle {
             .map_err(|e| NodeError::Zenoh(format!("opening the session: {e}")))?;
         let shared = Arc::new(Shared {
             store,
+            budget,
             state: Mutex::new(State::new(ledger, key, me)),
             board: RwLock::new(Arc::new(first)),
             board_cache: Mutex::new(rb2_ranker::board::LocalCache::default()),
             board_dirty: Notify::new(),
             sync_now: Notify::new(),
+            demoted: Mutex::new(Default::default()),
             keys,
             me,
             session,
@@ -123,6 +194,8 @@ impl NodeHandle {
             shared.clone(),
             stop_rx.clone(),
         )));
+        let limits = crate::http::Limits::from_config(&cfg.http);
+        let admin_addr = start_admin(dir, cfg, &shared, &stop_rx, &mut tasks, limits).await?;
         let mut http_addr = None;
         if let Some(addr) = &cfg.http.listen {
             let listener = tokio::net::TcpListener::bind(addr)
@@ -136,19 +209,27 @@ impl NodeHandle {
                 shared.clone(),
                 listener,
                 stop_rx,
+                limits,
             )));
         }
-        tracing::info!(lab = %me.short(), http = ?http_addr, "node started");
+        tracing::info!(lab = %me.short(), http = ?http_addr, admin = %admin_addr.addr, "node started");
         Ok(NodeHandle {
             shared,
             stop,
             tasks,
             http_addr,
+            admin: admin_addr,
+            dir: dir.clone(),
         })
     }
 
     pub fn http_addr(&self) -> Option<std::net::SocketAddr> {
         self.http_addr
+    }
+
+    /// Where the signing surface listens and its token (also in `LABDIR/node.admin`).
+    pub fn admin(&self) -> &AdminFile {
+        &self.admin
     }
 
     /// Signs and publishes records of this lab's own feed.
@@ -163,6 +244,7 @@ impl NodeHandle {
             let _ = tokio::time::timeout(Duration::from_secs(5), t).await;
         }
         let _ = self.shared.session.close().await;
+        self.admin.remove(&self.dir);
         tracing::info!("node stopped");
     }
 }
@@ -237,13 +319,20 @@ pub async fn ingest_chunks(
 /// What follows an ingested chunk: log rejections, re-derive the board, fetch gaps, and
 /// publish proofs of new equivocations in the node's own feed.
 async fn after_ingest(shared: &Arc<Shared>, report: &IngestReport) {
+    let mut ahead = false;
     for r in &report.rejected {
-        tracing::warn!(lab = ?r.lab.map(|l| l.short()), seq = ?r.seq, reason = %r.reason, "record rejected");
+        if r.reason.is_ahead() {
+            // Not misbehaviour on its own (live pushes overtake each other): pull in order.
+            ahead = true;
+            tracing::debug!(lab = ?r.lab.map(|l| l.short()), seq = ?r.seq, reason = %r.reason, "record not placed yet");
+        } else {
+            tracing::warn!(lab = ?r.lab.map(|l| l.short()), seq = ?r.seq, reason = %r.reason, "record rejected");
+        }
     }
     if report.changed() {
         shared.board_dirty.notify_one();
     }
-    if report.buffered > 0 {
+    if report.buffered > 0 || ahead {
         shared.sync_now.notify_one();
     }
     if !report.equivocations.is_empty() {

@@ -128,10 +128,13 @@ pub fn create(args: &DevFederationArgs) -> anyhow::Result<Vec<DevLab>> {
             },
             http: HttpSection {
                 listen: Some(http.clone()),
+                ..HttpSection::default()
             },
             sync: SyncSection {
                 interval_ms: args.sync_interval_ms,
+                ..SyncSection::default()
             },
+            admin: Default::default(),
         };
         dir.write_config(&cfg)?;
         out.push(DevLab {

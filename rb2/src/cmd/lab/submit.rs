@@ -1,6 +1,7 @@
 //! `rb2 submit --dir LABDIR RESULTS.json`: sign a results file into the lab's feed.
 //!
-//! With the lab's node running, the file goes to its HTTP API (the daemon owns the store);
+//! With the lab's node running, the file goes to its admin surface (the daemon owns the
+//! store; `LABDIR/node.admin` says where, with or without a public `[http]`);
 //! otherwise the records are appended to the store directly and reach peers when the node
 //! next starts. Either way the file is validated first, and nothing is half-written: both
 //! records of a submission commit in one transaction.
@@ -11,7 +12,6 @@ use anyhow::Context;
 use clap::Args;
 
 use rb2_store::lab::LabDir;
-use rb2_store::lab::open_lab;
 
 #[derive(Debug, Args)]
 pub struct SubmitArgs {
@@ -57,21 +57,21 @@ pub fn run(mut args: SubmitArgs, json: bool) -> anyhow::Result<()> {
 /// answer, with `"offline": true` for the second way).
 pub fn sign(dir: &LabDir, bytes: &[u8]) -> anyhow::Result<serde_json::Value> {
     let results = rb2_store::submit::parse(bytes)?;
-    let cfg = dir.load_config()?;
-    Ok(
-        match crate::client::post_to_node(&cfg, "/api/submit", bytes)? {
-            Some(resp) => resp,
-            None => {
-                let (store, mut state) = open_lab(dir)
-                    .context("the node is not running and its store cannot be opened")?
-                    .into_state();
-                let bodies = rb2_store::submit::bodies_for(&results, &state.ledger)?;
-                let recs = state.author(&store, bodies)?;
-                serde_json::json!({
-                    "records": recs.iter().map(|r| serde_json::json!({"id": r.id(), "seq": r.header().seq, "kind": r.kind()})).collect::<Vec<_>>(),
-                    "offline": true,
-                })
-            }
-        },
-    )
+    Ok(match crate::client::node_or_store(dir)? {
+        crate::client::Route::Node(node) => {
+            let answer = node
+                .post("/api/submit", bytes, "application/json")
+                .context("the node refused it")?;
+            serde_json::from_slice(&answer).context("the node's answer is not JSON")?
+        }
+        crate::client::Route::Store(lab) => {
+            let (store, mut state) = lab.into_state();
+            let bodies = rb2_store::submit::bodies_for(&results, &state.ledger)?;
+            let recs = state.author(&store, bodies)?;
+            serde_json::json!({
+                "records": recs.iter().map(|r| serde_json::json!({"id": r.id(), "seq": r.header().seq, "kind": r.kind()})).collect::<Vec<_>>(),
+                "offline": true,
+            })
+        }
+    })
 }
