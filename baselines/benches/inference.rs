@@ -213,3 +213,39 @@ fn act_per_step_rb2_preset(bencher: divan::Bencher) {
     };
     bencher.bench_local(|| p.act(&o).expect("act"));
 }
+
+/// One MPPI step alone (100 paths × 10 steps × 4 models at the cpu preset): the planner's
+/// stacked ensemble and normalisation tensors rebuilt every step (the code before
+/// `planner::Planner`) against built once at load — the old/new ratio in one run.
+#[divan::bench(args = ["rebuilt each step", "built once"], sample_count = 30)]
+fn mppi_step(bencher: divan::Bencher, how: &str) {
+    use rand_chacha::rand_core::SeedableRng;
+    tch::set_num_threads(1);
+    drop(policy(Method::Morel)); // trains the checkpoint once
+    let ck = rb2_baselines::checkpoint::Checkpoint::open(&data().with_extension("morel"))
+        .expect("checkpoint");
+    let model = ck.load_model(tch::Device::Cpu).expect("model");
+    let (parts, st) = (
+        model.morel.as_ref().unwrap(),
+        ck.norm.morel.as_ref().unwrap(),
+    );
+    let cfg = model.spec.config.morel.clone();
+    let s0 = tch::Tensor::zeros(
+        [model.spec.state_dim()],
+        (tch::Kind::Float, tch::Device::Cpu),
+    );
+    let nominal = tch::Tensor::zeros(
+        [cfg.horizon as i64, 7],
+        (tch::Kind::Float, tch::Device::Cpu),
+    );
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let planner = rb2_baselines::planner::Planner::new(parts, st, tch::Device::Cpu);
+    let rebuilt = how == "rebuilt each step";
+    bencher.bench_local(|| {
+        if rebuilt {
+            rb2_baselines::planner::plan(parts, st, &cfg, &s0, &nominal, &mut rng)
+        } else {
+            planner.plan(parts, &cfg, &s0, &nominal, &mut rng)
+        }
+    });
+}

@@ -39,7 +39,7 @@ pub mod identity;
 pub mod method;
 pub mod model;
 pub mod nn;
-mod planner;
+pub mod planner;
 pub mod policy;
 pub mod spec;
 pub mod suite;

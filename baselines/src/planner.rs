@@ -62,8 +62,106 @@ impl Stacked {
     }
 }
 
-/// One MPPI step. `s0 [S]` the current state, `nominal [H, 7]` normalised actions. Returns the
-/// new plan `[H, 7]`.
+/// What every MPPI step of one policy reuses: the stacked ensemble and the normalisation
+/// tensors, built once at load (rebuilding them each step cost more than the rollouts of a
+/// small ensemble: `cargo bench -p rb2-baselines --bench inference`, BENCHMARKS.md).
+pub struct Planner {
+    ensemble: Stacked,
+    delta: (Tensor, Tensor),
+    state: (Tensor, Tensor),
+    action: (Tensor, Tensor),
+    threshold: f64,
+}
+
+impl Planner {
+    pub fn new(parts: &MorelParts, st: &MorelStats, dev: tch::Device) -> Planner {
+        Planner {
+            ensemble: Stacked::new(parts),
+            delta: (tensor(&st.delta.mean, dev), tensor(&st.delta.scale, dev)),
+            state: (tensor(&st.state.mean, dev), tensor(&st.state.scale, dev)),
+            action: (tensor(&st.action.mean, dev), tensor(&st.action.scale, dev)),
+            threshold: st.threshold,
+        }
+    }
+
+    /// One MPPI step. `s0 [S]` the current state, `nominal [H, 7]` normalised actions.
+    /// Returns the new plan `[H, 7]`.
+    pub fn plan(
+        &self,
+        parts: &MorelParts,
+        cfg: &MorelConfig,
+        s0: &Tensor,
+        nominal: &Tensor,
+        rng: &mut ChaCha8Rng,
+    ) -> Tensor {
+        let dev = s0.device();
+        let (k, h) = (cfg.paths as i64, cfg.horizon as i64);
+        // Filtered noise, drawn in Rust from the episode's seeded stream.
+        let mut noise = vec![0f32; (k * h * DOF) as usize];
+        for p in 1..k as usize {
+            let mut u = [0.0f64; DOF as usize];
+            for t in 0..h as usize {
+                for (j, uj) in u.iter_mut().enumerate() {
+                    let e = cfg.noise_std * rb2_robot::collect::gaussian(rng);
+                    *uj = cfg.filter * *uj + (1.0 - cfg.filter) * e;
+                    noise[(p * h as usize + t) * DOF as usize + j] = *uj as f32;
+                }
+            }
+        }
+        let actions = nominal.unsqueeze(0)
+            + Tensor::from_slice(&noise)
+                .to_device(dev)
+                .reshape([k, h, DOF]);
+        let m = parts.models.len() as i64;
+        let pick = Tensor::arange(k, (Kind::Int64, dev)).remainder(m);
+        let mut s = s0.unsqueeze(0).repeat([k, 1]);
+        let mut score = Tensor::zeros([k], (Kind::Float, dev));
+        let mut alive = Tensor::ones([k], (Kind::Float, dev));
+        let (dmean, dscale) = (&self.delta.0, &self.delta.1);
+        let (smean, sscale) = (&self.state.0, &self.state.1);
+        let (amean, ascale) = (&self.action.0, &self.action.1);
+        for t in 0..h {
+            let a = actions.select(1, t);
+            let sn = (&s - smean) / sscale;
+            let x = Tensor::cat(&[sn, (a - amean) / ascale], 1);
+            let preds = self.ensemble.forward(&x);
+            let disc = discrepancy(&preds);
+            // preds [M, K, S] → the chosen member per path.
+            let chosen = preds
+                .permute([1, 0, 2])
+                .gather(
+                    1,
+                    &pick
+                        .reshape([k, 1, 1])
+                        .expand([k, 1, preds.size()[2]], false),
+                    false,
+                )
+                .squeeze_dim(1);
+            s = &s + chosen * dscale + dmean;
+            let r = parts
+                .reward
+                .forward(&((&s - smean) / sscale))
+                .sigmoid()
+                .squeeze_dim(1);
+            let halts = if (t as usize) + 1 >= cfg.min_rollout {
+                disc.gt(self.threshold).to_kind(Kind::Float) * &alive
+            } else {
+                Tensor::zeros([k], (Kind::Float, dev))
+            };
+            let still = &alive - &halts;
+            let g = cfg.gamma.powi(t as i32);
+            score += (r * &still - &halts * cfg.halt_penalty) * g;
+            alive = still;
+        }
+        let best = score.max();
+        let w = ((score - best) * cfg.kappa).exp();
+        let w = &w / w.sum(Kind::Float);
+        (actions * w.reshape([k, 1, 1])).sum_dim_intlist(&[0i64][..], false, Kind::Float)
+    }
+}
+
+/// One MPPI step building the planner's tensors afresh (what every step did before
+/// [`Planner`]; kept for the benchmark's old-vs-new ratio).
 pub fn plan(
     parts: &MorelParts,
     st: &MorelStats,
@@ -72,70 +170,7 @@ pub fn plan(
     nominal: &Tensor,
     rng: &mut ChaCha8Rng,
 ) -> Tensor {
-    let dev = s0.device();
-    let (k, h) = (cfg.paths as i64, cfg.horizon as i64);
-    // Filtered noise, drawn in Rust from the episode's seeded stream.
-    let mut noise = vec![0f32; (k * h * DOF) as usize];
-    for p in 1..k as usize {
-        let mut u = [0.0f64; DOF as usize];
-        for t in 0..h as usize {
-            for (j, uj) in u.iter_mut().enumerate() {
-                let e = cfg.noise_std * rb2_robot::collect::gaussian(rng);
-                *uj = cfg.filter * *uj + (1.0 - cfg.filter) * e;
-                noise[(p * h as usize + t) * DOF as usize + j] = *uj as f32;
-            }
-        }
-    }
-    let actions = nominal.unsqueeze(0)
-        + Tensor::from_slice(&noise)
-            .to_device(dev)
-            .reshape([k, h, DOF]);
-    let m = parts.models.len() as i64;
-    let ensemble = Stacked::new(parts);
-    let pick = Tensor::arange(k, (Kind::Int64, dev)).remainder(m);
-    let mut s = s0.unsqueeze(0).repeat([k, 1]);
-    let mut score = Tensor::zeros([k], (Kind::Float, dev));
-    let mut alive = Tensor::ones([k], (Kind::Float, dev));
-    let (dmean, dscale) = (tensor(&st.delta.mean, dev), tensor(&st.delta.scale, dev));
-    let (smean, sscale) = (tensor(&st.state.mean, dev), tensor(&st.state.scale, dev));
-    let (amean, ascale) = (tensor(&st.action.mean, dev), tensor(&st.action.scale, dev));
-    for t in 0..h {
-        let a = actions.select(1, t);
-        let sn = (&s - &smean) / &sscale;
-        let x = Tensor::cat(&[sn, (a - &amean) / &ascale], 1);
-        let preds = ensemble.forward(&x);
-        let disc = discrepancy(&preds);
-        // preds [M, K, S] → the chosen member per path.
-        let chosen = preds
-            .permute([1, 0, 2])
-            .gather(
-                1,
-                &pick
-                    .reshape([k, 1, 1])
-                    .expand([k, 1, preds.size()[2]], false),
-                false,
-            )
-            .squeeze_dim(1);
-        s = &s + chosen * &dscale + &dmean;
-        let r = parts
-            .reward
-            .forward(&((&s - &smean) / &sscale))
-            .sigmoid()
-            .squeeze_dim(1);
-        let halts = if (t as usize) + 1 >= cfg.min_rollout {
-            disc.gt(st.threshold).to_kind(Kind::Float) * &alive
-        } else {
-            Tensor::zeros([k], (Kind::Float, dev))
-        };
-        let still = &alive - &halts;
-        let g = cfg.gamma.powi(t as i32);
-        score += (r * &still - &halts * cfg.halt_penalty) * g;
-        alive = still;
-    }
-    let best = score.max();
-    let w = ((score - best) * cfg.kappa).exp();
-    let w = &w / w.sum(Kind::Float);
-    (actions * w.reshape([k, 1, 1])).sum_dim_intlist(&[0i64][..], false, Kind::Float)
+    Planner::new(parts, st, s0.device()).plan(parts, cfg, s0, nominal, rng)
 }
 
 #[cfg(test)]

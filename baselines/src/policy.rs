@@ -51,6 +51,8 @@ pub struct CheckpointPolicy {
     norm: NormStats,
     identity: MethodIdentity,
     run: Run,
+    /// MOReL's planner tensors, built once at load.
+    planner: Option<crate::planner::Planner>,
 }
 
 impl CheckpointPolicy {
@@ -77,7 +79,12 @@ impl CheckpointPolicy {
             tch::set_num_threads(ck.spec.config.threads);
         }
         let model = ck.load_model(device)?;
+        let planner = match (&model.morel, &ck.norm.morel) {
+            (Some(parts), Some(st)) => Some(crate::planner::Planner::new(parts, st, device)),
+            _ => None,
+        };
         Ok(CheckpointPolicy {
+            planner,
             dir: ck.dir.clone(),
             model,
             identity: ck.identity(),
@@ -170,7 +177,7 @@ impl CheckpointPolicy {
             Tensor::from_slice(&q.iter().map(|v| *v as f32).collect::<Vec<_>>()).to_device(dev);
         let s0 = Tensor::cat(&[qt, f.squeeze_dim(0)], 0);
         let cfg = self.model.spec.config.morel.clone();
-        let (parts, st) = match (&self.model.morel, &self.norm.morel) {
+        let (parts, planner) = match (&self.model.morel, &self.planner) {
             (Some(p), Some(s)) => (p, s),
             _ => return Err(self.fail("MOReL parts missing")),
         };
@@ -185,7 +192,7 @@ impl CheckpointPolicy {
                 Tensor::cat(&[bc.reshape([1, DOF]), shifted.narrow(0, 1, h - 1)], 0)
             }
         };
-        let new = crate::planner::plan(parts, st, &cfg, &s0, &nominal, rng);
+        let new = planner.plan(parts, &cfg, &s0, &nominal, rng);
         let first = new.narrow(0, 0, 1);
         *plan = Some(new);
         let out = self.denorm(&first);
