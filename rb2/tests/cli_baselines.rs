@@ -6,53 +6,14 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on a broken fixture
 
 use std::path::Path;
-use std::process::{Command, Output};
 
-fn rb2(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rb2"))
-        .args(args)
-        .env("RB2_LOG", "warn")
-        .output()
-        .expect("run rb2")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = rb2(args);
-    assert!(
-        out.status.success(),
-        "rb2 {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+mod common;
+use common::{dev_lab, ok, rb2, s};
 
 /// A dev federation names the `cpu` recipe as its baselines: the `tiny`-preset run is
 /// refused under a baseline's name, and registers as a new method under its own.
 fn submit_checks_what_ran(dir: &Path, results: &Path) {
-    let fed = dir.join("fed");
-    // A port nothing listens on, so submit signs offline into lab1's store.
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-        .saturating_sub(200)
-        .max(1024)
-        .to_string();
-    ok(&[
-        "dev-federation",
-        "--labs",
-        "2",
-        "--dir",
-        s(&fed),
-        "--base-port",
-        &port,
-    ]);
-    let lab = fed.join("lab1");
+    let lab = dev_lab(dir);
     let mut as_baseline: serde_json::Value =
         serde_json::from_slice(&std::fs::read(results).unwrap()).unwrap();
     as_baseline["method"]["name"] = "BC-Closed".into();
@@ -177,25 +138,7 @@ fn collect_train_and_evaluate_a_baseline_from_the_command_line() {
 #[test]
 fn a_campaign_trains_the_labs_own_baselines_first() {
     let dir = tempfile::tempdir().unwrap();
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-        .saturating_sub(300)
-        .max(1024)
-        .to_string();
-    let fed = dir.path().join("fed");
-    ok(&[
-        "dev-federation",
-        "--labs",
-        "2",
-        "--dir",
-        s(&fed),
-        "--base-port",
-        &port,
-    ]);
-    let lab = fed.join("lab1");
+    let lab = dev_lab(dir.path());
     let campaign = dir.path().join("c.json");
     let plan = [
         "campaign",

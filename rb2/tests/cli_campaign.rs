@@ -6,32 +6,13 @@
 
 use std::collections::BTreeSet;
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 
-fn rb2(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rb2"))
-        .args(args)
-        .env("RB2_LOG", "warn")
-        .output()
-        .expect("run rb2")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = rb2(args);
-    assert!(
-        out.status.success(),
-        "rb2 {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+mod common;
+use common::{dev_lab, ok, rb2, s};
 
 fn journal_lines(p: &Path) -> usize {
     std::fs::read(p)
@@ -43,25 +24,7 @@ fn journal_lines(p: &Path) -> usize {
 fn a_campaign_survives_kill_9_and_counts_each_trial_once() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-        .saturating_sub(200)
-        .max(1024)
-        .to_string();
-    let fed = dir.join("fed");
-    ok(&[
-        "dev-federation",
-        "--labs",
-        "2",
-        "--dir",
-        s(&fed),
-        "--base-port",
-        &port,
-    ]);
-    let lab = fed.join("lab1");
+    let lab = dev_lab(dir);
     let small = ["--width", "16", "--height", "12"];
     let demos = dir.join("demos");
     let mut collect = vec![

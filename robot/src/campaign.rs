@@ -474,6 +474,25 @@ impl ReplaySource {
     }
 }
 
+/// One evaluation trial: an episode of `policy` on `instance`, its metric clamped to [0, 1]
+/// (a non-finite metric counts as 0). `evaluate_policy` and lab campaigns score with it.
+pub fn run_trial(
+    env: &mut dyn Env,
+    policy: &mut dyn Policy,
+    instance: &TaskInstance,
+    seed: u64,
+) -> Result<f64, CampaignError> {
+    let metric = run_episode(env, policy, instance, seed, false)?
+        .episode
+        .meta
+        .metric;
+    Ok(if metric.is_finite() {
+        metric.clamp(0.0, 1.0)
+    } else {
+        0.0
+    })
+}
+
 /// Runs the built-in policy `policy` on the protocol's test instances (the first `limit`)
 /// and returns the results file for `rb2 submit`.
 #[allow(clippy::too_many_arguments)]
@@ -515,16 +534,7 @@ pub fn evaluate_policy(
     let total = instances.len();
     let mut trials = Vec::with_capacity(total);
     for (i, instance) in instances.iter().enumerate() {
-        let s = episode_seed(seed, i);
-        let metric = run_episode(&mut env, policy, instance, s, false)?
-            .episode
-            .meta
-            .metric;
-        let metric = if metric.is_finite() {
-            metric.clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
+        let metric = run_trial(&mut env, policy, instance, episode_seed(seed, i))?;
         let trial = TrialResult {
             object: instance.object.id,
             position: instance.position.id,

@@ -14,7 +14,7 @@ pub mod plan;
 use rb2_protocol::results::{EvalResults, MethodInfo, TrialResult, is_success};
 use rb2_protocol::task::Split;
 
-use crate::campaign::{CampaignError, episode_seed, run_episode};
+use crate::campaign::{CampaignError, episode_seed, run_trial};
 use crate::env::{EnvConfig, SimEnv};
 use crate::policy::Policy;
 use crate::profile::LabProfile;
@@ -99,15 +99,7 @@ pub fn run(
         };
         // Every method meets instance i with the same simulator seed.
         let seed = episode_seed(plan.seed, slot.instance);
-        let metric = run_episode(&mut env, &mut **policy, instance, seed, false)?
-            .episode
-            .meta
-            .metric;
-        let metric = if metric.is_finite() {
-            metric.clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
+        let metric = run_trial(&mut env, &mut **policy, instance, seed)?;
         let entry = JournalEntry {
             slot: k,
             method: method.name.clone(),
