@@ -123,15 +123,18 @@ async fn disguised_names_are_refused_and_pending_methods_are_never_suggested() {
     }
     let on_board = |n: &NodeHandle| {
         let b = n.shared.board.read().unwrap().board.clone();
+        // The board is derived in the background: wait for one whose cut holds every record
+        // pushed, not an earlier one with the new method but without the baselines' runs.
         b.is_some_and(|b| {
-            b.tasks
-                .iter()
-                .any(|t| t.board.pending.iter().any(|p| p.method == zz))
+            b.cut.heads.iter().any(|h| h.lab == lab && h.seq >= last)
+                && b.tasks
+                    .iter()
+                    .any(|t| t.board.pending.iter().any(|p| p.method == zz))
         })
     };
     assert!(
         eventually(Duration::from_secs(20), || on_board(&node)).await,
-        "the pending method never reached the board"
+        "no board with every record pushed and the pending method on it"
     );
     let board = node.shared.board.read().unwrap().board.clone().unwrap();
     let scopes = board.tasks.iter().map(|t| &t.board).chain([&board.overall]);
