@@ -155,6 +155,7 @@ pub fn genesis_body(
         alpha_ppm: 50_000,
         ranking_version: 1,
         baselines: baseline_descriptors(preset),
+        reduced_protocol: Vec::new(),
     }
 }
 

@@ -25,9 +25,15 @@ pub struct SampleFederation {
 
 impl SampleFederation {
     pub fn new() -> SampleFederation {
+        SampleFederation::with_genesis(|_| {})
+    }
+
+    /// The sample federation with its genesis changed by `edit` (a reduced protocol, …).
+    pub fn with_genesis(edit: impl FnOnce(&mut Genesis)) -> SampleFederation {
         let roots: Vec<SigningKey> = (1..=3).map(key_from_seed).collect();
         let pubs: Vec<PublicKey> = roots.iter().map(PublicKey::from).collect();
-        let genesis = genesis_body("rb2-sample", &pubs, 2, BaselinePreset::Cpu);
+        let mut genesis = genesis_body("rb2-sample", &pubs, 2, BaselinePreset::Cpu);
+        edit(&mut genesis);
         let genesis_record =
             SignedRecord::genesis(genesis.clone(), &roots[0], T0).expect("sample genesis is valid");
         let federation = genesis_record.federation();

@@ -215,6 +215,9 @@ pub struct TaskProtocol {
     pub min_test_separation_um: i32,
     /// Test trials a lab must report on this task for its runs to verify a method.
     pub min_test_trials: u32,
+    /// A reduced test set declared by the federation's genesis (its first `n` instances in
+    /// position-major order, see [`TaskProtocol::reduced`]); `None` is RB2's full test set.
+    pub reduced_test_set: Option<u32>,
 }
 
 fn objects(
@@ -348,7 +351,27 @@ impl TaskProtocol {
             min_test_separation_um: 10_000,
             // An independent re-run must cover at least half of the full test set.
             min_test_trials: test_trials.div_ceil(2),
+            reduced_test_set: None,
         }
+    }
+
+    /// This protocol with its test set cut to `n` instances (a federation's reduced protocol,
+    /// for demos and smoke runs): the first `n` of the test instances taken position by
+    /// position — every object at the first test position (the held-out objects first), then
+    /// every object at the second, … — so a small set still spans the objects. The
+    /// verification minimum becomes half of `n`. `n` must be in `1..test_trials()`.
+    pub fn reduced(mut self, n: u32) -> Result<TaskProtocol, String> {
+        let full = self.full_test_trials();
+        if n == 0 || n as usize >= full {
+            return Err(format!(
+                "a reduced {} test set has 1 to {} instances (the full set has {full}), not {n}",
+                self.task,
+                full - 1
+            ));
+        }
+        self.reduced_test_set = Some(n);
+        self.min_test_trials = n.div_ceil(2);
+        Ok(self)
     }
 
     /// Every object of the protocol, train objects first.
@@ -360,9 +383,57 @@ impl TaskProtocol {
         self.all_objects().find(|o| o.id == id)
     }
 
-    /// Number of test trials in one full test pass: P_t × (O_t + O_tr).
+    /// Number of test trials in one test pass: P_t × (O_t + O_tr), or the reduced set's size.
     pub fn test_trials(&self) -> usize {
+        match self.reduced_test_set {
+            Some(n) => n as usize,
+            None => self.full_test_trials(),
+        }
+    }
+
+    fn full_test_trials(&self) -> usize {
         usize::from(self.test_positions) * (self.train_objects.len() + self.test_objects.len())
+    }
+
+    /// The test set a lab runs under this protocol, in its canonical order: every test
+    /// instance ([`TaskProtocol::instances`]), or the reduced set's instances position by
+    /// position.
+    pub fn test_set(&self, seed: u64) -> Vec<TaskInstance> {
+        let all = self.instances(Split::Test, seed);
+        let Some(n) = self.reduced_test_set else {
+            return all;
+        };
+        let mut v = all;
+        v.sort_by_key(|i| (i.position.id, self.object_rank(i.object.id)));
+        v.truncate(n as usize);
+        v
+    }
+
+    /// Whether (object, position) of a test trial is in this protocol's test set.
+    pub fn in_test_set(&self, object: u16, position: u16) -> bool {
+        let objects = self.train_objects.len() + self.test_objects.len();
+        let Some(rank) = self.object_rank_checked(object) else {
+            return false;
+        };
+        if position >= self.test_positions {
+            return false;
+        }
+        match self.reduced_test_set {
+            None => true,
+            Some(n) => usize::from(position) * objects + rank < n as usize,
+        }
+    }
+
+    /// An object's place in the test order (test objects first, then train objects).
+    fn object_rank_checked(&self, object: u16) -> Option<usize> {
+        self.test_objects
+            .iter()
+            .chain(self.train_objects.iter())
+            .position(|o| o.id == object)
+    }
+
+    fn object_rank(&self, object: u16) -> usize {
+        self.object_rank_checked(object).unwrap_or(usize::MAX)
     }
 
     /// Training positions: one jittered point in each cell of a stratified grid over the
@@ -507,6 +578,49 @@ mod tests {
                 "{task}"
             );
         }
+    }
+
+    #[test]
+    fn a_reduced_test_set_spans_the_objects_before_repeating_a_position() {
+        let p = Task::Pouring.protocol().reduced(20).unwrap();
+        assert_eq!((p.test_trials(), p.min_test_trials), (20, 10));
+        let set = p.test_set(3);
+        assert_eq!(set.len(), 20);
+        // 15 cups at the first test position (the 6 held-out cups first), then 5 at the second.
+        assert!(set[..15].iter().all(|i| i.position.id == 0));
+        assert!(set[..6].iter().all(|i| i.object.split == Split::Test));
+        let objects: std::collections::BTreeSet<u16> =
+            set[..15].iter().map(|i| i.object.id).collect();
+        assert_eq!(objects.len(), 15);
+        assert!(set[15..].iter().all(|i| i.position.id == 1));
+        // The same instances as the full set's, at the same seeded positions.
+        let full = Task::Pouring.protocol().instances(Split::Test, 3);
+        assert!(set.iter().all(|i| full.contains(i)));
+        // Membership agrees with the set, for every (object, position) of the full set.
+        for i in &full {
+            assert_eq!(
+                p.in_test_set(i.object.id, i.position.id),
+                set.contains(i),
+                "{:?}",
+                (i.object.id, i.position.id)
+            );
+        }
+        assert!(!p.in_test_set(99, 0) && !p.in_test_set(0, 8));
+        let whole = Task::Pouring.protocol();
+        assert_eq!(whole.test_set(3), full);
+        assert!(
+            full.iter()
+                .all(|i| whole.in_test_set(i.object.id, i.position.id))
+        );
+    }
+
+    #[test]
+    fn a_reduced_test_set_is_smaller_than_the_full_one_and_not_empty() {
+        let p = Task::Zipping.protocol();
+        assert_eq!(p.test_trials(), 45);
+        assert!(p.clone().reduced(0).is_err());
+        assert!(p.clone().reduced(45).is_err());
+        assert!(p.clone().reduced(44).is_ok());
     }
 
     #[test]

@@ -328,6 +328,79 @@ fn too_few_test_trials_do_not_verify_and_runs_add_up() {
     assert_eq!(state(&fed.board(), &m), MethodState::Verified);
 }
 
+/// A run at exactly the reduced test set's instances (`TaskProtocol::test_set`), or, with
+/// `outside`, with its last trial moved to an instance outside the set.
+fn reduced_run(fed: &Fed, m: &MethodDescriptor, mean: u32, outside: bool) -> Body {
+    let protocol = fed.genesis().protocol(Task::Pouring);
+    let mut run = board_support::eval_body(m, Task::Pouring, "campaign-1", 0, mean);
+    run.trials = protocol
+        .test_set(7)
+        .iter()
+        .enumerate()
+        .map(|(i, inst)| rb2_protocol::body::Trial {
+            object: inst.object.id,
+            position: inst.position.id,
+            split: rb2_protocol::task::Split::Test,
+            metric_ppm: mean - 10_000 * (i as u32 % 3),
+            success: mean >= 500_000,
+        })
+        .collect();
+    if outside && let Some(last) = run.trials.last_mut() {
+        last.position = 7;
+    }
+    Body::EvalRun(run)
+}
+
+#[test]
+fn a_reduced_protocol_verifies_with_half_its_test_set_and_ignores_runs_outside_it() {
+    let mut fed = Fed::with_genesis(|g| {
+        g.reduced_protocol = vec![rb2_protocol::body::ReducedTestSet {
+            task: Task::Pouring,
+            test_instances: 10,
+        }]
+    });
+    let mut a = fed.lab(10, "org-a");
+    let mut b = fed.lab(24, "org-b");
+    let m = fed.register(&mut a, "NewNet");
+    for lab in [&mut a, &mut b] {
+        for (d, v) in baseline_means(&fed.genesis().clone()) {
+            let body = reduced_run(&fed, &d, v, false);
+            fed.append(lab, body);
+        }
+    }
+    let body = reduced_run(&fed, &m, 450_000, false);
+    fed.append(&mut a, body);
+    // B's re-run strays outside the declared set: not counted, so not verified.
+    let body = reduced_run(&fed, &m, 450_000, true);
+    fed.append(&mut b, body);
+    let board = fed.board();
+    let pouring = board
+        .tasks
+        .iter()
+        .find(|t| t.task == Task::Pouring)
+        .unwrap();
+    assert_eq!(
+        (pouring.reduced_test_set, pouring.min_test_trials),
+        (Some(10), 5)
+    );
+    assert_eq!(
+        board.counts.excluded["EvalRun with a test trial outside the reduced test set"],
+        1
+    );
+    assert_eq!(state(&board, &m), MethodState::Pending);
+    // Ten trials inside the set (the full protocol would need 60): verified.
+    let body = reduced_run(&fed, &m, 450_000, false);
+    fed.append(&mut b, body);
+    assert_eq!(state(&fed.board(), &m), MethodState::Verified);
+    // Zipping keeps RB2's full protocol in the same federation.
+    let zipping = fed
+        .board()
+        .tasks
+        .into_iter()
+        .find(|t| t.task == Task::Zipping);
+    assert!(zipping.is_none_or(|t| t.reduced_test_set.is_none() && t.min_test_trials == 23));
+}
+
 #[test]
 fn verification_is_per_task_and_the_reason_names_the_task() {
     let (mut fed, mut a, m) = proposed();

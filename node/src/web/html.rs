@@ -238,6 +238,10 @@ pub fn render_html(board: &Board) -> String {
                             h2 { (t.task.name()) }
                             p.muted.small {
                                 "protocol v" (t.protocol_version)
+                                @if let Some(n) = t.reduced_test_set {
+                                    " · " strong { "reduced test set of " (n) " instances" }
+                                    " (a demo federation, not RB2's full protocol)"
+                                }
                                 " · an independent lab verifies a method here with at least "
                                 (t.min_test_trials) " test trials"
                             }

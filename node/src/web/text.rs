@@ -199,8 +199,12 @@ pub fn render_text(board: &Board) -> String {
         out.push_str(&format!("  left out: {n} × {}\n", clean(why)));
     }
     for t in &board.tasks {
+        let reduced = t
+            .reduced_test_set
+            .map(|n| format!(", REDUCED test set of {n}"))
+            .unwrap_or_default();
         out.push_str(&format!(
-            "\n== {} (protocol v{}; an independent lab needs {} test trials) ==\n",
+            "\n== {} (protocol v{}{reduced}; an independent lab needs {} test trials) ==\n",
             t.task, t.protocol_version, t.min_test_trials
         ));
         out.push_str(&scope(&t.board));

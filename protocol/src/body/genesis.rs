@@ -5,6 +5,7 @@ use serde::Serialize;
 use super::{Canonical, MAX_ITEMS, MAX_NAME, MethodDescriptor, get_key, get_name, put_key};
 use crate::codec::{DecodeError, Problem, Reader, Writer, strictly_increasing};
 use crate::keys::PublicKey;
+use crate::task::{Task, TaskProtocol};
 
 /// Federation root (k-of-n keys) and the algorithm parameters every peer must share.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -21,6 +22,18 @@ pub struct Genesis {
     /// Methods registered by the federation itself (the five RB2 baselines); verified by fiat.
     /// Strictly increasing by method id.
     pub baselines: Vec<MethodDescriptor>,
+    /// Tasks whose test set this federation cuts down (demos and smoke runs; empty for RB2's
+    /// full protocol). Strictly increasing by task; encoded only when not empty, so every
+    /// genesis without it keeps its bytes and its id.
+    pub reduced_protocol: Vec<ReducedTestSet>,
+}
+
+/// A task's reduced test set: its first `test_instances` test instances taken position by
+/// position (`TaskProtocol::reduced`), with a verification minimum of half of them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct ReducedTestSet {
+    pub task: Task,
+    pub test_instances: u32,
 }
 
 impl Genesis {
@@ -48,12 +61,34 @@ impl Genesis {
         if !strictly_increasing(&self.baselines, |m| m.id()) {
             return Err("baselines must be sorted by method id and distinct".into());
         }
+        if !strictly_increasing(&self.reduced_protocol, |r| r.task) {
+            return Err("reduced test sets must be sorted by task and distinct".into());
+        }
+        for r in &self.reduced_protocol {
+            r.task.protocol().reduced(r.test_instances)?;
+        }
         super::check_name(&self.name)
     }
 
     /// Alpha as a float, for the ranker.
     pub fn alpha(&self) -> f64 {
         f64::from(self.alpha_ppm) / 1e6
+    }
+
+    /// The protocol of `task` in this federation: RB2's, or its declared reduced test set.
+    pub fn protocol(&self, task: Task) -> TaskProtocol {
+        let full = task.protocol();
+        match self.reduced_protocol.iter().find(|r| r.task == task) {
+            // Validated when decoded or built; an invalid entry cannot reach here, and the
+            // full protocol is the conservative answer if one did.
+            Some(r) => full.clone().reduced(r.test_instances).unwrap_or(full),
+            None => full,
+        }
+    }
+
+    /// Whether any task's test set is reduced (boards and pages say so).
+    pub fn is_reduced(&self) -> bool {
+        !self.reduced_protocol.is_empty()
     }
 }
 
@@ -65,6 +100,12 @@ impl Canonical for Genesis {
         w.u32(self.alpha_ppm);
         w.u16(self.ranking_version);
         w.seq(&self.baselines, |w, m| m.encode(w));
+        if !self.reduced_protocol.is_empty() {
+            w.seq(&self.reduced_protocol, |w, r| {
+                w.u8(r.task.code());
+                w.u32(r.test_instances);
+            });
+        }
     }
 
     fn decode(r: &mut Reader<'_>) -> Result<Self, DecodeError> {
@@ -105,6 +146,43 @@ impl Canonical for Genesis {
             MethodDescriptor::decode,
             |m| m.id(),
         )?;
+        // An optional trailing field: absent is RB2's full protocol; present must be
+        // non-empty, so each genesis has exactly one encoding.
+        let reduced_protocol = if r.remaining() == 0 {
+            Vec::new()
+        } else {
+            let at = r.offset();
+            let v = r.sorted_seq(
+                4,
+                5,
+                "the reduced test sets",
+                |r| {
+                    let at = r.offset();
+                    let code = r.u8("a task code")?;
+                    let task = Task::from_code(code).ok_or_else(|| {
+                        r.error_at(at, "a task code", Problem::Invalid(format!("{code}")))
+                    })?;
+                    let at = r.offset();
+                    let test_instances = r.u32("a reduced test set's size")?;
+                    task.protocol().reduced(test_instances).map_err(|why| {
+                        r.error_at(at, "a reduced test set's size", Problem::Invalid(why))
+                    })?;
+                    Ok(ReducedTestSet {
+                        task,
+                        test_instances,
+                    })
+                },
+                |t| t.task,
+            )?;
+            if v.is_empty() {
+                return Err(r.error_at(
+                    at,
+                    "the reduced test sets",
+                    Problem::Invalid("present but empty (omit the field instead)".into()),
+                ));
+            }
+            v
+        };
         let _ = MAX_NAME;
         Ok(Genesis {
             name,
@@ -113,6 +191,7 @@ impl Canonical for Genesis {
             alpha_ppm,
             ranking_version,
             baselines,
+            reduced_protocol,
         })
     }
 }

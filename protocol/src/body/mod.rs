@@ -15,7 +15,7 @@ pub use attestation::Attestation;
 pub use cert::{CertError, Cosignature, KeyRotate, LabCert, Revoke, verify_cosignatures};
 pub use equivocation::{Equivocation, EquivocationProof, ProofError};
 pub use eval::{EvalRun, Param, Trial};
-pub use genesis::Genesis;
+pub use genesis::{Genesis, ReducedTestSet};
 pub use method::{MethodDescriptor, MethodRegister};
 pub use witness::{Head, Witness};
 
@@ -271,5 +271,99 @@ mod name_tests {
         ] {
             assert!(check_name(good).is_ok(), "{good:?}");
         }
+    }
+}
+
+#[cfg(test)]
+mod genesis_tests {
+    use super::{Body, Genesis, ReducedTestSet};
+    use crate::author::{BaselinePreset, genesis_body, key_from_seed};
+    use crate::codec::{Reader, Writer};
+    use crate::keys::PublicKey;
+    use crate::task::Task;
+
+    fn genesis() -> Genesis {
+        let keys: Vec<PublicKey> = (0..2u8)
+            .map(|i| PublicKey::from(&key_from_seed(i)))
+            .collect();
+        genesis_body("t", &keys, 2, BaselinePreset::Cpu)
+    }
+
+    fn encode(g: &Genesis) -> Vec<u8> {
+        let mut w = Writer::new();
+        super::Canonical::encode(g, &mut w);
+        w.into_bytes()
+    }
+
+    fn decode(bytes: &[u8]) -> Result<Genesis, crate::codec::DecodeError> {
+        let mut r = Reader::new(bytes);
+        let g = <Genesis as super::Canonical>::decode(&mut r)?;
+        r.finish("the end")?;
+        Ok(g)
+    }
+
+    #[test]
+    fn a_reduced_protocol_round_trips_and_an_rb2_genesis_keeps_its_bytes() {
+        let full = genesis();
+        let full_bytes = encode(&full);
+        let mut reduced = full.clone();
+        reduced.reduced_protocol = vec![
+            ReducedTestSet {
+                task: Task::Pouring,
+                test_instances: 12,
+            },
+            ReducedTestSet {
+                task: Task::Zipping,
+                test_instances: 9,
+            },
+        ];
+        reduced.validate().unwrap();
+        let bytes = encode(&reduced);
+        // The field is appended: the full protocol's bytes are a prefix, unchanged.
+        assert_eq!(&bytes[..full_bytes.len()], &full_bytes[..]);
+        assert_eq!(decode(&bytes).unwrap(), reduced);
+        assert_eq!(decode(&full_bytes).unwrap(), full);
+        assert_eq!(reduced.protocol(Task::Pouring).test_trials(), 12);
+        assert_eq!(reduced.protocol(Task::Pouring).min_test_trials, 6);
+        assert_eq!(reduced.protocol(Task::Scooping), Task::Scooping.protocol());
+        let _ = Body::Genesis(reduced);
+    }
+
+    #[test]
+    fn a_bad_reduced_protocol_is_refused_by_name() {
+        let full_bytes = encode(&genesis());
+        let with = |tail: &[u8]| {
+            let mut b = full_bytes.clone();
+            b.extend_from_slice(tail);
+            decode(&b).map(|_| ()).unwrap_err().to_string()
+        };
+        let entry = |task: u8, n: u32| {
+            let mut v = vec![task];
+            v.extend_from_slice(&n.to_le_bytes());
+            v
+        };
+        let list = |entries: &[Vec<u8>]| {
+            let mut v = (entries.len() as u32).to_le_bytes().to_vec();
+            entries.iter().for_each(|e| v.extend_from_slice(e));
+            v
+        };
+        // Present but empty: a second encoding of "full protocol".
+        let e = with(&list(&[]));
+        assert!(e.contains("present but empty"), "{e}");
+        let e = with(&list(&[entry(9, 5)]));
+        assert!(e.contains("task code"), "{e}");
+        // The whole pouring set (120), and nothing.
+        for n in [120, 0] {
+            let e = with(&list(&[entry(0, n)]));
+            assert!(e.contains("reduced test set"), "{e}");
+        }
+        let e = with(&list(&[entry(2, 9), entry(0, 9)]));
+        assert!(e.contains("strictly increasing"), "{e}");
+        let mut g = genesis();
+        g.reduced_protocol = vec![ReducedTestSet {
+            task: Task::Insertion,
+            test_instances: 60,
+        }];
+        assert!(g.validate().unwrap_err().contains("insertion"));
     }
 }

@@ -15,7 +15,7 @@ use rb2_protocol::ids::{FederationId, LabId, MethodId, RecordId};
 use rb2_protocol::keys::PublicKey;
 use rb2_protocol::record::SignedRecord;
 use rb2_protocol::schedule::KeySchedule;
-use rb2_protocol::task::Task;
+use rb2_protocol::task::{Task, TaskProtocol};
 
 use super::types::{Counts, Cut, CutHead};
 use super::{BoardError, BoardInput};
@@ -99,6 +99,15 @@ pub(crate) struct TrustFacts {
     pub runs: Vec<CountedRun>,
     pub counts: Counts,
     pub cut: Cut,
+    /// Each task's protocol in this federation (RB2's, or a reduced test set), by task code.
+    pub protocols: [TaskProtocol; 4],
+}
+
+impl TrustFacts {
+    pub fn protocol(&self, task: Task) -> &TaskProtocol {
+        // Task codes are 0..4 by construction.
+        &self.protocols[usize::from(task.code()) % 4]
+    }
 }
 
 fn exclude(counts: &mut Counts, reason: &str) {
@@ -189,7 +198,8 @@ pub(crate) fn ledger(input: &BoardInput) -> Result<TrustFacts, BoardError> {
     read_keys(&records, &mut labs, &fed, genesis, &mut counts);
 
     let methods = read_methods(&records, &mut labs, genesis, &mut counts);
-    let runs = read_runs(&records, &mut labs, &methods, &mut counts);
+    let protocols = Task::ALL.map(|t| genesis.protocol(t));
+    let runs = read_runs(&records, &mut labs, &methods, &protocols, &mut counts);
     counts.eval_runs = runs.len() as u64;
     counts.test_trials = runs.iter().map(|r| r.test_values.len() as u64).sum();
     Ok(TrustFacts {
@@ -198,6 +208,7 @@ pub(crate) fn ledger(input: &BoardInput) -> Result<TrustFacts, BoardError> {
         methods,
         runs,
         counts,
+        protocols,
         cut,
     })
 }
@@ -393,6 +404,7 @@ fn read_runs(
     records: &[&SignedRecord],
     labs: &mut BTreeMap<LabId, LabFacts>,
     methods: &BTreeMap<MethodId, MethodFacts>,
+    protocols: &[TaskProtocol; 4],
     counts: &mut Counts,
 ) -> Vec<CountedRun> {
     let mut runs = Vec::new();
@@ -424,6 +436,21 @@ fn read_runs(
         }
         if run.repeated_instance().is_some() {
             exclude(counts, "EvalRun repeating a test instance within the run");
+            continue;
+        }
+        let protocol = protocols
+            .iter()
+            .find(|p| p.task == run.task)
+            .filter(|p| p.reduced_test_set.is_some());
+        if let Some(p) = protocol
+            && run
+                .test_trials()
+                .any(|t| !p.in_test_set(t.object, t.position))
+        {
+            exclude(
+                counts,
+                "EvalRun with a test trial outside the reduced test set",
+            );
             continue;
         }
         if !counted.insert((lab, *blake3::hash(&run.to_bytes()).as_bytes())) {

@@ -432,7 +432,7 @@ impl<'a> Context<'a> {
     }
 
     fn task_board(&self, task: Task) -> TaskBoard {
-        let protocol = task.protocol();
+        let protocol = self.ledger.protocol(task);
         let mut local = Vec::new();
         let mut local_failures = Vec::new();
         for l in self.locals.iter().filter(|l| l.task == task) {
@@ -449,6 +449,7 @@ impl<'a> Context<'a> {
             task,
             protocol_version: protocol.version,
             min_test_trials: protocol.min_test_trials,
+            reduced_test_set: protocol.reduced_test_set,
             board: self.scope_board(task.name()),
             local,
             local_failures,

@@ -13,7 +13,7 @@
 //! 3. B's counted EvalRuns of M on T (same method id, hence the same code and config hashes:
 //!    `rb2 submit` maps a re-run with B's own weights to M and records those weights in the
 //!    run's `weights_hash` param; each run inside B's certificate validity, unrevoked) hold at least
-//!    `T.protocol().min_test_trials` test-split trials in total;
+//!    the federation's `min_test_trials` of T (`Genesis::protocol`) test-split trials in total;
 //! 4. neither A nor B has equivocated (at any point of the records).
 //!
 //! Verification is per task: M is listed on task T's board once verified on T. Its overall
@@ -83,11 +83,6 @@ pub(crate) fn independent(
     Ok(())
 }
 
-/// Rule 3: enough test trials on the task.
-pub fn enough_trials(test_trials: u64, task: Task) -> bool {
-    test_trials >= u64::from(task.protocol().min_test_trials)
-}
-
 /// A method's verification on one task, before promotion.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TaskVerification {
@@ -146,7 +141,7 @@ pub(crate) fn verify_on_task(
     };
     let empty = LabFacts::default();
     let a = ledger.labs.get(&proposer).unwrap_or(&empty);
-    let min = task.protocol().min_test_trials;
+    let min = ledger.protocol(task).min_test_trials;
     let mut verified_by = Vec::new();
     let mut orgs = BTreeSet::new();
     let mut notes: Vec<String> = Vec::new();
@@ -159,7 +154,7 @@ pub(crate) fn verify_on_task(
         match independent((&proposer, a), (lab, b), facts.registered_ms) {
             Ok(()) => {
                 other_org_ran = true;
-                if enough_trials(n, task) {
+                if n >= u64::from(min) {
                     verified_by.push(*lab);
                     orgs.extend(b.orgs.iter().cloned());
                 } else {

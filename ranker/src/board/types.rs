@@ -155,6 +155,10 @@ pub struct TaskBoard {
     pub protocol_version: u32,
     /// Test trials an independent lab must report to verify a method on this task.
     pub min_test_trials: u32,
+    /// The size of the federation's reduced test set on this task (a demo or smoke
+    /// federation); absent under RB2's full protocol.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reduced_test_set: Option<u32>,
     pub board: ScopeBoard,
     /// Local rankings, sorted by (lab, campaign).
     pub local: Vec<LocalTable>,

@@ -33,6 +33,14 @@ impl Fed {
         }
     }
 
+    /// A federation whose genesis is changed by `edit` first.
+    pub fn with_genesis(edit: impl FnOnce(&mut Genesis)) -> Fed {
+        Fed {
+            sample: SampleFederation::with_genesis(edit),
+            ..Fed::new()
+        }
+    }
+
     pub fn genesis(&self) -> &Genesis {
         &self.sample.genesis
     }
