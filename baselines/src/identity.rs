@@ -132,6 +132,7 @@ mod tests {
         for (preset, bp) in [
             (Preset::Rb2, BaselinePreset::Rb2),
             (Preset::Cpu, BaselinePreset::Cpu),
+            (Preset::Tiny, BaselinePreset::Tiny),
         ] {
             assert_eq!(preset.name(), bp.name());
             assert_eq!(BASELINE_IMPLEMENTATION, IMPLEMENTATION_VERSION);

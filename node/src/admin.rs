@@ -1,6 +1,7 @@
-//! The lab's signing surface: `POST /api/submit` (a results file, signed into the lab's feed)
-//! and `POST /api/records` (signed records handed over, `rb2 publish`), plus `GET
-//! /api/export` for the lab's own tools, on a listener of their own.
+//! The lab's signing surface: `POST /api/submit` (a results file, signed into the lab's feed),
+//! `POST /api/records` (signed records handed over, `rb2 publish`) and `POST /api/campaigns`
+//! (a campaign for the node to run and sign as it finishes), plus `GET /api/export` and
+//! `GET /api/campaigns` for the lab's own tools, on a listener of their own.
 //!
 //! Why apart from the public web (`http`): anything that can make the node sign is the lab's
 //! key. The listener is loopback only (the node refuses any other address) and every request
@@ -43,6 +44,7 @@ pub async fn serve(
         .route("/api/submit", post(submit))
         .route("/api/records", post(records))
         .route("/api/export", get(export))
+        .route("/api/campaigns", get(campaigns).post(start_campaign))
         .with_state(admin);
     let served = crate::http::serve_limited(
         listener,
@@ -156,4 +158,48 @@ async fn records(
 async fn export(State(admin): State<Arc<Admin>>, headers: HeaderMap) -> Result<Vec<u8>, Refusal> {
     guard(&admin.file, &headers, None)?;
     crate::http::export_bytes(&admin.shared).await
+}
+
+/// `GET /api/campaigns`: the progress of every campaign handed to this node.
+async fn campaigns(State(admin): State<Arc<Admin>>, headers: HeaderMap) -> ApiResult {
+    guard(&admin.file, &headers, None)?;
+    Ok(Json(serde_json::json!({
+        "campaigns": admin.shared.campaigns.list(),
+    })))
+}
+
+/// `POST /api/campaigns` with `{"file": PATH}`: the node runs the campaign file (absolute,
+/// or relative to the node's working directory) and signs each method's EvalRun as it
+/// finishes. 501 when this node has no campaign runner; 422 for a file that is not a
+/// campaign or one already running.
+async fn start_campaign(
+    State(admin): State<Arc<Admin>>,
+    headers: HeaderMap,
+    body: axum::body::Bytes,
+) -> ApiResult {
+    guard(&admin.file, &headers, Some("application/json"))?;
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Start {
+        file: std::path::PathBuf,
+    }
+    let start: Start = serde_json::from_slice(&body).map_err(|e| {
+        (
+            StatusCode::BAD_REQUEST,
+            format!("expected {{\"file\": PATH}}: {e}"),
+        )
+    })?;
+    let shared = admin.shared.clone();
+    let file = start.file.clone();
+    let started =
+        tokio::task::spawn_blocking(move || crate::campaigns::Campaigns::start(&shared, file))
+            .await
+            .map_err(internal)?;
+    match started {
+        Ok(()) => Ok(Json(serde_json::json!({"started": start.file}))),
+        Err(why) if why.contains("without the simulator") => {
+            Err((StatusCode::NOT_IMPLEMENTED, why))
+        }
+        Err(why) => Err((StatusCode::UNPROCESSABLE_ENTITY, why)),
+    }
 }

@@ -32,6 +32,10 @@ impl crate::web::BoardSource for NodeBoards {
             None => self.0.first_board.clone(),
         }
     }
+
+    fn campaigns(&self) -> Vec<crate::campaigns::CampaignProgress> {
+        self.0.campaigns.list()
+    }
 }
 
 pub async fn serve(

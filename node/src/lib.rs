@@ -7,6 +7,7 @@
 //! never ranks anything itself and never trusts a peer's board.
 
 pub mod admin;
+pub mod campaigns;
 pub mod daemon;
 pub mod error;
 pub mod http;

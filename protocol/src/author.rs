@@ -21,6 +21,8 @@ pub const BASELINES: [&str; 5] = ["BC-Open", "NDP", "BC-Closed", "BC-LSTM", "MOR
 pub enum BaselinePreset {
     Rb2,
     Cpu,
+    /// Tiny images and nets, few epochs: tests and the demo federation only.
+    Tiny,
 }
 
 impl BaselinePreset {
@@ -28,6 +30,7 @@ impl BaselinePreset {
         match self {
             BaselinePreset::Rb2 => "rb2",
             BaselinePreset::Cpu => "cpu",
+            BaselinePreset::Tiny => "tiny",
         }
     }
 }
@@ -38,7 +41,8 @@ impl std::str::FromStr for BaselinePreset {
         match s {
             "rb2" => Ok(BaselinePreset::Rb2),
             "cpu" => Ok(BaselinePreset::Cpu),
-            _ => Err(format!("a baseline preset is rb2 or cpu, not {s:?}")),
+            "tiny" => Ok(BaselinePreset::Tiny),
+            _ => Err(format!("a baseline preset is rb2, cpu or tiny, not {s:?}")),
         }
     }
 }
@@ -49,7 +53,7 @@ pub const BASELINE_IMPLEMENTATION: &str = "1";
 /// (name, preset, code hash, config hash) of each baseline as rb2-baselines computes them
 /// (`rb2_baselines::identity`). Constants, because the federation-only build has no libtorch;
 /// `rb2-baselines`' test `the_genesis_baselines_are_this_implementation` checks every one.
-pub const BASELINE_HASHES: [(&str, &str, &str, &str); 10] = [
+pub const BASELINE_HASHES: [(&str, &str, &str, &str); 15] = [
     (
         "BC-Open",
         "rb2",
@@ -109,6 +113,36 @@ pub const BASELINE_HASHES: [(&str, &str, &str, &str); 10] = [
         "cpu",
         "e2a096d80f7d7a88e0804e6fbff643494728ba1f1622e262d89323921ce5395a",
         "396e40be4c46ee92c0738407ec69175dc696feddb3a88f330285329f852cd6ad",
+    ),
+    (
+        "BC-Open",
+        "tiny",
+        "db7b20bf3872b781234b51fe4aec54700b4cb333769cc1fbe37c4bb2d959d53e",
+        "2a5f2e15e774d06fd2e561193ff1f0a0fb4eec1a200a46d448ad8c163a107e8d",
+    ),
+    (
+        "NDP",
+        "tiny",
+        "9882aa39472b2e00908c8beca337f7e089ddd391ededd5fd9ce013b076d1f810",
+        "2a5f2e15e774d06fd2e561193ff1f0a0fb4eec1a200a46d448ad8c163a107e8d",
+    ),
+    (
+        "BC-Closed",
+        "tiny",
+        "bae3dd320544bcff87c0eb2928485fc836e037825e917d24d79314d7e25ac276",
+        "2a5f2e15e774d06fd2e561193ff1f0a0fb4eec1a200a46d448ad8c163a107e8d",
+    ),
+    (
+        "BC-LSTM",
+        "tiny",
+        "d59ededba0cc95a9223032b5c4e20bbbeb67511c408d8be13aab85890dbd2387",
+        "2a5f2e15e774d06fd2e561193ff1f0a0fb4eec1a200a46d448ad8c163a107e8d",
+    ),
+    (
+        "MOReL",
+        "tiny",
+        "58988ab13c60c03307c4a3c8ea91ff67a4471c61db71947ea313ef8f698671ef",
+        "2a5f2e15e774d06fd2e561193ff1f0a0fb4eec1a200a46d448ad8c163a107e8d",
     ),
 ];
 

@@ -141,3 +141,126 @@ fn a_campaign_survives_kill_9_and_counts_each_trial_once() {
         "{counts}"
     );
 }
+
+/// `GET path` on `addr` with a bare HTTP/1.0 request: the response's body.
+fn http_get(addr: &str, path: &str) -> String {
+    use std::io::{Read, Write};
+    let mut c = std::net::TcpStream::connect(addr).unwrap();
+    write!(c, "GET {path} HTTP/1.0\r\nHost: {addr}\r\n\r\n").unwrap();
+    let mut out = String::new();
+    c.read_to_string(&mut out).unwrap();
+    out.split_once("\r\n\r\n")
+        .map(|x| x.1.to_owned())
+        .unwrap_or(out)
+}
+
+fn start_node(lab: &Path, extra: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_rb2"))
+        .args(["node", "--dir", s(lab)])
+        .args(extra)
+        .env("RB2_LOG", "warn")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+fn wait_until(what: &str, mut cond: impl FnMut() -> bool) {
+    let t = Instant::now();
+    while !cond() {
+        assert!(t.elapsed() < Duration::from_secs(120), "{what}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn a_node_runs_a_campaign_resumes_it_after_kill_9_and_signs_each_method_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let lab = dev_lab(dir);
+    let small = ["--width", "16", "--height", "12"];
+    let demos = dir.join("demos");
+    let mut collect = vec!["collect", "--task", "zipping", "--limit", "1"];
+    collect.extend(["--out", s(&demos)]);
+    collect.extend(small);
+    ok(&collect);
+    let campaign = dir.join("c.json");
+    let methods = format!("expert,Replay=replay:{}", demos.display());
+    let mut plan = vec!["campaign", "plan", "--dir", s(&lab), "--task", "zipping"];
+    plan.extend(["--methods", &methods, "--limit", "4", "--seed", "5"]);
+    plan.extend(["--out", s(&campaign)]);
+    plan.extend(small);
+    ok(&plan);
+    let journal = dir.join("c.json.journal");
+    let submitted = dir.join("c.json.submitted");
+
+    // Handed over on the command line; killed with SIGKILL mid-campaign.
+    let mut node = start_node(&lab, &["--campaign", s(&campaign)]);
+    wait_until("the node ran no trial", || journal_lines(&journal) >= 2);
+    node.kill().unwrap();
+    node.wait().unwrap();
+    let before = journal_lines(&journal);
+    assert!(before < 8, "the campaign finished before the kill");
+
+    // Restarted without it, then handed over through the admin API (`--on-node`).
+    let mut node = start_node(&lab, &[]);
+    let http = rb2_store::lab::LabDir(lab.clone())
+        .load_config()
+        .unwrap()
+        .http
+        .listen
+        .unwrap();
+    wait_until("the restarted node never served", || {
+        std::net::TcpStream::connect(&http).is_ok()
+    });
+    wait_until("the node never wrote node.admin", || {
+        rb2(&[
+            "campaign",
+            "run",
+            "--on-node",
+            "--dir",
+            s(&lab),
+            s(&campaign),
+        ])
+        .status
+        .success()
+    });
+    wait_until("the node did not sign both methods", || {
+        std::fs::read_to_string(&submitted).is_ok_and(|t| t.lines().count() == 2)
+    });
+    assert_eq!(journal_lines(&journal), 8);
+    // The page shows the campaign, finished, both methods signed.
+    wait_until("the page never said finished", || {
+        http_get(&http, "/").contains("finished")
+    });
+    let page = http_get(&http, "/");
+    assert!(page.contains("Campaigns on this node"), "{page}");
+    assert!(page.contains("8 / 8 trials"), "{page}");
+    // A second hand-over of a finished campaign runs nothing and signs nothing new.
+    ok(&[
+        "campaign",
+        "run",
+        "--on-node",
+        "--dir",
+        s(&lab),
+        s(&campaign),
+    ]);
+    std::thread::sleep(Duration::from_millis(500));
+    node.kill().unwrap();
+    node.wait().unwrap();
+
+    // Each method's EvalRun signed once: two counted runs, nothing excluded as a repeat.
+    let log = dir.join("log.rb2");
+    ok(&["export", "--dir", s(&lab), "--out", s(&log)]);
+    let r: serde_json::Value =
+        serde_json::from_str(&ok(&["--json", "reproduce", s(&log)])).unwrap();
+    let counts = &r["board"]["counts"];
+    assert_eq!(counts["eval_runs"], 2, "{counts}");
+    assert_eq!(counts["test_trials"], 8, "{counts}");
+    assert!(
+        counts["excluded"]
+            .get("EvalRun identical to one its lab already signed")
+            .is_none(),
+        "{counts}"
+    );
+}

@@ -100,6 +100,69 @@ fn a_new_federation_has_a_genesis_that_verifies() {
 }
 
 #[test]
+fn a_demo_federation_declares_its_reduced_test_sets_in_the_genesis() {
+    let dir = tempfile::tempdir().unwrap();
+    let new = |out: &str, extra: &[&str]| {
+        let mut args = vec![
+            "federation",
+            "new",
+            "--name",
+            "demo-fed",
+            "--baseline-preset",
+            "tiny",
+        ];
+        let out = dir.path().join(out);
+        let out = out.to_str().unwrap().to_owned();
+        args.extend(["--out", &out]);
+        args.extend(extra);
+        rb2(&args)
+    };
+    let made = new(
+        "ok",
+        &[
+            "--reduced-test-set",
+            "zipping=9",
+            "--reduced-test-set",
+            "pouring=15",
+        ],
+    );
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let rec = ok_json(&["record", "inspect", s(&dir.path().join("ok/genesis.rec"))]);
+    let text = rec.to_string();
+    assert!(
+        text.contains(r#""reduced_protocol":[{"task":"pouring","test_instances":15},{"task":"zipping","test_instances":9}]"#),
+        "{text}"
+    );
+    for (bad, why) in [
+        ("pouring=120", "1 to 119 instances"),
+        ("pouring", "TASK=N"),
+        ("cooking=3", "unknown task"),
+    ] {
+        let out = new(bad, &["--reduced-test-set", bad]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(why), "{bad}: {err}");
+    }
+    let twice = new(
+        "twice",
+        &[
+            "--reduced-test-set",
+            "pouring=3",
+            "--reduced-test-set",
+            "pouring=4",
+        ],
+    );
+    let err = String::from_utf8_lossy(&twice.stderr);
+    assert!(
+        !twice.status.success() && err.contains("pouring twice"),
+        "{err}"
+    );
+}
+
+#[test]
 fn inspect_verifies_with_a_given_key_and_checks_certificates_against_the_genesis() {
     let genesis_hex = golden("genesis");
     let cert = ok_json(&[

@@ -36,6 +36,24 @@ pub struct Config {
     pub sync: SyncSection,
     #[serde(default)]
     pub admin: AdminSection,
+    #[serde(default, skip_serializing_if = "CampaignsSection::is_empty")]
+    pub campaigns: CampaignsSection,
+}
+
+/// Campaigns the node runs when it starts (`rb2 node`, with the simulator).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CampaignsSection {
+    /// Campaign files (`rb2 campaign plan`), relative to the lab directory; each resumes
+    /// from its journal, and each method's EvalRun is signed as it finishes.
+    #[serde(default)]
+    pub run: Vec<PathBuf>,
+}
+
+impl CampaignsSection {
+    pub fn is_empty(&self) -> bool {
+        self.run.is_empty()
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

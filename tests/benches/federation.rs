@@ -228,13 +228,7 @@ mod rb2_tests_like {
     use rb2_store::lab::LabDir;
 
     pub fn federation(dir: &std::path::Path, n: u16) -> Vec<LabDir> {
-        let args = DevFederationArgs {
-            labs: n,
-            dir: dir.to_path_buf(),
-            base_port: 20_000,
-            sync_interval_ms: 500,
-            json: false,
-        };
+        let args = DevFederationArgs::local(n, dir.to_path_buf(), 500);
         use_free_ports(&create(&args).unwrap(), false).unwrap()
     }
 

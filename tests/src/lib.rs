@@ -13,13 +13,7 @@ use rb2_store::lab::LabDir;
 
 /// Creates a federation of `n` labs under `dir`, each on its own free Zenoh and HTTP port.
 pub fn federation(dir: &Path, n: u16, sync_interval_ms: u64) -> Vec<LabDir> {
-    let args = DevFederationArgs {
-        labs: n,
-        dir: dir.to_path_buf(),
-        base_port: 20_000,
-        sync_interval_ms,
-        json: false,
-    };
+    let args = DevFederationArgs::local(n, dir.to_path_buf(), sync_interval_ms);
     let labs = create(&args).expect("dev federation");
     let dirs = use_free_ports(&labs, true).expect("free ports");
     for d in &dirs {
@@ -45,8 +39,8 @@ pub async fn eventually(timeout: Duration, mut cond: impl FnMut() -> bool) -> bo
     cond()
 }
 
-/// A results file for `method` on `task` (the demo's seeded skill model).
-pub use rb2::cmd::federation::demo::synthetic_results as results;
+/// A results file for `method` on `task` (a seeded skill model: test data, not robot runs).
+pub use rb2::cmd::federation::synthetic::synthetic_results as results;
 
 /// The record bodies `rb2 submit` would append for `r` on `node`.
 pub fn submission(node: &NodeHandle, r: &EvalResults) -> Vec<rb2_protocol::body::Body> {

@@ -49,6 +49,8 @@ pub struct Shared {
     pub session: zenoh::Session,
     /// The board derived at start: served until a newer derivation replaces it.
     pub first_board: Arc<rb2_ranker::board::Board>,
+    /// Campaigns handed to this node, and the runner that runs them (the binary's).
+    pub campaigns: crate::campaigns::Campaigns,
 }
 
 /// A running node.
@@ -182,6 +184,7 @@ impl NodeHandle {
             me,
             session,
             first_board,
+            campaigns: Default::default(),
         });
         let (stop, stop_rx) = watch::channel(false);
         let mut tasks = sync::spawn(

@@ -36,6 +36,15 @@ pub fn utc(ms: u64) -> String {
         )
 }
 
+/// Seconds as "42 s", "7 min" or "2 h 05 min".
+pub fn duration_s(s: u64) -> String {
+    match s {
+        0..=99 => format!("{s} s"),
+        100..=5999 => format!("{} min", s.div_ceil(60)),
+        _ => format!("{} h {:02} min", s / 3600, (s % 3600) / 60),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -51,5 +60,12 @@ mod tests {
         // 2024-02-29T23:59:59.999Z (a leap day; milliseconds are cut, not rounded).
         assert_eq!(utc(1_709_251_199_999), "2024-02-29 23:59:59");
         assert_eq!(utc(u64::MAX), "18446744073709551615 ms after 1970");
+    }
+
+    #[test]
+    fn durations_read_in_the_unit_that_fits() {
+        assert_eq!(super::duration_s(42), "42 s");
+        assert_eq!(super::duration_s(420), "7 min");
+        assert_eq!(super::duration_s(7500), "2 h 05 min");
     }
 }

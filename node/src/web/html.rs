@@ -10,6 +10,7 @@ use rb2_ranker::board::{
 };
 
 use super::format::{interval, num, utc};
+use crate::campaigns::{CampaignProgress, CampaignState};
 
 const STYLE: &str = r#"
 :root { --fg:#1d232b; --muted:#5b6673; --line:#d9dee4; --bg:#f6f7f9; --card:#fff;
@@ -208,8 +209,56 @@ fn method_row(m: &MethodStatus) -> Markup {
     }
 }
 
+/// The campaigns this node runs for its lab: a progress bar per campaign and per method.
+fn campaigns(list: &[CampaignProgress]) -> Markup {
+    html! {
+        section.card id="campaigns" {
+            h2 { "Campaigns on this node" }
+            p.muted.small {
+                "Trials run on this lab's robot (or its simulator); each method's EvalRun is "
+                "signed as soon as all its trials are done. Not part of the board until signed."
+            }
+            @for c in list {
+                h3 {
+                    (c.campaign) " · " (c.task.name()) " · profile " (c.profile) " · "
+                    @match &c.state {
+                        CampaignState::Running => "running",
+                        CampaignState::Finished => "finished",
+                        CampaignState::Failed(_) => b.err { "failed" },
+                    }
+                }
+                p {
+                    progress value=(c.done) max=(c.total.max(1)) {}
+                    " " (c.done) " / " (c.total) " trials"
+                    @if let (Some(eta), CampaignState::Running) = (c.eta_s, &c.state) {
+                        " · about " (super::format::duration_s(eta)) " left"
+                    }
+                }
+                @if let CampaignState::Failed(why) = &c.state { p.err.small { (why) } }
+                table {
+                    thead { tr { th { "Method" } th.n { "Trials" } th { "Signed" } } }
+                    tbody {
+                        @for m in &c.methods {
+                            tr {
+                                td.m { (m.name) }
+                                td.n { (m.done) " / " (m.total) }
+                                td { @if m.submitted { "yes" } @else { "–" } }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// The whole page.
 pub fn render_html(board: &Board) -> String {
+    render_page(board, &[])
+}
+
+/// The whole page, with the node's running campaigns (if any) above the board.
+pub fn render_page(board: &Board, running: &[CampaignProgress]) -> String {
     let digest = board.digest();
     let page = html! {
         (DOCTYPE)
@@ -232,6 +281,7 @@ pub fn render_html(board: &Board) -> String {
                     }
                 }
                 main {
+                    @if !running.is_empty() { (campaigns(running)) }
                     section.card { h2 { "Overall" } (scope(&board.overall)) }
                     @for t in &board.tasks {
                         section.card id=(t.task.name()) {

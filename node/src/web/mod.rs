@@ -25,6 +25,10 @@ pub use text::render_text;
 /// Where the router gets the current board from (the daemon's latest derivation).
 pub trait BoardSource: Send + Sync + 'static {
     fn board(&self) -> Arc<Board>;
+    /// Campaigns the node is running for its lab (shown on the page; none by default).
+    fn campaigns(&self) -> Vec<crate::campaigns::CampaignProgress> {
+        Vec::new()
+    }
 }
 
 /// A fixed board: for tests, `rb2 reproduce --serve` and the like.
@@ -62,7 +66,7 @@ async fn page(State(source): State<Source>) -> Response {
     let board = source.board();
     (
         [(header::CACHE_CONTROL, "no-store")],
-        Html(render_html(&board)),
+        Html(html::render_page(&board, &source.campaigns())),
     )
         .into_response()
 }

@@ -36,6 +36,26 @@ pub struct ReducedTestSet {
     pub test_instances: u32,
 }
 
+/// `TASK=N`, as the command line spells a reduced test set (`pouring=15`).
+impl std::str::FromStr for ReducedTestSet {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (task, n) = s
+            .split_once('=')
+            .ok_or_else(|| format!("a reduced test set is TASK=N (pouring=15), not {s:?}"))?;
+        let task: Task = task.trim().parse().map_err(|e| format!("{e}"))?;
+        let n: u32 = n
+            .trim()
+            .parse()
+            .map_err(|_| format!("{n:?} is not a number of test instances"))?;
+        task.protocol().reduced(n)?;
+        Ok(ReducedTestSet {
+            task,
+            test_instances: n,
+        })
+    }
+}
+
 impl Genesis {
     /// Checks what the decoder checks, for builders of new federations.
     pub fn validate(&self) -> Result<(), String> {

@@ -2,6 +2,7 @@
 //! whose nodes are not running (so commands sign offline into a lab's store).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on a broken fixture
+#![allow(dead_code)] // each test binary uses its part of the helpers
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

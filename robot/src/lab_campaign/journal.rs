@@ -63,6 +63,43 @@ impl Journal {
             path: path.to_path_buf(),
             source,
         };
+        let (done, good, len) = Self::parse(path, plan)?;
+        let file = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .map_err(io)?;
+        if good < len {
+            file.set_len(good as u64).map_err(io)?;
+            file.sync_all().map_err(io)?;
+        }
+        Ok(Journal {
+            path: path.to_path_buf(),
+            file,
+            done,
+        })
+    }
+
+    /// The finished trials of the journal at `path`, read only: for status and results
+    /// while a runner (another process, or the node) may be appending to it. A torn last
+    /// line is left alone (it is the runner's write in progress).
+    pub fn read(
+        path: &Path,
+        plan: &CampaignPlan,
+    ) -> Result<BTreeMap<usize, JournalEntry>, JournalError> {
+        Ok(Self::parse(path, plan)?.0)
+    }
+
+    /// (finished trials, bytes of whole good lines, file length).
+    #[allow(clippy::type_complexity)]
+    fn parse(
+        path: &Path,
+        plan: &CampaignPlan,
+    ) -> Result<(BTreeMap<usize, JournalEntry>, usize, usize), JournalError> {
+        let io = |source| JournalError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
         let bytes = match std::fs::read(path) {
             Ok(b) => b,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
@@ -99,20 +136,7 @@ impl Journal {
             good += nl + 1;
             rest = after;
         }
-        let file = OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(path)
-            .map_err(io)?;
-        if good < bytes.len() {
-            file.set_len(good as u64).map_err(io)?;
-            file.sync_all().map_err(io)?;
-        }
-        Ok(Journal {
-            path: path.to_path_buf(),
-            file,
-            done,
-        })
+        Ok((done, good, bytes.len()))
     }
 
     /// Finished trials by slot.

@@ -12,6 +12,8 @@ pub mod journal;
 pub mod plan;
 
 use rb2_protocol::results::{EvalResults, MethodInfo, TrialResult, is_success};
+use std::collections::BTreeMap;
+
 use rb2_protocol::task::Split;
 
 use crate::campaign::{CampaignError, episode_seed, run_trial};
@@ -30,22 +32,21 @@ pub struct Status {
     pub methods: Vec<(String, usize, usize)>,
 }
 
-pub fn status(plan: &CampaignPlan, journal: &Journal) -> Status {
+pub fn status(plan: &CampaignPlan, done: &BTreeMap<usize, JournalEntry>) -> Status {
     let methods = plan
         .methods
         .iter()
         .enumerate()
         .map(|(i, m)| {
-            let done = journal
-                .done()
+            let n = done
                 .keys()
                 .filter(|k| plan.schedule.get(**k).is_some_and(|s| s.method == i))
                 .count();
-            (m.name.clone(), done, plan.instances)
+            (m.name.clone(), n, plan.instances)
         })
         .collect();
     Status {
-        done: journal.done().len(),
+        done: done.len(),
         total: plan.schedule.len(),
         methods,
     }
@@ -111,11 +112,11 @@ pub fn run(
         journal.append(entry.clone())?;
         progress(journal.done().len(), total, &entry);
     }
-    Ok(status(plan, journal))
+    Ok(status(plan, journal.done()))
 }
 
 /// The results file of every method whose trials have all finished, in plan order.
-pub fn results(plan: &CampaignPlan, journal: &Journal) -> Vec<EvalResults> {
+pub fn results(plan: &CampaignPlan, done: &BTreeMap<usize, JournalEntry>) -> Vec<EvalResults> {
     let mut out = Vec::new();
     for (i, m) in plan.methods.iter().enumerate() {
         let mut trials: Vec<(usize, TrialResult)> = plan
@@ -124,7 +125,7 @@ pub fn results(plan: &CampaignPlan, journal: &Journal) -> Vec<EvalResults> {
             .enumerate()
             .filter(|(_, s)| s.method == i)
             .filter_map(|(k, s)| {
-                journal.done().get(&k).map(|e| {
+                done.get(&k).map(|e| {
                     (
                         s.instance,
                         TrialResult {
@@ -171,7 +172,7 @@ mod tests {
             identity: ExpertPolicy::new().identity(),
         };
         CampaignPlan::new(
-            Task::Zipping,
+            &Task::Zipping.protocol(),
             "c1",
             "lab-a",
             3,
@@ -233,7 +234,7 @@ mod tests {
         assert_eq!(ran.len(), 2, "only the unfinished slots ran: {ran:?}");
         let reopened = Journal::open(&path, &plan).unwrap();
         assert_eq!(reopened.done().len(), 4);
-        let results = results(&plan, &reopened);
+        let results = results(&plan, reopened.done());
         assert_eq!(results.len(), 2);
         for r in &results {
             r.validate().unwrap();

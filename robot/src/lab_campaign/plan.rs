@@ -11,7 +11,7 @@
 use rand_chacha::ChaCha8Rng;
 use rand_core::{RngCore, SeedableRng};
 use rb2_protocol::results::MethodIdentity;
-use rb2_protocol::task::{PROTOCOL_VERSION, Split, Task};
+use rb2_protocol::task::{PROTOCOL_VERSION, Task, TaskProtocol};
 use serde::{Deserialize, Serialize};
 
 /// Version of the campaign file format.
@@ -35,7 +35,7 @@ pub struct PlannedMethod {
 pub struct Slot {
     /// Index into [`CampaignPlan::methods`].
     pub method: usize,
-    /// Index into the task's test instances (`TaskProtocol::instances(Split::Test, seed)`).
+    /// Index into the campaign's test set (`TaskProtocol::test_set(seed)`).
     pub instance: usize,
 }
 
@@ -56,7 +56,11 @@ pub struct CampaignPlan {
     /// Camera image size (width, height) the policies see.
     pub image: (u32, u32),
     pub methods: Vec<PlannedMethod>,
-    /// How many of the task's test instances run (all of them for a real campaign).
+    /// The federation's reduced test set on this task (`Genesis::reduced_protocol`); absent
+    /// under RB2's full protocol.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reduced_test_set: Option<u32>,
+    /// How many of the test set's instances run (all of them for a real campaign).
     pub instances: usize,
     /// The order trials run in: every (method, instance) pair exactly once.
     pub schedule: Vec<Slot>,
@@ -83,14 +87,17 @@ pub enum PlanError {
     },
     #[error("the schedule is not every (method, instance) pair exactly once: {0}")]
     Schedule(String),
+    #[error("the campaign's reduced test set is invalid: {0}")]
+    Reduced(String),
 }
 
 impl CampaignPlan {
-    /// A plan running `methods` on the first `instances` test instances (all when None) of
-    /// `task`, in a seeded interleaved order.
+    /// A plan running `methods` on the first `instances` instances (all when None) of
+    /// `protocol`'s test set (the federation's: `Genesis::protocol`), in a seeded
+    /// interleaved order.
     #[allow(clippy::too_many_arguments)]
     pub fn new(
-        task: Task,
+        protocol: &TaskProtocol,
         campaign: &str,
         profile: &str,
         seed: u64,
@@ -98,7 +105,8 @@ impl CampaignPlan {
         methods: Vec<PlannedMethod>,
         instances: Option<usize>,
     ) -> Result<CampaignPlan, PlanError> {
-        let available = task.protocol().test_trials();
+        let task = protocol.task;
+        let available = protocol.test_trials();
         let instances = instances.unwrap_or(available);
         let mut schedule: Vec<Slot> = (0..methods.len())
             .flat_map(|method| (0..instances).map(move |instance| Slot { method, instance }))
@@ -114,6 +122,7 @@ impl CampaignPlan {
             seed,
             image,
             methods,
+            reduced_test_set: protocol.reduced_test_set,
             instances,
             schedule,
         };
@@ -152,7 +161,7 @@ impl CampaignPlan {
                 return Err(PlanError::DuplicateMethod(m.name.clone()));
             }
         }
-        let available = self.task.protocol().test_trials();
+        let available = self.protocol()?.test_trials();
         if self.instances == 0 || self.instances > available {
             return Err(PlanError::Instances {
                 task: self.task,
@@ -179,9 +188,21 @@ impl CampaignPlan {
         Ok(())
     }
 
+    /// The protocol the campaign runs under: RB2's, or the federation's reduced test set.
+    pub fn protocol(&self) -> Result<TaskProtocol, PlanError> {
+        let full = self.task.protocol();
+        match self.reduced_test_set {
+            None => Ok(full),
+            Some(n) => full.reduced(n).map_err(PlanError::Reduced),
+        }
+    }
+
     /// The test instances this campaign runs, in instance-index order.
     pub fn test_instances(&self) -> Vec<rb2_protocol::task::TaskInstance> {
-        let mut v = self.task.protocol().instances(Split::Test, self.seed);
+        let mut v = self
+            .protocol()
+            .map(|p| p.test_set(self.seed))
+            .unwrap_or_default();
         v.truncate(self.instances);
         v
     }
@@ -219,8 +240,16 @@ mod tests {
     #[test]
     fn the_schedule_is_an_interleaved_permutation_of_every_pair() {
         let methods = vec![method("a"), method("b"), method("c")];
-        let plan =
-            CampaignPlan::new(Task::Zipping, "c1", "lab-a", 7, (32, 24), methods, None).unwrap();
+        let plan = CampaignPlan::new(
+            &Task::Zipping.protocol(),
+            "c1",
+            "lab-a",
+            7,
+            (32, 24),
+            methods,
+            None,
+        )
+        .unwrap();
         let n = Task::Zipping.protocol().test_trials();
         assert_eq!(plan.schedule.len(), 3 * n);
         let mut pairs: Vec<(usize, usize)> = plan
@@ -238,7 +267,7 @@ mod tests {
         assert_eq!(first.len(), 3);
         // Seeded: the same seed gives the same order, another seed another one.
         let again = CampaignPlan::new(
-            Task::Zipping,
+            &Task::Zipping.protocol(),
             "c1",
             "lab-a",
             7,
@@ -249,7 +278,7 @@ mod tests {
         .unwrap();
         assert_eq!(again.schedule, plan.schedule);
         let other = CampaignPlan::new(
-            Task::Zipping,
+            &Task::Zipping.protocol(),
             "c1",
             "lab-a",
             8,
@@ -266,9 +295,42 @@ mod tests {
     }
 
     #[test]
+    fn a_campaign_under_a_reduced_protocol_runs_exactly_its_test_set() {
+        let reduced = Task::Pouring.protocol().reduced(7).unwrap();
+        let plan = CampaignPlan::new(
+            &reduced,
+            "c1",
+            "lab-a",
+            5,
+            (32, 24),
+            vec![method("a"), method("b")],
+            None,
+        )
+        .unwrap();
+        assert_eq!((plan.instances, plan.schedule.len()), (7, 14));
+        assert_eq!(plan.test_instances(), reduced.test_set(5));
+        let back = CampaignPlan::from_json(plan.to_json().as_bytes()).unwrap();
+        assert_eq!(back.test_instances(), reduced.test_set(5));
+        // More instances than the federation's set: refused.
+        let too_many = CampaignPlan::new(
+            &reduced,
+            "c1",
+            "lab-a",
+            5,
+            (32, 24),
+            vec![method("a")],
+            Some(8),
+        );
+        assert!(matches!(
+            too_many,
+            Err(PlanError::Instances { available: 7, .. })
+        ));
+    }
+
+    #[test]
     fn bad_plans_are_refused_with_a_reason() {
         let plan = CampaignPlan::new(
-            Task::Pouring,
+            &Task::Pouring.protocol(),
             "c1",
             "lab-a",
             1,
@@ -291,7 +353,7 @@ mod tests {
         ));
         assert!(matches!(
             CampaignPlan::new(
-                Task::Pouring,
+                &Task::Pouring.protocol(),
                 "c",
                 "lab-a",
                 1,

@@ -32,9 +32,30 @@ pub struct DevFederationArgs {
     /// Pull-round period written into each config.
     #[arg(long, default_value_t = 1000)]
     pub sync_interval_ms: u64,
+    /// The genesis baselines' recipe (the two-core `cpu` one by default).
+    #[arg(long, default_value = "cpu")]
+    pub baseline_preset: BaselinePreset,
+    /// A reduced test set for a task (`TASK=N`, repeatable; see `rb2 federation new`).
+    #[arg(long = "reduced-test-set", value_name = "TASK=N")]
+    pub reduced_test_sets: Vec<rb2_protocol::body::ReducedTestSet>,
     /// Set from the global `--json`.
     #[arg(skip)]
     pub json: bool,
+}
+
+impl DevFederationArgs {
+    /// `labs` labs under `dir` with the defaults of `rb2 dev-federation`.
+    pub fn local(labs: u16, dir: PathBuf, sync_interval_ms: u64) -> DevFederationArgs {
+        DevFederationArgs {
+            labs,
+            dir,
+            base_port: 20_000,
+            sync_interval_ms,
+            baseline_preset: BaselinePreset::Cpu,
+            reduced_test_sets: Vec::new(),
+            json: false,
+        }
+    }
 }
 
 /// One created lab.
@@ -88,8 +109,8 @@ pub fn create(args: &DevFederationArgs) -> anyhow::Result<Vec<DevLab>> {
         keyfile::write_new(&root_dir.join(format!("root-{}.key", i + 1)), k)?;
     }
     let pubs: Vec<PublicKey> = roots.iter().map(PublicKey::from).collect();
-    // The dev federation runs in the simulator on ordinary machines: the two-core recipe.
-    let genesis = genesis_body("rb2-dev", &pubs, 2, BaselinePreset::Cpu);
+    let mut genesis = genesis_body("rb2-dev", &pubs, 2, args.baseline_preset);
+    genesis.reduced_protocol = super::reduced_protocol(&args.reduced_test_sets)?;
     let now = rb2_store::clock::now_ms();
     let genesis_rec = SignedRecord::genesis(genesis.clone(), &roots[0], now)?;
     let federation = genesis_rec.federation();
@@ -135,6 +156,7 @@ pub fn create(args: &DevFederationArgs) -> anyhow::Result<Vec<DevLab>> {
                 ..SyncSection::default()
             },
             admin: Default::default(),
+            campaigns: Default::default(),
         };
         dir.write_config(&cfg)?;
         out.push(DevLab {

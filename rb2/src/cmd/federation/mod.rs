@@ -7,6 +7,7 @@
 pub mod demo;
 pub mod dev;
 pub mod record;
+pub mod synthetic;
 
 use std::path::PathBuf;
 
@@ -104,6 +105,11 @@ pub struct NewArgs {
     /// the same recipe; a baseline trained with another does not count as the baseline.
     #[arg(long, default_value = "rb2")]
     pub baseline_preset: BaselinePreset,
+    /// Cut a task's test set to its first N instances, position by position (`TASK=N`,
+    /// repeatable; verification then needs N/2 test trials). For demo and smoke-test
+    /// federations only: boards say the protocol is reduced. Default: RB2's full protocol.
+    #[arg(long = "reduced-test-set", value_name = "TASK=N")]
+    pub reduced_test_sets: Vec<rb2_protocol::body::ReducedTestSet>,
     /// Set from the global `--json`.
     #[arg(skip)]
     pub json: bool,
@@ -299,6 +305,7 @@ fn new(args: NewArgs) -> anyhow::Result<()> {
     }
     let mut genesis = genesis_body(&args.name, &pubs, args.threshold, args.baseline_preset);
     genesis.alpha_ppm = (args.alpha * 1e6).round() as u32;
+    genesis.reduced_protocol = reduced_protocol(&args.reduced_test_sets)?;
     let rec = SignedRecord::genesis(genesis.clone(), &keys[0], rb2_store::clock::now_ms())?;
     rb2_store::fsutil::write_atomic(&args.out.join("genesis.rec"), rec.bytes())?;
     let summary = serde_json::json!({
@@ -327,4 +334,16 @@ fn new(args: NewArgs) -> anyhow::Result<()> {
         outln!("wrote {}", args.out.display());
     }
     Ok(())
+}
+
+/// The genesis field from `--reduced-test-set` flags: sorted by task, one per task.
+pub fn reduced_protocol(
+    sets: &[rb2_protocol::body::ReducedTestSet],
+) -> anyhow::Result<Vec<rb2_protocol::body::ReducedTestSet>> {
+    let mut v = sets.to_vec();
+    v.sort_by_key(|r| r.task);
+    if let Some(w) = v.windows(2).find(|w| w[0].task == w[1].task) {
+        anyhow::bail!("--reduced-test-set names {} twice", w[0].task);
+    }
+    Ok(v)
 }

@@ -130,6 +130,7 @@ fn init(args: InitArgs) -> anyhow::Result<()> {
         http: HttpSection::default(),
         sync: SyncSection::default(),
         admin: Default::default(),
+        campaigns: Default::default(),
     };
     args.network.apply(&mut cfg);
     let genesis = read_record(&args.genesis)?;

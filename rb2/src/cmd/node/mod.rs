@@ -1,5 +1,7 @@
 //! `rb2 node --dir LABDIR`: the lab node daemon.
 
+#[cfg(feature = "sim")]
+pub mod campaigns;
 pub mod export;
 pub mod leaderboard;
 pub mod network;
@@ -23,6 +25,13 @@ pub struct NodeArgs {
     /// Overrides of rb2.toml.
     #[command(flatten)]
     pub network: NetworkArgs,
+    /// A campaign file (`rb2 campaign plan`) to run and sign as each method finishes,
+    /// besides rb2.toml's `[campaigns] run` (repeatable; each resumes from its journal).
+    #[arg(long = "campaign", value_name = "FILE")]
+    pub campaigns: Vec<PathBuf>,
+    /// Device for the campaigns' learned policies: auto, cpu or cuda.
+    #[arg(long, default_value = "auto", value_parser = ["auto", "cpu", "cuda"])]
+    pub device: String,
 }
 
 pub fn run(args: NodeArgs) -> anyhow::Result<()> {
@@ -39,11 +48,50 @@ pub fn run(args: NodeArgs) -> anyhow::Result<()> {
         if let Some(addr) = node.http_addr() {
             outln!("rb2 node {} serving http://{addr}/", cfg.lab_name);
         }
+        let files: Vec<PathBuf> = cfg
+            .campaigns
+            .run
+            .iter()
+            .map(|f| dir.0.join(f))
+            .chain(args.campaigns.iter().cloned())
+            .collect();
+        start_campaigns(&node, files, &args.device)?;
         wait_for_signal().await;
         tracing::info!("shutting down");
         node.shutdown().await;
         Ok(())
     })
+}
+
+/// Registers the simulator's campaign runner and hands it `files`.
+#[cfg(feature = "sim")]
+fn start_campaigns(node: &NodeHandle, files: Vec<PathBuf>, device: &str) -> anyhow::Result<()> {
+    let runner = campaigns::SimRunner {
+        device: device.to_owned(),
+        runtime: tokio::runtime::Handle::current(),
+    };
+    node.shared
+        .campaigns
+        .set_runner(std::sync::Arc::new(runner));
+    for f in files {
+        rb2_node::campaigns::Campaigns::start(&node.shared, f.clone())
+            .map_err(anyhow::Error::msg)
+            .with_context(|| format!("campaign {}", f.display()))?;
+        outln!("running campaign {}", f.display());
+    }
+    Ok(())
+}
+
+/// Without the simulator a node runs no campaigns: naming one is an error.
+#[cfg(not(feature = "sim"))]
+fn start_campaigns(_: &NodeHandle, files: Vec<PathBuf>, _: &str) -> anyhow::Result<()> {
+    if let Some(f) = files.first() {
+        anyhow::bail!(
+            "campaign {}: this rb2 was built without the simulator and runs no campaigns",
+            f.display()
+        );
+    }
+    Ok(())
 }
 
 async fn wait_for_signal() {

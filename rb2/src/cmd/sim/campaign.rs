@@ -99,62 +99,172 @@ pub struct TrainStage {
     pub random_episodes: usize,
 }
 
-/// Trains the suite for `args` and returns its five baselines as `(name, --policy)`: named
-/// as the genesis baselines when they are the federation's recipe, else `NAME/PRESET`
-/// (a different recipe is a different method, never counted as the baseline).
+/// Trains the suite for `args` and returns its five baselines as `(name, --policy)`.
 #[cfg(feature = "torch")]
 fn train_suite(
     args: &PlanArgs,
     genesis: &rb2_protocol::body::Genesis,
 ) -> anyhow::Result<Vec<(String, String)>> {
-    use rb2_baselines::suite::{self, SuiteData};
-    use rb2_baselines::{Preset, TrainOptions};
-    let preset: Preset = args.train.preset.parse()?;
+    let preset: rb2_baselines::Preset = args.train.preset.parse()?;
     let config = preset.config();
-    let profile = super::load_profile(&args.profile)?;
-    let root = args
-        .dir
-        .join("baselines")
-        .join(format!("{}-{}", args.task, preset.name()));
-    let env = rb2_robot::env::EnvConfig {
-        width: u32::try_from(config.encoder.width)?,
-        height: u32::try_from(config.encoder.height)?,
-        horizon: None,
-    };
-    let data = SuiteData {
-        demos: args.train.demos,
-        pose_pairs: args.train.pose_pairs,
-        random_episodes: args.train.random_episodes,
-        ..SuiteData::default()
+    let size = (
+        u32::try_from(config.encoder.width)?,
+        u32::try_from(config.encoder.height)?,
+    );
+    let suite = LabSuite {
+        task: args.task,
+        profile: super::load_profile(&args.profile)?,
+        root: args
+            .dir
+            .join("baselines")
+            .join(format!("{}-{}", args.task, preset.name())),
+        image: size,
+        data: rb2_baselines::suite::SuiteData {
+            demos: args.train.demos,
+            pose_pairs: args.train.pose_pairs,
+            random_episodes: args.train.random_episodes,
+            ..Default::default()
+        },
+        device: args.device.parse()?,
+        seed: args.seed,
     };
     // Progress goes to stderr, beside the bars: stdout is the command's result.
-    suite::collect_data(args.task, &profile, &root, env, &data, &mut |part| {
-        eprintln!("  collected {part}");
-    })?;
-    let device: rb2_baselines::DeviceChoice = args.device.parse()?;
-    let options = TrainOptions {
-        device,
-        seed: args.seed,
-        ..TrainOptions::default()
-    };
+    suite.collect(&mut |part| eprintln!("  collected {part}"))?;
     let bar = super::collect::progress_bar(0, "train");
-    let trained = suite::train(args.task, &root, &config, &options, &mut |m, p| {
+    let trained = suite.train_baselines(preset, genesis, &mut |m, p| {
         bar.set_length(p.total_epochs as u64);
         bar.set_position(p.epoch as u64);
         bar.set_message(format!("{m} {} loss {:.4}", p.stage, p.loss));
     })?;
     bar.finish_and_clear();
-    let mut methods = Vec::new();
-    for (method, summary) in trained.into_iter().filter(|(m, _)| m.is_policy()) {
-        let base = rb2_baselines::identity::genesis_name(method).unwrap_or(method.name());
-        let name = match rb2_store::submit::genesis_baseline(genesis, base, &summary.identity) {
-            Ok(Some(_)) => base.to_owned(),
-            _ => format!("{base}/{}", preset.name()),
-        };
-        outln!("  trained {name} ({:.0} s)", summary.seconds);
-        methods.push((name, format!("ckpt:{}", summary.checkpoint.display())));
+    for (name, _, seconds) in &trained {
+        outln!("  trained {name} ({seconds:.0} s)");
     }
-    Ok(methods)
+    Ok(trained.into_iter().map(|(n, p, _)| (n, p)).collect())
+}
+
+/// A lab's training data and baselines for one task, on its simulated robot: what
+/// `rb2 campaign plan --train` and `rb2 demo` both run.
+#[cfg(feature = "torch")]
+pub struct LabSuite {
+    pub task: Task,
+    pub profile: rb2_robot::profile::LabProfile,
+    /// Data under `root/data`, checkpoints under `root/<method>`.
+    pub root: PathBuf,
+    /// Camera size (width, height) the data is recorded at; each preset resizes it.
+    pub image: (u32, u32),
+    pub data: rb2_baselines::suite::SuiteData,
+    pub device: rb2_baselines::DeviceChoice,
+    pub seed: u64,
+}
+
+#[cfg(feature = "torch")]
+impl LabSuite {
+    /// Collects the data once (a finished collection is kept).
+    pub fn collect(&self, progress: &mut dyn FnMut(&str)) -> anyhow::Result<()> {
+        let env = rb2_robot::env::EnvConfig {
+            width: self.image.0,
+            height: self.image.1,
+            horizon: None,
+        };
+        rb2_baselines::suite::collect_data(
+            self.task,
+            &self.profile,
+            &self.root,
+            env,
+            &self.data,
+            progress,
+        )?;
+        Ok(())
+    }
+
+    fn options(&self) -> rb2_baselines::TrainOptions {
+        rb2_baselines::TrainOptions {
+            device: self.device,
+            seed: self.seed,
+            ..Default::default()
+        }
+    }
+
+    /// Trains the pose pre-training and the five baselines at `preset` and returns each
+    /// baseline as `(name, --policy, seconds)`: named as the genesis baseline when it is the
+    /// federation's recipe, else `NAME/PRESET` (another recipe is another method, never
+    /// counted as the baseline).
+    pub fn train_baselines(
+        &self,
+        preset: rb2_baselines::Preset,
+        genesis: &rb2_protocol::body::Genesis,
+        progress: &mut dyn FnMut(rb2_baselines::Method, &rb2_baselines::Progress),
+    ) -> anyhow::Result<Vec<(String, String, f64)>> {
+        let trained = rb2_baselines::suite::train(
+            self.task,
+            &self.root,
+            &preset.config(),
+            &self.options(),
+            progress,
+        )?;
+        Ok(trained
+            .into_iter()
+            .filter(|(m, _)| m.is_policy())
+            .map(|(method, summary)| {
+                let name = baseline_name(method, preset, genesis, &summary.identity);
+                let spec = format!("ckpt:{}", summary.checkpoint.display());
+                (name, spec, summary.seconds)
+            })
+            .collect())
+    }
+
+    /// Trains one baseline at another recipe on the same data (its own pose pre-training
+    /// first, under `root/PRESET/`): a lab's variant of a baseline, `NAME/PRESET`.
+    pub fn train_variant(
+        &self,
+        method: rb2_baselines::Method,
+        preset: rb2_baselines::Preset,
+        genesis: &rb2_protocol::body::Genesis,
+        progress: &mut dyn FnMut(rb2_baselines::Method, &rb2_baselines::Progress),
+    ) -> anyhow::Result<(String, String, f64)> {
+        use rb2_baselines::Method;
+        let data = rb2_baselines::suite::data_dir(&self.root);
+        let dir = self.root.join(preset.name());
+        let pose = rb2_baselines::suite::checkpoint_dir(&dir, Method::Pose);
+        let mut seconds = 0.0;
+        let mut last = None;
+        for m in [Method::Pose, method] {
+            let options = rb2_baselines::TrainOptions {
+                encoder_from: (m != Method::Pose).then(|| pose.clone()),
+                ..self.options()
+            };
+            let s = rb2_baselines::train_with(
+                m,
+                self.task,
+                &data,
+                &rb2_baselines::suite::checkpoint_dir(&dir, m),
+                preset.config(),
+                &options,
+                &mut |p| progress(m, p),
+            )?;
+            seconds += s.seconds;
+            last = Some(s);
+        }
+        let s = last.ok_or_else(|| anyhow::anyhow!("nothing trained"))?;
+        let name = baseline_name(method, preset, genesis, &s.identity);
+        Ok((name, format!("ckpt:{}", s.checkpoint.display()), seconds))
+    }
+}
+
+/// The genesis name when `identity` is that baseline's, else `NAME/PRESET`.
+#[cfg(feature = "torch")]
+fn baseline_name(
+    method: rb2_baselines::Method,
+    preset: rb2_baselines::Preset,
+    genesis: &rb2_protocol::body::Genesis,
+    identity: &rb2_protocol::results::MethodIdentity,
+) -> String {
+    let base = rb2_baselines::identity::genesis_name(method).unwrap_or(method.name());
+    match rb2_store::submit::genesis_baseline(genesis, base, identity) {
+        Ok(Some(_)) => base.to_owned(),
+        _ => format!("{base}/{}", preset.name()),
+    }
 }
 
 #[derive(Debug, Args)]
@@ -167,6 +277,10 @@ pub struct RunArgs {
     /// Device for learned policies: auto, cpu or cuda.
     #[arg(long, default_value = "auto", value_parser = ["auto", "cpu", "cuda"])]
     pub device: String,
+    /// Hand the campaign to the lab's running node instead (`POST /api/campaigns`): it runs
+    /// there, its page shows the progress, and each method is signed as it finishes.
+    #[arg(long)]
+    pub on_node: bool,
 }
 
 #[derive(Debug, Args)]
@@ -218,13 +332,13 @@ fn parse_methods(list: &str) -> anyhow::Result<Vec<(String, String)>> {
     Ok(out)
 }
 
-fn journal_path(campaign: &Path) -> PathBuf {
+pub fn journal_path(campaign: &Path) -> PathBuf {
     let mut p = campaign.as_os_str().to_owned();
     p.push(".journal");
     PathBuf::from(p)
 }
 
-fn read_plan(path: &Path) -> anyhow::Result<CampaignPlan> {
+pub fn read_plan(path: &Path) -> anyhow::Result<CampaignPlan> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     CampaignPlan::from_json(&bytes).with_context(|| format!("{} is not a campaign", path.display()))
 }
@@ -246,29 +360,21 @@ fn plan(args: PlanArgs, json: bool) -> anyhow::Result<()> {
     if !args.methods.trim().is_empty() || named.is_empty() {
         named.extend(parse_methods(&args.methods)?);
     }
-    let mut methods = Vec::new();
-    for (name, spec) in named {
-        let policy = load_spec(&spec, args.task, &args.device, size)
-            .with_context(|| format!("loading method {name} ({spec})"))?;
-        if policy.privileged() && name != "expert" {
-            bail!("method {name} ({spec}) reads ground truth: only the scripted expert may");
-        }
-        // Refused now rather than at submit, after the robot time is spent.
-        rb2_store::submit::genesis_baseline(genesis, &name, &policy.identity())?;
-        methods.push(PlannedMethod {
-            name,
-            version: args.method_version.clone(),
-            policy: spec,
-            identity: policy.identity(),
-        });
-    }
+    let methods = plan_methods(
+        named,
+        args.task,
+        &args.device,
+        size,
+        genesis,
+        &args.method_version,
+    )?;
     let campaign = args
         .campaign
         .unwrap_or_else(|| format!("{}-{}-{}", cfg.lab_name, args.task, args.seed));
     rb2_protocol::body::check_name(&campaign)
         .map_err(|why| anyhow::anyhow!("campaign {campaign:?}: {why}"))?;
     let plan = CampaignPlan::new(
-        args.task,
+        &genesis.protocol(args.task),
         &campaign,
         &args.profile,
         args.seed,
@@ -306,10 +412,43 @@ fn plan(args: PlanArgs, json: bool) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn run_cmd(args: RunArgs, json: bool) -> anyhow::Result<()> {
-    // The lab the campaign runs for must exist (its config names the lab).
-    LabDir(args.dir.clone()).load_config()?;
-    let plan = read_plan(&args.campaign)?;
+/// Loads each `(name, --policy)` once to record what it is (`size` is (height, width)),
+/// refusing a genesis baseline's name with another recipe and any method but the scripted
+/// expert that reads ground truth — now, rather than at submit after the robot time is spent.
+pub fn plan_methods(
+    named: Vec<(String, String)>,
+    task: Task,
+    device: &str,
+    size: (u32, u32),
+    genesis: &rb2_protocol::body::Genesis,
+    version: &str,
+) -> anyhow::Result<Vec<PlannedMethod>> {
+    let mut methods = Vec::new();
+    for (name, spec) in named {
+        let policy = load_spec(&spec, task, device, size)
+            .with_context(|| format!("loading method {name} ({spec})"))?;
+        if policy.privileged() && name != "expert" {
+            bail!("method {name} ({spec}) reads ground truth: only the scripted expert may");
+        }
+        rb2_store::submit::genesis_baseline(genesis, &name, &policy.identity())?;
+        methods.push(PlannedMethod {
+            name,
+            version: version.to_owned(),
+            policy: spec,
+            identity: policy.identity(),
+        });
+    }
+    Ok(methods)
+}
+
+/// Runs (or resumes) `plan`'s unfinished trials, journaled beside `file`; `progress` gets
+/// (done, total, the finished trial's method and metric).
+pub fn run_plan(
+    plan: &CampaignPlan,
+    file: &Path,
+    device: &str,
+    progress: &mut dyn FnMut(usize, usize, &str, f64),
+) -> anyhow::Result<rb2_robot::lab_campaign::Status> {
     if plan.backend != "sim" {
         bail!("backend {:?} is not available in this build", plan.backend);
     }
@@ -319,22 +458,60 @@ fn run_cmd(args: RunArgs, json: bool) -> anyhow::Result<()> {
         .methods
         .iter()
         .map(|m| {
-            load_spec(&m.policy, plan.task, &args.device, (height, width))
+            load_spec(&m.policy, plan.task, device, (height, width))
                 .with_context(|| format!("loading method {} ({})", m.name, m.policy))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
-    let mut journal = Journal::open(&journal_path(&args.campaign), &plan)?;
-    let before = journal.done().len();
-    let bar = super::collect::progress_bar(plan.schedule.len(), "campaign");
-    bar.set_position(before as u64);
-    let st = run_campaign(
-        &plan,
+    let mut journal = Journal::open(&journal_path(file), plan)?;
+    let total = plan.schedule.len();
+    Ok(run_campaign(
+        plan,
         &mut journal,
         &mut policies,
         &profile,
-        &mut |done, _, e| {
+        &mut |done, _, e| progress(done, total, &e.method, e.metric),
+    )?)
+}
+
+/// The results of every method of `plan` that has finished all its trials.
+pub fn finished_results(
+    plan: &CampaignPlan,
+    file: &Path,
+) -> anyhow::Result<Vec<rb2_protocol::results::EvalResults>> {
+    Ok(results(plan, &Journal::read(&journal_path(file), plan)?))
+}
+
+fn run_cmd(args: RunArgs, json: bool) -> anyhow::Result<()> {
+    // The lab the campaign runs for must exist (its config names the lab).
+    let lab = LabDir(args.dir.clone());
+    lab.load_config()?;
+    let plan = read_plan(&args.campaign)?;
+    if args.on_node {
+        let api = crate::client::NodeApi::find(&lab)?
+            .with_context(|| format!("no node is running for {}", lab.0.display()))?;
+        let file = std::fs::canonicalize(&args.campaign)?;
+        let body = serde_json::to_vec(&serde_json::json!({ "file": file }))?;
+        let answer = api.post("/api/campaigns", &body, "application/json")?;
+        if json {
+            crate::cmd::print_json(&serde_json::from_slice::<serde_json::Value>(&answer)?)?;
+        } else {
+            outln!(
+                "{}: handed to the running node; its page shows the progress",
+                plan.campaign
+            );
+        }
+        return Ok(());
+    }
+    let before = Journal::read(&journal_path(&args.campaign), &plan)?.len();
+    let bar = super::collect::progress_bar(plan.schedule.len(), "campaign");
+    bar.set_position(before as u64);
+    let st = run_plan(
+        &plan,
+        &args.campaign,
+        &args.device,
+        &mut |done, _, m, metric| {
             bar.set_position(done as u64);
-            bar.set_message(format!("{} metric {:.3}", e.method, e.metric));
+            bar.set_message(format!("{m} metric {metric:.3}"));
         },
     )?;
     bar.finish_and_clear();
@@ -354,8 +531,7 @@ fn run_cmd(args: RunArgs, json: bool) -> anyhow::Result<()> {
 fn status_cmd(args: StatusArgs, json: bool) -> anyhow::Result<()> {
     LabDir(args.dir.clone()).load_config()?;
     let plan = read_plan(&args.campaign)?;
-    let journal = Journal::open(&journal_path(&args.campaign), &plan)?;
-    let st = status(&plan, &journal);
+    let st = status(&plan, &Journal::read(&journal_path(&args.campaign), &plan)?);
     if json {
         crate::cmd::print_json(&st)?;
     } else {
@@ -369,8 +545,7 @@ fn status_cmd(args: StatusArgs, json: bool) -> anyhow::Result<()> {
 
 fn submit(args: SubmitArgs, json: bool) -> anyhow::Result<()> {
     let plan = read_plan(&args.campaign)?;
-    let journal = Journal::open(&journal_path(&args.campaign), &plan)?;
-    let finished = results(&plan, &journal);
+    let finished = finished_results(&plan, &args.campaign)?;
     if finished.is_empty() {
         bail!(
             "no method of {} has finished all its trials yet",
