@@ -95,6 +95,7 @@ const FIT_ONLY: PlOptions = PlOptions {
         max_iter: 200,
         step_tol: 1e-10,
         large_min_params: 128,
+        threads: 0,
     },
 };
 

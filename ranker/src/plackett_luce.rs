@@ -177,6 +177,11 @@ pub fn fit(set: &Rankings, opts: &PlOptions) -> Result<PlFit, PlError> {
     }
     let n = set.n_items();
     let canon = Canonical::build(set)?;
+    // With two or more items and no comparison, only the pseudo-rankings would be "fitted"
+    // (negative residual df, log-likelihood 0); a single item needs no data.
+    if canon.events.is_empty() && n >= 2 {
+        return Err(PlError::NoData);
+    }
     let orders = tie_orders(&canon);
     if opts.npseudo == 0.0 {
         let bad = network::count_not_strongly_connected(n, &canon.ranking_groups);
@@ -189,7 +194,8 @@ pub fn fit(set: &Rankings, opts: &PlOptions) -> Result<PlFit, PlError> {
     }
     let eval = Evaluator::new(n, orders.clone());
     let n_params = eval.n_params();
-    let sol = Problem::new(&canon, eval, opts.npseudo).solve(&opts.solver, opts.vcov)?;
+    let sol = Problem::new(&canon, eval, opts.npseudo, opts.solver.threads)
+        .solve(&opts.solver, opts.vcov)?;
 
     let items = set.items();
     let tie_names: Vec<String> = orders[1..].iter().map(|k| format!("tie{k}")).collect();

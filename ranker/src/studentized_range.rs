@@ -41,6 +41,8 @@ pub enum StudentizedRangeError {
     InvalidQ,
     #[error("probability must lie in [0, 1], got {0}")]
     InvalidProbability(f64),
+    #[error("the p = 1 quantile is infinite: p must be below 1")]
+    InfiniteQuantile,
 }
 
 /// Outer tails beyond `h(t) = -OUTER_LOG_TAIL` carry < e^-46 of the chi mass.
@@ -85,7 +87,8 @@ pub fn sf(q: f64, k: u32, df: f64) -> Result<f64, StudentizedRangeError> {
     StudentizedRange::new(k, df)?.sf(q)
 }
 
-/// The `p` quantile: the `q` with `cdf(q) = p`. `p = 0` gives 0 and `p = 1` gives infinity.
+/// The `p` quantile: the `q` with `cdf(q) = p`. `p = 0` gives 0; `p = 1` (an infinite
+/// quantile) is [`StudentizedRangeError::InfiniteQuantile`].
 pub fn quantile(p: f64, k: u32, df: f64) -> Result<f64, StudentizedRangeError> {
     StudentizedRange::new(k, df)?.quantile(p)
 }
@@ -98,6 +101,7 @@ pub struct StudentizedRange {
     df: f64,
     bounds: RangeBounds,
     inner: Inner,
+    lower: LowerTail,
 }
 
 /// How `P(R_k <= w)` and its density are evaluated.
@@ -144,6 +148,7 @@ impl StudentizedRange {
             df,
             bounds,
             inner,
+            lower: LowerTail::new(k, df),
         })
     }
 
@@ -170,7 +175,8 @@ impl StudentizedRange {
         Ok((1.0 - self.cdf(q)?).max(0.0))
     }
 
-    /// The `p` quantile (`p = 0` gives 0, `p = 1` infinity).
+    /// The `p` quantile (`p = 0` gives 0; `p = 1`, whose quantile is infinite, is an error).
+    /// Accurate in relative terms for any `p > 0`, down to subnormal probabilities.
     pub fn quantile(&self, p: f64) -> Result<f64, StudentizedRangeError> {
         if !(0.0..=1.0).contains(&p) {
             return Err(StudentizedRangeError::InvalidProbability(p));
@@ -179,7 +185,10 @@ impl StudentizedRange {
             return Ok(0.0);
         }
         if p == 1.0 {
-            return Ok(f64::INFINITY);
+            return Err(StudentizedRangeError::InfiniteQuantile);
+        }
+        if p <= self.lower.p_max {
+            return Ok(self.lower.quantile(p));
         }
         // Bracket: cdf(lo) < p <= cdf(hi).
         let mut lo = 0.0_f64;
@@ -189,7 +198,7 @@ impl StudentizedRange {
             lo = hi;
             hi *= 4.0;
             if !hi.is_finite() {
-                return Ok(f64::INFINITY);
+                return Err(StudentizedRangeError::InfiniteQuantile);
             }
             (f_hi, d_hi) = self.cdf_and_density(hi);
         }
@@ -237,6 +246,9 @@ impl StudentizedRange {
         }
         if q == f64::INFINITY {
             return (1.0, 0.0);
+        }
+        if q <= self.lower.q_max {
+            return self.lower.cdf_and_density(q);
         }
         if self.df == f64::INFINITY {
             return self.range_cdf_and_density(q);
@@ -307,6 +319,91 @@ impl RangeBounds {
             power: power.max(zero),
             one: b,
         }
+    }
+}
+
+/// Relative size of the series' second term at its switch point: the neglected terms are of
+/// relative order its square (~1e-14).
+const LOWER_SERIES_TERM: f64 = 1e-7;
+
+/// The lower tail in relative terms: the quadratures are accurate in absolute terms only, so
+/// for small q the CDF comes from its expansion at q = 0. For the range of k normals,
+/// `P(R_k <= w) = sqrt(k) (w / sqrt(2 pi))^(k-1) [1 - (k-1)(k+2)/(24 k) w^2 + O(w^4)]`
+/// (the integrand `k phi(u) [Phi(u+w) - Phi(u)]^(k-1)` expanded in w; exact to this order for
+/// k = 2, `erf(w/2)`). Averaging over the scale s = chi_df / sqrt(df) with
+/// `E[s^m] = (2/df)^(m/2) Gamma((df+m)/2) / Gamma(df/2)` gives
+/// `P(Q <= q) = C q^(k-1) (1 - b q^2)`, `C = sqrt(k) (2 pi)^(-(k-1)/2) E[s^(k-1)]`,
+/// `b = (k-1)(k+2)/(24 k) (df + k - 1)/df` (1 for infinite df). It is used for
+/// `q <= q_max`, where `b q^2 <= LOWER_SERIES_TERM`.
+#[derive(Debug, Clone)]
+struct LowerTail {
+    /// Exponent k - 1.
+    km1: f64,
+    ln_c: f64,
+    b: f64,
+    q_max: f64,
+    /// The CDF at `q_max`.
+    p_max: f64,
+}
+
+impl LowerTail {
+    fn new(k: u32, df: f64) -> Self {
+        let kf = f64::from(k);
+        let km1 = kf - 1.0;
+        let ln_moment = if df == f64::INFINITY {
+            0.0
+        } else {
+            0.5 * km1 * libm::log(2.0 / df) + libm::lgamma(0.5 * (df + km1))
+                - libm::lgamma(0.5 * df)
+        };
+        let ln_c =
+            0.5 * libm::log(kf) - 0.5 * km1 * libm::log(2.0 * std::f64::consts::PI) + ln_moment;
+        let scale = if df == f64::INFINITY {
+            1.0
+        } else {
+            (df + km1) / df
+        };
+        let b = km1 * (kf + 2.0) / (24.0 * kf) * scale;
+        let q_max = libm::sqrt(LOWER_SERIES_TERM / b);
+        let mut tail = LowerTail {
+            km1,
+            ln_c,
+            b,
+            q_max,
+            p_max: 0.0,
+        };
+        tail.p_max = tail.cdf_and_density(q_max).0;
+        tail
+    }
+
+    /// CDF and density for `0 < q <= q_max`.
+    fn cdf_and_density(&self, q: f64) -> (f64, f64) {
+        let lead = libm::exp(self.ln_c + self.km1 * libm::log(q));
+        let q2 = q * q;
+        let cdf = lead * (1.0 - self.b * q2);
+        let density = lead / q * (self.km1 - self.b * (self.km1 + 2.0) * q2);
+        (cdf, density)
+    }
+
+    /// The q with `cdf(q) = p` for `0 < p <= p_max`: Newton on `ln cdf`, from the leading
+    /// term's inverse (the correction is below 1e-7, so two or three steps reach rounding).
+    fn quantile(&self, p: f64) -> f64 {
+        let ln_p = libm::log(p);
+        let mut ln_q = (ln_p - self.ln_c) / self.km1;
+        for _ in 0..8 {
+            let q = libm::exp(ln_q);
+            let q2 = q * q;
+            let corr = 1.0 - self.b * q2;
+            let f = self.ln_c + self.km1 * ln_q + libm::log(corr) - ln_p;
+            // d/d(ln q) of ln cdf.
+            let df = self.km1 - 2.0 * self.b * q2 / corr;
+            let step = f / df;
+            ln_q -= step;
+            if step.abs() <= 1e-16 {
+                break;
+            }
+        }
+        libm::exp(ln_q).min(self.q_max)
     }
 }
 
@@ -564,6 +661,9 @@ mod tests {
         assert_eq!(cdf(-1.0, 3, 5.0), Ok(0.0));
         assert_eq!(cdf(f64::INFINITY, 3, 5.0), Ok(1.0));
         assert_eq!(quantile(0.0, 3, 5.0), Ok(0.0));
-        assert_eq!(quantile(1.0, 3, 5.0), Ok(f64::INFINITY));
+        assert_eq!(
+            quantile(1.0, 3, 5.0),
+            Err(StudentizedRangeError::InfiniteQuantile)
+        );
     }
 }

@@ -263,8 +263,8 @@ fn degenerate_inputs() {
     assert_eq!(hsd.pooled.df_residual, 2);
     assert!(hsd.pairs[0].p_adj < 0.05);
 
-    // Zero pooled variance: unequal means differ with p = 0 and a zero-width interval,
-    // equal means have p = 1.
+    // Zero pooled variance: unequal means differ with p = 0, a zero-width interval and the
+    // largest finite statistic (not infinity, which JSON cannot carry); equal means have p = 1.
     let hsd = tukey_hsd(
         &[
             g("a", &[0.0, 0.0]),
@@ -276,10 +276,7 @@ fn degenerate_inputs() {
     .unwrap();
     assert_eq!(hsd.pooled.mse, 0.0);
     let ab = hsd.pair(0, 1).unwrap();
-    assert_eq!(
-        (ab.p_adj, ab.lwr, ab.upr, ab.q),
-        (0.0, 1.0, 1.0, f64::INFINITY)
-    );
+    assert_eq!((ab.p_adj, ab.lwr, ab.upr, ab.q), (0.0, 1.0, 1.0, f64::MAX));
     let ac = hsd.pair(0, 2).unwrap();
     assert_eq!((ac.p_adj, ac.diff, ac.q), (1.0, 0.0, 0.0));
     let (ranks, letters) = hsd_ranks_and_letters(&hsd).unwrap();

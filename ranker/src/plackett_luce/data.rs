@@ -202,6 +202,9 @@ pub(crate) struct Canonical {
     pub inv: Vec<usize>,
     pub members: Vec<u32>,
     pub events: Vec<Event>,
+    /// Start of each ranking's events in `events`, plus a final end marker (a ranking's
+    /// members are `members[events[first].start..events[first].end]`).
+    pub ranking_events: Vec<u32>,
     /// Canonical rankings (members as canonical ids, groups ordered, each group sorted) with
     /// positive weight: used for the connectivity checks.
     pub ranking_groups: Vec<Vec<Vec<u32>>>,
@@ -247,7 +250,9 @@ impl Canonical {
         }
         let mut members = Vec::with_capacity(total);
         let mut events = Vec::new();
+        let mut ranking_events = Vec::with_capacity(rankings.len() + 1);
         for (groups, w) in &rankings {
+            ranking_events.push(events.len() as u32);
             let base = members.len();
             let end = base + groups.iter().map(Vec::len).sum::<usize>();
             let mut pos = base;
@@ -266,10 +271,12 @@ impl Canonical {
                 pos += g.len();
             }
         }
+        ranking_events.push(events.len() as u32);
         Ok(Canonical {
             inv,
             members,
             events,
+            ranking_events,
             ranking_groups: rankings.into_iter().map(|(g, _)| g).collect(),
         })
     }

@@ -27,6 +27,13 @@ pub enum PlError {
     BadWeight { ranking: usize, weight: f64 },
     #[error("npseudo must be a finite non-negative number, got {0}")]
     BadNpseudo(f64),
+    /// Nothing to fit: two or more items but no ranking of two or more of them with positive
+    /// weight; the pseudo-rankings alone would give a "fit" with negative residual df and a
+    /// log-likelihood of 0.
+    #[error(
+        "no ranking compares two or more items with a positive weight: there is no data to fit"
+    )]
+    NoData,
     #[error("too many items or rankings for 32-bit indexing")]
     TooLarge,
     /// R: "Network is not fully connected - cannot estimate all item parameters with npseudo = 0".

@@ -11,6 +11,7 @@
 //! of rankings. Worths are scaled by a common factor (the largest worth) before use so nothing
 //! overflows; the rare event whose worths all underflow at that scale is recomputed locally.
 
+use super::data::Event;
 use super::linalg::Mat;
 
 /// Marker for "this member has no free parameter" (the hypothetical pseudo-ranking item).
@@ -35,6 +36,29 @@ pub(crate) struct Accum {
 }
 
 impl Accum {
+    /// A zero accumulation (the start of a sum of pieces).
+    pub fn empty(p: usize, mode: Mode) -> Self {
+        Accum::new(p, mode)
+    }
+
+    /// Add another accumulation of the same mode (lower triangle of the information).
+    pub fn add(&mut self, other: &Accum) {
+        self.loglik += other.loglik;
+        for (a, b) in self.grad.iter_mut().zip(&other.grad) {
+            *a += b;
+        }
+        let n = self.info.n;
+        for i in 0..n {
+            let (dst, src) = (
+                &mut self.info.a[i * n..=i * n + i],
+                &other.info.a[i * n..=i * n + i],
+            );
+            for (a, b) in dst.iter_mut().zip(src) {
+                *a += b;
+            }
+        }
+    }
+
     fn new(p: usize, mode: Mode) -> Self {
         let (g, m) = match mode {
             Mode::Loglik => (0, 0),
@@ -78,6 +102,16 @@ pub(crate) struct Evaluator {
     suf3: Vec<f64>,
     q2: Vec<f64>,
     pidx: Vec<usize>,
+    // One ranking's contributions, by position in the ranking (`m_r` members, `n_ties` tie
+    // parameters): item gradient, item information (m_r x m_r, upper triangle), tie gradient,
+    // tie-item information (n_ties x m_r) and tie-tie information (n_ties x n_ties).
+    lg: Vec<f64>,
+    lh: Vec<f64>,
+    lt: Vec<f64>,
+    lht: Vec<f64>,
+    ltt: Vec<f64>,
+    m_r: usize,
+    off: usize,
 }
 
 impl Evaluator {
@@ -110,6 +144,13 @@ impl Evaluator {
             suf3: Vec::new(),
             q2: Vec::new(),
             pidx: Vec::new(),
+            lg: Vec::new(),
+            lh: Vec::new(),
+            lt: Vec::new(),
+            lht: Vec::new(),
+            ltt: Vec::new(),
+            m_r: 0,
+            off: 0,
         }
     }
 
@@ -146,17 +187,93 @@ impl Evaluator {
         }
     }
 
-    /// Accumulate a batch of events (members are canonical item ids; `HYPOTHETICAL` members are
-    /// mapped to index N).
-    pub fn pass<'a, I>(&mut self, events: I, mode: Mode) -> Accum
+    /// Accumulate a batch of rankings into a fresh accumulator.
+    pub fn pass<'a, I>(&mut self, rankings: I, mode: Mode) -> Accum
     where
-        I: IntoIterator<Item = (&'a [u32], usize, f64)>,
+        I: IntoIterator<Item = (&'a [u32], &'a [Event])>,
     {
         let mut acc = Accum::new(self.n_params(), mode);
-        for (members, chosen, w) in events {
-            self.event(members, chosen, w, mode, &mut acc);
-        }
+        self.add_rankings(rankings, mode, &mut acc);
         acc
+    }
+
+    /// Accumulate rankings: each is its members (canonical item ids; `HYPOTHETICAL` members are
+    /// mapped to index N) and its choice events, whose `start`/`end` are positions in the
+    /// members' slice plus a common base (the first event's `start`). A ranking's contributions
+    /// are summed by position in the ranking first and then added to `acc` once: one scattered
+    /// write per item pair per ranking instead of one per choice event.
+    pub fn add_rankings<'a, I>(&mut self, rankings: I, mode: Mode, acc: &mut Accum)
+    where
+        I: IntoIterator<Item = (&'a [u32], &'a [Event])>,
+    {
+        let t = self.orders.len() - 1;
+        for (members, events) in rankings {
+            let Some(first) = events.first() else {
+                continue;
+            };
+            let base = first.start as usize;
+            let m = members.len();
+            if mode != Mode::Loglik {
+                self.m_r = m;
+                reset(&mut self.lg, m);
+                reset(&mut self.lt, t);
+                if mode == Mode::Full {
+                    reset(&mut self.lh, m * m);
+                    reset(&mut self.lht, t * m);
+                    reset(&mut self.ltt, t * t);
+                }
+            }
+            for e in events {
+                let (a, b) = (e.start as usize - base, e.end as usize - base);
+                let Some(sub) = members.get(a..b) else {
+                    continue;
+                };
+                self.off = a;
+                self.event(sub, e.chosen as usize, e.weight, mode, acc);
+            }
+            if mode != Mode::Loglik {
+                self.scatter(members, mode, acc);
+            }
+        }
+    }
+
+    /// Add one ranking's local sums to `acc` (members `HYPOTHETICAL` have no parameter).
+    fn scatter(&self, members: &[u32], mode: Mode, acc: &mut Accum) {
+        let n = self.n_items;
+        let m = members.len();
+        let t = self.orders.len() - 1;
+        let full = mode == Mode::Full;
+        for (a, &ia) in members.iter().enumerate() {
+            if ia == HYPOTHETICAL {
+                continue;
+            }
+            let pa = ia as usize;
+            acc.grad[pa] += self.lg[a];
+            if !full {
+                continue;
+            }
+            for (b, &ib) in members.iter().enumerate().skip(a) {
+                if ib == HYPOTHETICAL {
+                    continue;
+                }
+                add_lower(&mut acc.info, pa, ib as usize, self.lh[a * m + b]);
+            }
+        }
+        for o in 0..t {
+            let po = n + o;
+            acc.grad[po] += self.lt[o];
+            if !full {
+                continue;
+            }
+            for (a, &ia) in members.iter().enumerate() {
+                if ia != HYPOTHETICAL {
+                    add_lower(&mut acc.info, po, ia as usize, self.lht[o * m + a]);
+                }
+            }
+            for o2 in 0..=o {
+                add_lower(&mut acc.info, po, n + o2, self.ltt[o * t + o2]);
+            }
+        }
     }
 
     // Index loops over parallel per-member arrays read more clearly than zipped iterators here.
@@ -370,7 +487,8 @@ impl Evaluator {
                 continue;
             }
             let ind = if l < chosen { inv_c } else { 0.0 };
-            acc.grad[pl] += w * (ind - self.g[l]);
+            let (mr, off) = (self.m_r, self.off);
+            self.lg[off + l] += w * (ind - self.g[l]);
             if !full {
                 continue;
             }
@@ -380,7 +498,7 @@ impl Evaluator {
                 dd += self.q[o * m + l] / self.orders[o] as f64;
             }
             let gl = self.g[l];
-            add_lower(&mut acc.info, pl, pl, w * (dd - gl * gl));
+            self.lh[(off + l) * mr + off + l] += w * (dd - gl * gl);
             let mut mid3 = 0.0;
             for j in l + 1..m {
                 let mut pair = 0.0;
@@ -400,13 +518,13 @@ impl Evaluator {
                 if pj == usize::MAX {
                     continue;
                 }
-                add_lower(&mut acc.info, pl, pj, w * (pair - gl * self.g[j]));
+                self.lh[(off + l) * mr + off + j] += w * (pair - gl * self.g[j]);
             }
         }
+        let t_all_m1 = t_all - 1;
         for o in 1..t {
-            let po = n + o - 1;
             let ind = if o == c_o { 1.0 } else { 0.0 };
-            acc.grad[po] += w * (ind - self.p[o]);
+            self.lt[o - 1] += w * (ind - self.p[o]);
             if !full {
                 continue;
             }
@@ -415,17 +533,12 @@ impl Evaluator {
                 if pl == usize::MAX {
                     continue;
                 }
-                add_lower(
-                    &mut acc.info,
-                    po,
-                    pl,
-                    w * (self.q[o * m + l] - self.p[o] * self.g[l]),
-                );
+                self.lht[(o - 1) * self.m_r + self.off + l] +=
+                    w * (self.q[o * m + l] - self.p[o] * self.g[l]);
             }
             for o2 in 1..=o {
-                let p2 = n + o2 - 1;
                 let diag = if o2 == o { self.p[o] } else { 0.0 };
-                add_lower(&mut acc.info, po, p2, w * (diag - self.p[o] * self.p[o2]));
+                self.ltt[(o - 1) * t_all_m1 + (o2 - 1)] += w * (diag - self.p[o] * self.p[o2]);
             }
         }
     }
@@ -437,6 +550,12 @@ impl Evaluator {
         }
         self.q2[l] = v;
     }
+}
+
+/// Zero `v` and size it to `len`.
+fn reset(v: &mut Vec<f64>, len: usize) {
+    v.clear();
+    v.resize(len, 0.0);
 }
 
 #[inline]

@@ -6,7 +6,7 @@
 //! all-equal start whenever the maximum exists; near the optimum it converges quadratically,
 //! which is why a few passes over the data suffice even for 200,000 rankings.
 
-use super::data::Canonical;
+use super::data::{Canonical, Event};
 use super::error::PlError;
 use super::likelihood::{Accum, Evaluator, HYPOTHETICAL, Mode};
 use super::linalg::{Mat, cholesky, cholesky_solve, pcg_solve};
@@ -22,6 +22,10 @@ pub struct SolverOptions {
     /// and chord steps are used near the optimum (see `solve`); below it, dense Cholesky and
     /// full Newton steps throughout.
     pub large_min_params: usize,
+    /// Worker threads for the passes over the data and the dense factorisations (0 = the
+    /// machine's available parallelism). The result is bit-identical for every value: the
+    /// work is cut into pieces fixed by the data alone and reduced in one fixed order.
+    pub threads: usize,
 }
 
 impl Default for SolverOptions {
@@ -30,6 +34,7 @@ impl Default for SolverOptions {
             max_iter: 200,
             step_tol: 1e-10,
             large_min_params: 128,
+            threads: 0,
         }
     }
 }
@@ -49,47 +54,102 @@ pub(crate) struct Problem<'a> {
     pub eval: Evaluator,
     pub npseudo: f64,
     pseudo_members: Vec<[u32; 2]>,
+    pseudo_events: Vec<Event>,
+    /// The data's rankings cut into pieces (ranges of ranking indices) fixed by the data alone.
+    chunks: Vec<std::ops::Range<usize>>,
+    threads: usize,
 }
 
+/// A piece of the data pass is at least this many ranking members (smaller data sets run in
+/// one piece, on one thread).
+const CHUNK_MIN_MEMBERS: usize = 16_384;
+/// At most this many pieces: each holds its own accumulator (a dense information matrix in
+/// full passes) until it is added to the total in piece order.
+const MAX_CHUNKS: usize = 8;
+
 impl<'a> Problem<'a> {
-    pub fn new(canon: &'a Canonical, eval: Evaluator, npseudo: f64) -> Self {
+    pub fn new(canon: &'a Canonical, eval: Evaluator, npseudo: f64, threads: usize) -> Self {
         let n = eval.n_items;
         let mut pseudo_members = Vec::new();
+        let mut pseudo_events = Vec::new();
         if npseudo > 0.0 {
             for i in 0..n as u32 {
                 // Hypothetical item wins, then loses, one paired comparison each (weight npseudo).
                 pseudo_members.push([HYPOTHETICAL, i]);
                 pseudo_members.push([i, HYPOTHETICAL]);
             }
+            pseudo_events.push(Event {
+                start: 0,
+                end: 2,
+                chosen: 1,
+                weight: npseudo,
+            });
         }
+        let threads = if threads == 0 {
+            std::thread::available_parallelism().map_or(1, |t| t.get())
+        } else {
+            threads
+        };
         Problem {
             canon,
             eval,
             npseudo,
             pseudo_members,
+            pseudo_events,
+            chunks: chunks(canon),
+            threads,
         }
     }
 
+    /// One pass over the data: the pieces are evaluated `threads` at a time, each into its
+    /// own accumulator, and added to the total in piece order, so the sums (and the fit) are
+    /// the same bits for any number of threads.
     fn data_pass(&mut self, mode: Mode) -> Accum {
         let canon = self.canon;
-        let events = canon.events.iter().map(|e| {
-            (
-                &canon.members[e.start as usize..e.end as usize],
-                e.chosen as usize,
-                e.weight,
-            )
-        });
-        self.eval.pass(events, mode)
+        let rankings = |range: std::ops::Range<usize>| range.map(move |r| ranking(canon, r));
+        if let [only] = self.chunks.as_slice() {
+            return self.eval.pass(rankings(only.clone()), mode);
+        }
+        if self.threads <= 1 {
+            let mut total = Accum::empty(self.eval.n_params(), mode);
+            for range in &self.chunks {
+                let part = self.eval.pass(rankings(range.clone()), mode);
+                total.add(&part);
+            }
+            return total;
+        }
+        let mut total = Accum::empty(self.eval.n_params(), mode);
+        for round in self.chunks.chunks(self.threads) {
+            let parts: Vec<Accum> = std::thread::scope(|s| {
+                let handles: Vec<_> = round
+                    .iter()
+                    .map(|range| {
+                        let mut eval = self.eval.clone();
+                        let range = range.clone();
+                        s.spawn(move || eval.pass(rankings(range), mode))
+                    })
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+                    .collect()
+            });
+            for part in &parts {
+                total.add(part);
+            }
+        }
+        total
     }
 
     fn pseudo_pass(&mut self, mode: Mode) -> Option<Accum> {
         if self.pseudo_members.is_empty() {
             return None;
         }
-        let w = self.npseudo;
         let pm = std::mem::take(&mut self.pseudo_members);
-        let acc = self.eval.pass(pm.iter().map(|p| (&p[..], 1usize, w)), mode);
+        let pe = std::mem::take(&mut self.pseudo_events);
+        let acc = self.eval.pass(pm.iter().map(|p| (&p[..], &pe[..])), mode);
         self.pseudo_members = pm;
+        self.pseudo_events = pe;
         Some(acc)
     }
 
@@ -267,6 +327,46 @@ impl<'a> Problem<'a> {
             iterations,
         })
     }
+}
+
+/// Ranking `r` of the canonical data: its members and its choice events.
+fn ranking(canon: &Canonical, r: usize) -> (&[u32], &[Event]) {
+    let (a, b) = (
+        canon.ranking_events[r] as usize,
+        canon.ranking_events[r + 1] as usize,
+    );
+    let events = &canon.events[a..b];
+    let members = events.first().map_or(&canon.members[..0], |e| {
+        &canon.members[e.start as usize..e.end as usize]
+    });
+    (members, events)
+}
+
+/// Cut the rankings into at most `MAX_CHUNKS` pieces of about equal cost (members squared,
+/// the size of a ranking's information block), each at least `CHUNK_MIN_MEMBERS` members.
+/// Depends on the data only, never on the thread count.
+fn chunks(canon: &Canonical) -> Vec<std::ops::Range<usize>> {
+    let n_rankings = canon.ranking_events.len().saturating_sub(1);
+    let size = |r: usize| ranking(canon, r).0.len();
+    let members: usize = (0..n_rankings).map(size).sum();
+    let pieces = (members / CHUNK_MIN_MEMBERS).clamp(1, MAX_CHUNKS);
+    let cost = |r: usize| {
+        let m = size(r);
+        m * m
+    };
+    let total: usize = (0..n_rankings).map(cost).sum();
+    let mut out = Vec::with_capacity(pieces);
+    let (mut start, mut acc) = (0, 0usize);
+    for r in 0..n_rankings {
+        acc += cost(r);
+        // Close piece p once the running cost reaches p/pieces of the total.
+        if out.len() + 1 < pieces && acc * pieces >= total * (out.len() + 1) {
+            out.push(start..r + 1);
+            start = r + 1;
+        }
+    }
+    out.push(start..n_rankings);
+    out
 }
 
 /// Largest Newton step component below which chord steps are used.

@@ -1,0 +1,228 @@
+//! Small dense symmetric linear algebra (Cholesky, solve, inverse) written out by hand.
+//!
+//! Hand-written rather than a BLAS-backed crate so that every reduction has one fixed order
+//! and no runtime SIMD dispatch: the same input gives the same bits on every machine.
+
+/// Dense square matrix, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Mat {
+    pub n: usize,
+    pub a: Vec<f64>,
+}
+
+impl Mat {
+    pub fn zeros(n: usize) -> Self {
+        Mat {
+            n,
+            a: vec![0.0; n * n],
+        }
+    }
+    #[inline]
+    pub fn get(&self, i: usize, j: usize) -> f64 {
+        self.a[i * self.n + j]
+    }
+    #[inline]
+    pub fn set(&mut self, i: usize, j: usize, v: f64) {
+        self.a[i * self.n + j] = v;
+    }
+    /// Copy the lower triangle onto the upper one.
+    pub fn symmetrize_from_lower(&mut self) {
+        let n = self.n;
+        for i in 0..n {
+            for j in 0..i {
+                self.a[j * n + i] = self.a[i * n + j];
+            }
+        }
+    }
+}
+
+/// Dot product with four accumulators in a fixed pattern (deterministic, pipelines well).
+#[inline]
+pub(crate) fn dot(x: &[f64], y: &[f64]) -> f64 {
+    let len = x.len().min(y.len());
+    let (x, y) = (&x[..len], &y[..len]);
+    let mut s = [0.0f64; 4];
+    let chunks = len / 4;
+    for c in 0..chunks {
+        let k = 4 * c;
+        s[0] += x[k] * y[k];
+        s[1] += x[k + 1] * y[k + 1];
+        s[2] += x[k + 2] * y[k + 2];
+        s[3] += x[k + 3] * y[k + 3];
+    }
+    let mut t = (s[0] + s[1]) + (s[2] + s[3]);
+    for k in 4 * chunks..len {
+        t += x[k] * y[k];
+    }
+    t
+}
+
+/// Lower Cholesky factor of a symmetric positive definite matrix (only the lower triangle of
+/// `a` is read). Fails with the pivot index when a pivot is not finite or not above
+/// `rel_tol` times the matrix's own diagonal entry there (numerically singular).
+pub(crate) fn cholesky(a: &Mat, rel_tol: f64) -> Result<Mat, usize> {
+    let n = a.n;
+    let mut l = Mat::zeros(n);
+    for i in 0..n {
+        for j in 0..=i {
+            let s = a.get(i, j) - dot(&l.a[i * n..i * n + j], &l.a[j * n..j * n + j]);
+            if i == j {
+                let d = a.get(i, i);
+                if !(s.is_finite() && s > rel_tol * d.abs() && s > 0.0) {
+                    return Err(i);
+                }
+                l.a[i * n + i] = s.sqrt();
+            } else {
+                l.a[i * n + j] = s / l.a[j * n + j];
+            }
+        }
+    }
+    Ok(l)
+}
+
+/// Solve (L L^T) x = b.
+pub(crate) fn cholesky_solve(l: &Mat, b: &[f64]) -> Vec<f64> {
+    let n = l.n;
+    let mut y = vec![0.0; n];
+    for i in 0..n {
+        y[i] = (b[i] - dot(&l.a[i * n..i * n + i], &y[..i])) / l.a[i * n + i];
+    }
+    // Back substitution with L^T, column-oriented so L is read by rows.
+    let mut x = y;
+    for i in (0..n).rev() {
+        let xi = x[i] / l.a[i * n + i];
+        x[i] = xi;
+        let row = &l.a[i * n..i * n + i];
+        for (k, &lik) in row.iter().enumerate() {
+            x[k] -= lik * xi;
+        }
+    }
+    x
+}
+
+/// (L L^T)^{-1}, full symmetric.
+pub(crate) fn cholesky_inverse(l: &Mat) -> Mat {
+    let n = l.n;
+    // u row j = column j of L^{-1} (zero before j).
+    let mut u = Mat::zeros(n);
+    let mut x = vec![0.0; n];
+    for j in 0..n {
+        for v in x.iter_mut() {
+            *v = 0.0;
+        }
+        for i in j..n {
+            let rhs = if i == j { 1.0 } else { 0.0 };
+            let s = dot(&l.a[i * n + j..i * n + i], &x[j..i]);
+            x[i] = (rhs - s) / l.a[i * n + i];
+        }
+        u.a[j * n..(j + 1) * n].copy_from_slice(&x);
+    }
+    let mut v = Mat::zeros(n);
+    for i in 0..n {
+        for j in i..n {
+            let s = dot(&u.a[i * n + j..(i + 1) * n], &u.a[j * n + j..(j + 1) * n]);
+            v.a[i * n + j] = s;
+            v.a[j * n + i] = s;
+        }
+    }
+    v
+}
+
+/// Jacobi-preconditioned conjugate gradients for a full symmetric positive definite `h`:
+/// O(n²) per iteration instead of the O(n³) of a factorisation, and few iterations for the
+/// well-conditioned (diagonally dominant, Laplacian-like) PL information. Returns None on
+/// non-positive curvature or when `max_iter` iterations do not reach `||r|| <= tol ||b||`.
+pub(crate) fn pcg_solve(h: &Mat, b: &[f64], tol: f64, max_iter: usize) -> Option<Vec<f64>> {
+    let n = h.n;
+    let diag: Vec<f64> = (0..n).map(|i| h.get(i, i)).collect();
+    if diag.iter().any(|&d| !(d.is_finite() && d > 0.0)) {
+        return None;
+    }
+    let mut x = vec![0.0; n];
+    let mut r = b.to_vec();
+    let bnorm = dot(b, b).sqrt();
+    if bnorm == 0.0 {
+        return Some(x);
+    }
+    let mut z: Vec<f64> = r.iter().zip(&diag).map(|(a, d)| a / d).collect();
+    let mut p = z.clone();
+    let mut rz = dot(&r, &z);
+    let mut hp = vec![0.0; n];
+    for _ in 0..max_iter {
+        for (i, v) in hp.iter_mut().enumerate() {
+            *v = dot(&h.a[i * n..(i + 1) * n], &p);
+        }
+        let php = dot(&p, &hp);
+        if !(php.is_finite() && php > 0.0) {
+            return None;
+        }
+        let alpha = rz / php;
+        for i in 0..n {
+            x[i] += alpha * p[i];
+            r[i] -= alpha * hp[i];
+        }
+        if dot(&r, &r).sqrt() <= tol * bnorm {
+            return Some(x);
+        }
+        for i in 0..n {
+            z[i] = r[i] / diag[i];
+        }
+        let rz_new = dot(&r, &z);
+        let beta = rz_new / rz;
+        rz = rz_new;
+        for i in 0..n {
+            p[i] = z[i] + beta * p[i];
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+#[allow(clippy::needless_range_loop)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inverse_and_solve_small() {
+        let mut a = Mat::zeros(3);
+        let vals = [[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 2.0]];
+        for i in 0..3 {
+            for j in 0..3 {
+                a.set(i, j, vals[i][j]);
+            }
+        }
+        let l = cholesky(&a, 1e-12).unwrap();
+        let v = cholesky_inverse(&l);
+        for i in 0..3 {
+            for j in 0..3 {
+                let mut s = 0.0;
+                for k in 0..3 {
+                    s += vals[i][k] * v.get(k, j);
+                }
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((s - want).abs() < 1e-14, "{i} {j} {s}");
+            }
+        }
+        let mut full = a.clone();
+        full.symmetrize_from_lower();
+        let y = pcg_solve(&full, &[1.0, 2.0, 3.0], 1e-15, 50).unwrap();
+        let x = cholesky_solve(&l, &[1.0, 2.0, 3.0]);
+        for i in 0..3 {
+            assert!((x[i] - y[i]).abs() < 1e-13);
+        }
+        for i in 0..3 {
+            let s: f64 = (0..3).map(|k| vals[i][k] * x[k]).sum();
+            assert!((s - [1.0, 2.0, 3.0][i]).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn singular_is_reported() {
+        let mut a = Mat::zeros(2);
+        a.set(0, 0, 1.0);
+        a.set(1, 0, 1.0);
+        a.set(0, 1, 1.0);
+        a.set(1, 1, 1.0);
+        assert_eq!(cholesky(&a, 1e-10), Err(1));
+    }
+}

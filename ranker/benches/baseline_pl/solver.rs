@@ -1,0 +1,334 @@
+//! Newton's method with backtracking line search on the concave log-likelihood, in the
+//! parameters (log-worth, log-delta).
+//!
+//! The log-likelihood is concave in these parameters (each term is linear minus a
+//! log-sum-exp of linear functions), so Newton with an Armijo line search converges from the
+//! all-equal start whenever the maximum exists; near the optimum it converges quadratically,
+//! which is why a few passes over the data suffice even for 200,000 rankings.
+
+use super::data::Canonical;
+use super::error::PlError;
+use super::likelihood::{Accum, Evaluator, HYPOTHETICAL, Mode};
+use super::linalg::{Mat, cholesky, cholesky_solve, pcg_solve};
+
+/// Solver settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolverOptions {
+    pub max_iter: usize,
+    /// Stop when the largest Newton step component is at most this (the estimates are then
+    /// within about this distance of the optimum, in fact much closer: convergence is quadratic).
+    pub step_tol: f64,
+    /// From this many free parameters on, Newton systems are solved by conjugate gradients
+    /// and chord steps are used near the optimum (see `solve`); below it, dense Cholesky and
+    /// full Newton steps throughout.
+    pub large_min_params: usize,
+}
+
+impl Default for SolverOptions {
+    fn default() -> Self {
+        SolverOptions {
+            max_iter: 200,
+            step_tol: 1e-10,
+            large_min_params: 128,
+        }
+    }
+}
+
+/// Result of the optimisation, in the canonical item order.
+#[derive(Debug, Clone)]
+pub(crate) struct Solution {
+    pub theta: Vec<f64>,
+    pub log_delta: Vec<f64>,
+    /// Data-only accumulation at the solution (loglik, gradient, information).
+    pub data: Accum,
+    pub iterations: usize,
+}
+
+pub(crate) struct Problem<'a> {
+    pub canon: &'a Canonical,
+    pub eval: Evaluator,
+    pub npseudo: f64,
+    pseudo_members: Vec<[u32; 2]>,
+}
+
+impl<'a> Problem<'a> {
+    pub fn new(canon: &'a Canonical, eval: Evaluator, npseudo: f64) -> Self {
+        let n = eval.n_items;
+        let mut pseudo_members = Vec::new();
+        if npseudo > 0.0 {
+            for i in 0..n as u32 {
+                // Hypothetical item wins, then loses, one paired comparison each (weight npseudo).
+                pseudo_members.push([HYPOTHETICAL, i]);
+                pseudo_members.push([i, HYPOTHETICAL]);
+            }
+        }
+        Problem {
+            canon,
+            eval,
+            npseudo,
+            pseudo_members,
+        }
+    }
+
+    fn data_pass(&mut self, mode: Mode) -> Accum {
+        let canon = self.canon;
+        let events = canon.events.iter().map(|e| {
+            (
+                &canon.members[e.start as usize..e.end as usize],
+                e.chosen as usize,
+                e.weight,
+            )
+        });
+        self.eval.pass(events, mode)
+    }
+
+    fn pseudo_pass(&mut self, mode: Mode) -> Option<Accum> {
+        if self.pseudo_members.is_empty() {
+            return None;
+        }
+        let w = self.npseudo;
+        let pm = std::mem::take(&mut self.pseudo_members);
+        let acc = self.eval.pass(pm.iter().map(|p| (&p[..], 1usize, w)), mode);
+        self.pseudo_members = pm;
+        Some(acc)
+    }
+
+    /// Starting log-worths: the log ratio of (smoothed) choices to non-choices, a cheap,
+    /// deterministic guess that saves the first Newton iterations on far-out items.
+    fn start(&self) -> Vec<f64> {
+        let n = self.eval.n_items;
+        let mut won = vec![0.5; n];
+        let mut lost = vec![0.5; n];
+        let canon = self.canon;
+        for e in &canon.events {
+            let ms = &canon.members[e.start as usize..e.end as usize];
+            let c = e.chosen as usize;
+            for &i in &ms[..c] {
+                won[i as usize] += e.weight;
+            }
+            for &i in &ms[c..] {
+                lost[i as usize] += e.weight;
+            }
+        }
+        let mut theta: Vec<f64> = (0..n).map(|i| libm::log(won[i] / lost[i])).collect();
+        if self.npseudo == 0.0 && n > 0 {
+            let t0 = theta[0];
+            for v in theta.iter_mut() {
+                *v -= t0;
+            }
+        }
+        theta
+    }
+
+    /// Data and pseudo accumulations at a point.
+    fn at(&mut self, theta: &[f64], ld: &[f64], mode: Mode) -> (Accum, Option<Accum>) {
+        self.eval.set_point(theta, ld);
+        let d = self.data_pass(mode);
+        let p = self.pseudo_pass(mode);
+        (d, p)
+    }
+
+    fn objective_only(&mut self, theta: &[f64], ld: &[f64]) -> f64 {
+        self.eval.set_point(theta, ld);
+        let d = self.data_pass(Mode::Loglik).loglik;
+        let p = self.pseudo_pass(Mode::Loglik).map_or(0.0, |a| a.loglik);
+        d + p
+    }
+
+    /// Free parameters in the full layout: without pseudo-rankings θ of canonical item 0 is
+    /// fixed at 0 (the likelihood is invariant to a common shift).
+    fn free(&self) -> Vec<usize> {
+        let p = self.eval.n_params();
+        let skip_first = self.npseudo == 0.0;
+        (0..p).filter(|&i| !(skip_first && i == 0)).collect()
+    }
+
+    /// Maximise. With `need_info` the returned data accumulation carries the information
+    /// matrix at the solution.
+    ///
+    /// Large problems (many free parameters) switch to chord steps near the optimum: the last
+    /// information matrix is reused and only the gradient is recomputed, which avoids the
+    /// scattered writes of the dense information (the costly part of a pass) while keeping a
+    /// fast linear convergence; a full Newton step is taken again if it slows down.
+    pub fn solve(mut self, opts: &SolverOptions, need_info: bool) -> Result<Solution, PlError> {
+        let n = self.eval.n_items;
+        let t = self.eval.orders.len() - 1;
+        let mut theta = self.start();
+        let mut ld = vec![0.0; t];
+        let free = self.free();
+        let large = free.len() >= opts.large_min_params;
+        let (mut data, mut pseudo) = self.at(&theta, &ld, Mode::Full);
+        let mut fresh = true; // `data` carries the information at `theta`
+        let mut h: Option<Mat> = None;
+        let mut f = total(&data, &pseudo);
+        if !f.is_finite() {
+            return Err(PlError::NonFinite);
+        }
+        let mut iterations = 0;
+        let mut prev_step = f64::INFINITY;
+        loop {
+            if free.is_empty() {
+                break;
+            }
+            if iterations >= opts.max_iter {
+                return Err(PlError::NotConverged { iterations });
+            }
+            iterations += 1;
+            let g = reduced_gradient(&data, pseudo.as_ref(), &free);
+            if fresh || h.is_none() {
+                h = Some(reduced_system(&data, pseudo.as_ref(), &free).0);
+            }
+            let hm = h.as_ref().ok_or(PlError::NonFinite)?;
+            let dir = newton_direction(hm, &g, large).ok_or(PlError::NonFinite)?;
+            let dec: f64 = g.iter().zip(&dir).map(|(a, b)| a * b).sum();
+            let max_step = dir.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
+            if !max_step.is_finite() {
+                return Err(PlError::NonFinite);
+            }
+            if max_step <= opts.step_tol || dec <= 0.0 {
+                break;
+            }
+            // Chord step next (gradient-only pass) when close and converging well.
+            let chord = large && max_step < CHORD_SWITCH && (fresh || max_step < 0.25 * prev_step);
+            prev_step = max_step;
+            let mode = if chord { Mode::Grad } else { Mode::Full };
+            let trial = |step: f64, theta: &[f64], ld: &[f64]| {
+                let mut th = theta.to_vec();
+                let mut l = ld.to_vec();
+                for (&p, &d) in free.iter().zip(&dir) {
+                    if p < n {
+                        th[p] += step * d;
+                    } else {
+                        l[p - n] += step * d;
+                    }
+                }
+                (th, l)
+            };
+            // Full step first (one pass gives everything), then backtrack on the objective.
+            let (th1, l1) = trial(1.0, &theta, &ld);
+            let (d1, p1) = self.at(&th1, &l1, mode);
+            let f1 = total(&d1, &p1);
+            // Once the predicted gain is below what f can resolve, the line search would only
+            // see rounding noise: in this (quadratic) regime the full Newton step is taken.
+            let tiny = dec <= 1e-11 * (1.0 + f.abs());
+            let ok = if tiny {
+                f1.is_finite() && f1 >= f - 1e-9 * (1.0 + f.abs())
+            } else {
+                f1.is_finite() && f1 >= f + 1e-4 * dec
+            };
+            if ok {
+                theta = th1;
+                ld = l1;
+                data = d1;
+                pseudo = p1;
+                f = f1;
+                fresh = !chord;
+                continue;
+            }
+            let mut step = 0.5;
+            let accepted = loop {
+                if step < 1e-12 {
+                    break None;
+                }
+                let (th, l) = trial(step, &theta, &ld);
+                let fs = self.objective_only(&th, &l);
+                if fs.is_finite() && fs >= f + 1e-4 * step * dec {
+                    break Some((th, l));
+                }
+                step *= 0.5;
+            };
+            match accepted {
+                Some((th, l)) => {
+                    let (d, p) = self.at(&th, &l, Mode::Full);
+                    f = total(&d, &p);
+                    theta = th;
+                    ld = l;
+                    data = d;
+                    pseudo = p;
+                    fresh = true;
+                }
+                None => {
+                    // No ascent possible within floating-point resolution: at the optimum.
+                    if dec <= 1e-12 * (1.0 + f.abs()) {
+                        break;
+                    }
+                    return Err(PlError::NotConverged { iterations });
+                }
+            }
+        }
+        if need_info && !fresh {
+            self.eval.set_point(&theta, &ld);
+            data = self.data_pass(Mode::Full);
+        }
+        Ok(Solution {
+            theta,
+            log_delta: ld,
+            data,
+            iterations,
+        })
+    }
+}
+
+/// Largest Newton step component below which chord steps are used.
+const CHORD_SWITCH: f64 = 1e-2;
+
+fn reduced_gradient(data: &Accum, pseudo: Option<&Accum>, free: &[usize]) -> Vec<f64> {
+    free.iter()
+        .map(|&p| data.grad[p] + pseudo.map_or(0.0, |a| a.grad[p]))
+        .collect()
+}
+
+fn total(d: &Accum, p: &Option<Accum>) -> f64 {
+    d.loglik + p.as_ref().map_or(0.0, |a| a.loglik)
+}
+
+/// Information and gradient restricted to the free parameters (lower triangle filled).
+pub(crate) fn reduced_system(
+    data: &Accum,
+    pseudo: Option<&Accum>,
+    free: &[usize],
+) -> (Mat, Vec<f64>) {
+    let k = free.len();
+    let mut h = Mat::zeros(k);
+    let mut g = vec![0.0; k];
+    for (a, &pa) in free.iter().enumerate() {
+        g[a] = data.grad[pa] + pseudo.map_or(0.0, |p| p.grad[pa]);
+        for (b, &pb) in free[..=a].iter().enumerate() {
+            let v = data.info.get(pa, pb) + pseudo.map_or(0.0, |p| p.info.get(pa, pb));
+            h.set(a, b, v);
+        }
+    }
+    (h, g)
+}
+
+/// Solve H d = g (lower triangle of H given); if H is numerically not positive definite, add
+/// a growing ridge.
+fn newton_direction(h: &Mat, g: &[f64], use_pcg: bool) -> Option<Vec<f64>> {
+    if use_pcg {
+        let mut full = h.clone();
+        full.symmetrize_from_lower();
+        if let Some(d) = pcg_solve(&full, g, 1e-13, 1000) {
+            return Some(d);
+        }
+    }
+    if let Ok(l) = cholesky(h, 0.0) {
+        return Some(cholesky_solve(&l, g));
+    }
+    let n = h.n;
+    let maxdiag = (0..n)
+        .fold(0.0f64, |a, i| a.max(h.get(i, i).abs()))
+        .max(1e-300);
+    let mut mu = 1e-12 * maxdiag;
+    for _ in 0..40 {
+        let mut hr = h.clone();
+        for i in 0..n {
+            let v = hr.get(i, i) + mu;
+            hr.set(i, i, v);
+        }
+        if let Ok(l) = cholesky(&hr, 0.0) {
+            return Some(cholesky_solve(&l, g));
+        }
+        mu *= 10.0;
+    }
+    None
+}

@@ -1,0 +1,235 @@
+//! The ranker-at-the-limit benchmark: the 1,000-item / 200,000-ranking Plackett-Luce fit with
+//! ties (with covariance and standard errors) and the 100-item / 5,000-ranking fixture (with
+//! SEs and quasi-SEs), timed for the current code and for the previous code (`baseline_pl/`,
+//! kept verbatim) in the same run, alternating, so the ratio is fair on a loaded machine.
+//! Also checks that the fit is bit-identical for 1, 2 and 3 threads.
+//!
+//! Run: `cargo bench -p rb2-ranker --bench pl_limit`. With `PL_LIMIT_WRITE=<dir>` it only
+//! writes the generated inputs in the `rb2 stats plackett-luce` format (with ties and the
+//! no-ties twin) for the CLI and choix comparisons.
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types,
+    clippy::print_stdout
+)] // benches may panic on a broken fixture, read and write their files and print
+
+#[allow(dead_code, unused_imports, clippy::all)]
+#[path = "baseline_pl/mod.rs"]
+mod baseline;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rb2_ranker::plackett_luce::{PlInput, PlOptions, Rankings, SolverOptions, fit};
+use std::time::Instant;
+
+/// The anchors' recipe (see `plackett_luce.rs`): log-worth ~ N(0,1), 3-6 items, Gumbel order,
+/// adjacent ties with probability 0.25 up to 3 items (`ties = false`: none, the "no-ties twin").
+fn generate(n_items: usize, n_rankings: usize, seed: u64, ties: bool) -> PlInput {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let theta: Vec<f64> = (0..n_items)
+        .map(|_| {
+            let (u1, u2): (f64, f64) = (rng.r#gen::<f64>().max(1e-300), rng.r#gen());
+            (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+        })
+        .collect();
+    let items: Vec<String> = (0..n_items).map(|i| format!("I{i:04}")).collect();
+    let mut rankings = Vec::with_capacity(n_rankings);
+    let mut chosen: Vec<usize> = Vec::new();
+    for _ in 0..n_rankings {
+        let size = rng.gen_range(3..=6);
+        chosen.clear();
+        while chosen.len() < size {
+            let i = rng.gen_range(0..n_items);
+            if !chosen.contains(&i) {
+                chosen.push(i);
+            }
+        }
+        let mut scored: Vec<(f64, usize)> = chosen
+            .iter()
+            .map(|&i| {
+                let u: f64 = rng.r#gen::<f64>().max(1e-300);
+                (theta[i] - (-u.ln()).ln(), i)
+            })
+            .collect();
+        scored.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut groups: Vec<Vec<String>> = Vec::new();
+        for (k, &(_, i)) in scored.iter().enumerate() {
+            let merge = k > 0 && groups.last().is_some_and(|g| g.len() < 3) && rng.gen_bool(0.25);
+            if merge && ties {
+                groups.last_mut().unwrap().push(items[i].clone());
+            } else {
+                groups.push(vec![items[i].clone()]);
+            }
+        }
+        rankings.push(groups);
+    }
+    PlInput {
+        items,
+        rankings,
+        weights: None,
+    }
+}
+
+fn fixture_100() -> PlInput {
+    let path = format!(
+        "{}/tests/fixtures/pl_syn_100items_5000.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn opts(vcov: bool, quasi: bool, threads: usize) -> PlOptions {
+    PlOptions {
+        vcov,
+        quasi,
+        solver: SolverOptions {
+            threads,
+            ..SolverOptions::default()
+        },
+        ..PlOptions::default()
+    }
+}
+
+fn old_opts(vcov: bool, quasi: bool) -> baseline::PlOptions {
+    baseline::PlOptions {
+        vcov,
+        quasi,
+        ..baseline::PlOptions::default()
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Time `new` and `old` alternately, `reps` times each; medians in seconds.
+fn race(reps: usize, mut new: impl FnMut(), mut old: impl FnMut()) -> (f64, f64) {
+    let (mut tn, mut to) = (Vec::new(), Vec::new());
+    for _ in 0..reps {
+        let t = Instant::now();
+        new();
+        tn.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        old();
+        to.push(t.elapsed().as_secs_f64());
+    }
+    (median(tn), median(to))
+}
+
+fn case(name: &str, input: &PlInput, vcov: bool, quasi: bool, reps: usize) {
+    let set = Rankings::from_input(input).unwrap();
+    let old_set = baseline::Rankings::from_input(&baseline::PlInput {
+        items: input.items.clone(),
+        rankings: input.rankings.clone(),
+        weights: input.weights.clone(),
+    })
+    .unwrap();
+    let new_fit = fit(&set, &opts(vcov, quasi, 0)).unwrap();
+    let old_fit = baseline::fit(&old_set, &old_opts(vcov, quasi)).unwrap();
+    let max_dev = new_fit
+        .log_worth_ref_first
+        .values()
+        .zip(old_fit.log_worth_ref_first.values())
+        .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+    let se_dev = match (
+        &new_fit.log_worth_ref_first_se,
+        &old_fit.log_worth_ref_first_se,
+    ) {
+        (Some(a), Some(b)) => a
+            .values()
+            .zip(b.values())
+            .fold(0.0f64, |m, (x, y)| m.max((x / y - 1.0).abs())),
+        _ => f64::NAN,
+    };
+    // Bit-identity across thread counts.
+    for threads in [1, 2, 3] {
+        let f = fit(&set, &opts(vcov, quasi, threads)).unwrap();
+        assert_eq!(f, new_fit, "{name}: threads = {threads} changed the fit");
+    }
+    let (tn, to) = race(
+        reps,
+        || {
+            std::hint::black_box(fit(&set, &opts(vcov, quasi, 0)).unwrap());
+        },
+        || {
+            std::hint::black_box(baseline::fit(&old_set, &old_opts(vcov, quasi)).unwrap());
+        },
+    );
+    let (t1, _) = race(
+        reps.min(3),
+        || {
+            std::hint::black_box(fit(&set, &opts(vcov, quasi, 1)).unwrap());
+        },
+        || {},
+    );
+    println!(
+        "| {name} | {:.1} ms | {:.1} ms | {:.1} ms | {:.2}x | {} / {} | {:.1e} | {:.1e} |",
+        tn * 1e3,
+        t1 * 1e3,
+        to * 1e3,
+        to / tn,
+        new_fit.iterations,
+        old_fit.iterations,
+        max_dev,
+        se_dev,
+    );
+}
+
+fn main() {
+    if let Ok(dir) = std::env::var("PL_LIMIT_WRITE") {
+        for (file, ties) in [
+            ("pl_1000x200000_ties.json", true),
+            ("pl_1000x200000_noties.json", false),
+        ] {
+            let input = generate(1000, 200_000, 20214, ties);
+            let path = format!("{dir}/{file}");
+            std::fs::write(&path, serde_json::to_vec(&input).unwrap()).unwrap();
+            println!("wrote {path}");
+        }
+        return;
+    }
+    println!(
+        "threads available: {}",
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    );
+    println!(
+        "| case | new (all threads) | new (1 thread) | previous code | speed-up | iterations new / old | max |Δ log-worth| | max rel Δ SE |"
+    );
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
+    let fx = fixture_100();
+    case(
+        "100 items / 5,000, fit + SEs + quasi-SEs",
+        &fx,
+        true,
+        true,
+        11,
+    );
+    case("100 items / 5,000, fit only", &fx, false, false, 11);
+    let big = generate(1000, 200_000, 20214, true);
+    case(
+        "1,000 items / 200,000 with ties, fit + vcov + SEs",
+        &big,
+        true,
+        false,
+        3,
+    );
+    case(
+        "1,000 items / 200,000 with ties, fit only",
+        &big,
+        false,
+        false,
+        3,
+    );
+    let twin = generate(1000, 200_000, 20214, false);
+    case(
+        "1,000 items / 200,000 no ties, fit + vcov + SEs",
+        &twin,
+        true,
+        false,
+        3,
+    );
+}
