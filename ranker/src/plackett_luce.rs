@@ -184,7 +184,7 @@ pub fn fit(set: &Rankings, opts: &PlOptions) -> Result<PlFit, PlError> {
     }
     let orders = tie_orders(&canon);
     if opts.npseudo == 0.0 {
-        let bad = network::count_not_strongly_connected(n, &canon.ranking_groups);
+        let bad = network::count_not_strongly_connected(n, &canon);
         if bad > 0 {
             return Err(PlError::NotStronglyConnected {
                 n_unreached: bad,
@@ -233,7 +233,13 @@ pub fn fit(set: &Rankings, opts: &PlOptions) -> Result<PlFit, PlError> {
 
     // Data-only covariance, canonical layout with canonical item 0 as reference.
     let vfull = if opts.vcov {
-        data_covariance(&sol, &canon, n, n_params)
+        data_covariance(
+            &sol,
+            &canon,
+            n,
+            n_params,
+            solver::resolve_threads(opts.solver.threads),
+        )
     } else {
         None
     };
@@ -413,8 +419,9 @@ fn data_covariance(
     canon: &Canonical,
     n: usize,
     n_params: usize,
+    threads: usize,
 ) -> Option<Mat> {
-    if !network::co_occurrence_connected(n, &canon.ranking_groups) {
+    if !network::co_occurrence_connected(n, canon) {
         return None;
     }
     let free: Vec<usize> = (1..n_params).collect();
@@ -423,8 +430,8 @@ fn data_covariance(
         return Some(full);
     }
     let (h, _) = reduced_system(&sol.data, None, &free);
-    let l = cholesky(&h, 1e-10).ok()?;
-    let v = cholesky_inverse(&l);
+    let l = cholesky(&h, 1e-10, threads).ok()?;
+    let v = cholesky_inverse(&l, threads);
     for (a, &pa) in free.iter().enumerate() {
         for (b, &pb) in free.iter().enumerate() {
             full.set(pa, pb, v.get(a, b));

@@ -203,11 +203,9 @@ pub(crate) struct Canonical {
     pub members: Vec<u32>,
     pub events: Vec<Event>,
     /// Start of each ranking's events in `events`, plus a final end marker (a ranking's
-    /// members are `members[events[first].start..events[first].end]`).
+    /// members are `members[events[first].start..events[first].end]`). Only rankings with
+    /// positive weight and at least two items are kept.
     pub ranking_events: Vec<u32>,
-    /// Canonical rankings (members as canonical ids, groups ordered, each group sorted) with
-    /// positive weight: used for the connectivity checks.
-    pub ranking_groups: Vec<Vec<Vec<u32>>>,
 }
 
 impl Canonical {
@@ -215,69 +213,115 @@ impl Canonical {
         let n = set.n_items();
         let mut perm: Vec<usize> = (0..n).collect();
         perm.sort_by(|&a, &b| set.items[a].as_bytes().cmp(set.items[b].as_bytes()));
-        let mut inv = vec![0usize; n];
+        let mut inv = vec![0u32; n];
         for (c, &u) in perm.iter().enumerate() {
-            inv[u] = c;
+            inv[u] = c as u32;
         }
-        // Canonical rankings: remap, sort within groups; keep only weight > 0 and >= 2 items.
-        let mut rankings: Vec<(Vec<Vec<u32>>, f64)> = Vec::with_capacity(set.n_rankings());
-        for r in 0..set.n_rankings() {
-            let w = set.weight(r);
-            let groups: Vec<Vec<u32>> = set
-                .groups(r)
-                .map(|g| {
-                    let mut v: Vec<u32> = g.iter().map(|&u| inv[u as usize] as u32).collect();
-                    v.sort_unstable();
-                    v
-                })
-                .collect();
-            let size: usize = groups.iter().map(Vec::len).sum();
-            if w > 0.0 && size >= 2 {
-                rankings.push((groups, w));
+        // Canonical members: the caller's flat layout remapped, each group sorted (groups and
+        // rankings keep their places, so `set`'s group and ranking starts still apply).
+        let mut canon_members: Vec<u32> = set.members.iter().map(|&u| inv[u as usize]).collect();
+        for g in set.group_starts.windows(2) {
+            if let Some(group) = canon_members.get_mut(g[0] as usize..g[1] as usize) {
+                group.sort_unstable();
             }
         }
-        rankings.sort_by(|a, b| {
-            let ka = a.0.iter().map(|g| (g.len(), g.as_slice()));
-            let kb = b.0.iter().map(|g| (g.len(), g.as_slice()));
-            ka.cmp(kb).then(a.1.to_bits().cmp(&b.1.to_bits()))
+        let groups_of = |r: usize| {
+            let (a, b) = (
+                set.ranking_starts[r] as usize,
+                set.ranking_starts[r + 1] as usize,
+            );
+            set.group_starts[a..=b]
+                .windows(2)
+                .map(|g| (g[0] as usize, g[1] as usize))
+        };
+        let size = |r: usize| {
+            let (a, b) = (
+                set.ranking_starts[r] as usize,
+                set.ranking_starts[r + 1] as usize,
+            );
+            (set.group_starts[b] - set.group_starts[a]) as usize
+        };
+        // Keep only weight > 0 and >= 2 items; sort by the groups (size, then members), then
+        // by weight bits.
+        let mut order: Vec<usize> = (0..set.n_rankings())
+            .filter(|&r| set.weights[r] > 0.0 && size(r) >= 2)
+            .collect();
+        order.sort_by(|&a, &b| {
+            let ka = groups_of(a).map(|(s, e)| (e - s, &canon_members[s..e]));
+            let kb = groups_of(b).map(|(s, e)| (e - s, &canon_members[s..e]));
+            ka.cmp(kb)
+                .then(set.weights[a].to_bits().cmp(&set.weights[b].to_bits()))
         });
-        let total: usize = rankings
-            .iter()
-            .map(|(g, _)| g.iter().map(Vec::len).sum::<usize>())
-            .sum();
+        let total: usize = order.iter().map(|&r| size(r)).sum();
         if total >= u32::MAX as usize {
             return Err(PlError::TooLarge);
         }
         let mut members = Vec::with_capacity(total);
         let mut events = Vec::new();
-        let mut ranking_events = Vec::with_capacity(rankings.len() + 1);
-        for (groups, w) in &rankings {
+        let mut ranking_events = Vec::with_capacity(order.len() + 1);
+        for &r in &order {
             ranking_events.push(events.len() as u32);
+            let w = set.weights[r];
             let base = members.len();
-            let end = base + groups.iter().map(Vec::len).sum::<usize>();
+            let end = base + size(r);
             let mut pos = base;
-            for g in groups {
+            for (s, e) in groups_of(r) {
+                let len = e - s;
                 // The last group is a choice only if it is a tie (more than one item).
-                let is_last = pos + g.len() == end;
-                if !is_last || g.len() > 1 {
+                let is_last = pos + len == end;
+                if !is_last || len > 1 {
                     events.push(Event {
                         start: pos as u32,
                         end: end as u32,
-                        chosen: g.len() as u32,
-                        weight: *w,
+                        chosen: len as u32,
+                        weight: w,
                     });
                 }
-                members.extend_from_slice(g);
-                pos += g.len();
+                members.extend_from_slice(&canon_members[s..e]);
+                pos += len;
             }
         }
         ranking_events.push(events.len() as u32);
         Ok(Canonical {
-            inv,
+            inv: inv.into_iter().map(|c| c as usize).collect(),
             members,
             events,
             ranking_events,
-            ranking_groups: rankings.into_iter().map(|(g, _)| g).collect(),
         })
+    }
+
+    /// Number of (kept) rankings.
+    pub fn n_rankings(&self) -> usize {
+        self.ranking_events.len().saturating_sub(1)
+    }
+
+    /// Ranking `r`: its members (best group first) and its choice events.
+    pub fn ranking(&self, r: usize) -> (&[u32], &[Event]) {
+        let (a, b) = (
+            self.ranking_events[r] as usize,
+            self.ranking_events[r + 1] as usize,
+        );
+        let events = &self.events[a..b];
+        let members = events.first().map_or(&self.members[..0], |e| {
+            &self.members[e.start as usize..e.end as usize]
+        });
+        (members, events)
+    }
+
+    /// The tie groups of ranking `r`, best first: one per choice event, plus the final single
+    /// item when the last group is not a tie.
+    pub fn groups(&self, r: usize) -> impl Iterator<Item = &[u32]> + '_ {
+        let (members, events) = self.ranking(r);
+        let base = events.first().map_or(0, |e| e.start as usize);
+        let last_end = events
+            .last()
+            .map_or(0, |e| (e.start + e.chosen) as usize - base);
+        events
+            .iter()
+            .map(move |e| {
+                let s = e.start as usize - base;
+                &members[s..s + e.chosen as usize]
+            })
+            .chain((last_end < members.len()).then(|| &members[last_end..]))
     }
 }

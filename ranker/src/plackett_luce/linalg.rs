@@ -57,25 +57,107 @@ pub(crate) fn dot(x: &[f64], y: &[f64]) -> f64 {
     t
 }
 
+/// Columns per panel of the blocked Cholesky factorisation: the panel's rows of L (at most
+/// 64 x n) stay in cache while every later row is updated against them.
+const PANEL: usize = 64;
+/// Below this order the factorisations run on one thread (spawning costs more than it saves).
+const PARALLEL_MIN_N: usize = 256;
+
+/// Run `f(first_row, rows)` over `rows` (a row-major block of rows of width `n`) cut into at
+/// most `threads` contiguous pieces of about equal `cost(row)`. Each row is computed by the
+/// same arithmetic whichever piece it falls in, so the result does not depend on `threads`.
+fn for_row_pieces<F>(
+    rows: &mut [f64],
+    n: usize,
+    first_row: usize,
+    threads: usize,
+    cost: impl Fn(usize) -> usize,
+    f: F,
+) where
+    F: Fn(usize, &mut [f64]) + Sync,
+{
+    let n_rows = rows.len().checked_div(n).unwrap_or(0);
+    if threads <= 1 || n_rows < 2 {
+        f(first_row, rows);
+        return;
+    }
+    let total: usize = (0..n_rows).map(|r| cost(first_row + r)).sum();
+    let mut cuts = Vec::with_capacity(threads + 1);
+    cuts.push(0);
+    let mut acc = 0;
+    for r in 0..n_rows {
+        acc += cost(first_row + r);
+        if cuts.len() < threads && acc * threads >= total * cuts.len() {
+            cuts.push(r + 1);
+        }
+    }
+    cuts.push(n_rows);
+    cuts.dedup();
+    let f = &f;
+    std::thread::scope(|s| {
+        let mut rest = rows;
+        for w in cuts.windows(2) {
+            let (piece, tail) = rest.split_at_mut((w[1] - w[0]) * n);
+            rest = tail;
+            let start = first_row + w[0];
+            s.spawn(move || f(start, piece));
+        }
+    });
+}
+
 /// Lower Cholesky factor of a symmetric positive definite matrix (only the lower triangle of
 /// `a` is read). Fails with the pivot index when a pivot is not finite or not above
 /// `rel_tol` times the matrix's own diagonal entry there (numerically singular).
-pub(crate) fn cholesky(a: &Mat, rel_tol: f64) -> Result<Mat, usize> {
+///
+/// Every entry is `L_ij = (a_ij - dot(L_i[..j], L_j[..j])) / L_jj` with the fixed 4-lane
+/// [`dot`]; the factorisation runs by panels of `PANEL` columns (the panel's own rows first,
+/// then every later row against them, split over `threads`), which changes which thread
+/// computes an entry and the cache traffic, never the arithmetic: the factor is the same bits
+/// for any `threads`.
+pub(crate) fn cholesky(a: &Mat, rel_tol: f64, threads: usize) -> Result<Mat, usize> {
     let n = a.n;
+    let threads = if n < PARALLEL_MIN_N { 1 } else { threads };
     let mut l = Mat::zeros(n);
-    for i in 0..n {
-        for j in 0..=i {
-            let s = a.get(i, j) - dot(&l.a[i * n..i * n + j], &l.a[j * n..j * n + j]);
-            if i == j {
-                let d = a.get(i, i);
-                if !(s.is_finite() && s > rel_tol * d.abs() && s > 0.0) {
-                    return Err(i);
-                }
-                l.a[i * n + i] = s.sqrt();
-            } else {
-                l.a[i * n + j] = s / l.a[j * n + j];
+    let entry = |a: &Mat, li: &[f64], lj: &[f64], i: usize, j: usize| -> f64 {
+        (a.get(i, j) - dot(&li[..j], &lj[..j])) / lj[j]
+    };
+    let mut j0 = 0;
+    while j0 < n {
+        let j1 = (j0 + PANEL).min(n);
+        // The panel's own rows, in order (each needs the ones before it).
+        for i in j0..j1 {
+            let (before, row) = l.a.split_at_mut(i * n);
+            let row = &mut row[..n];
+            for j in j0..i {
+                row[j] = entry(a, row, &before[j * n..(j + 1) * n], i, j);
             }
+            let s = a.get(i, i) - dot(&row[..i], &row[..i]);
+            let d = a.get(i, i);
+            if !(s.is_finite() && s > rel_tol * d.abs() && s > 0.0) {
+                return Err(i);
+            }
+            row[i] = s.sqrt();
         }
+        // Every later row against the panel.
+        let (top, below) = l.a.split_at_mut(j1 * n);
+        let panel = &top[j0 * n..];
+        for_row_pieces(
+            below,
+            n,
+            j1,
+            threads,
+            |_| 1,
+            |first, rows| {
+                for (r, row) in rows.chunks_mut(n).enumerate() {
+                    let i = first + r;
+                    for j in j0..j1 {
+                        let lj = &panel[(j - j0) * n..(j - j0 + 1) * n];
+                        row[j] = entry(a, row, lj, i, j);
+                    }
+                }
+            },
+        );
+        j0 = j1;
     }
     Ok(l)
 }
@@ -100,29 +182,51 @@ pub(crate) fn cholesky_solve(l: &Mat, b: &[f64]) -> Vec<f64> {
     x
 }
 
-/// (L L^T)^{-1}, full symmetric.
-pub(crate) fn cholesky_inverse(l: &Mat) -> Mat {
+/// (L L^T)^{-1}, full symmetric. Rows of L^{-1}'s transpose and then of the inverse are
+/// independent computations with fixed sums, split over `threads` (same bits for any count).
+pub(crate) fn cholesky_inverse(l: &Mat, threads: usize) -> Mat {
     let n = l.n;
-    // u row j = column j of L^{-1} (zero before j).
+    let threads = if n < PARALLEL_MIN_N { 1 } else { threads };
+    // u row j = column j of L^{-1} (zero before j): forward substitution from j.
     let mut u = Mat::zeros(n);
-    let mut x = vec![0.0; n];
-    for j in 0..n {
-        for v in x.iter_mut() {
-            *v = 0.0;
-        }
-        for i in j..n {
-            let rhs = if i == j { 1.0 } else { 0.0 };
-            let s = dot(&l.a[i * n + j..i * n + i], &x[j..i]);
-            x[i] = (rhs - s) / l.a[i * n + i];
-        }
-        u.a[j * n..(j + 1) * n].copy_from_slice(&x);
-    }
+    for_row_pieces(
+        &mut u.a,
+        n,
+        0,
+        threads,
+        |j| (n - j) * (n - j),
+        |first, rows| {
+            for (r, x) in rows.chunks_mut(n).enumerate() {
+                let j = first + r;
+                for i in j..n {
+                    let rhs = if i == j { 1.0 } else { 0.0 };
+                    let s = dot(&l.a[i * n + j..i * n + i], &x[j..i]);
+                    x[i] = (rhs - s) / l.a[i * n + i];
+                }
+            }
+        },
+    );
+    // Upper triangle of the inverse by rows, then mirrored.
     let mut v = Mat::zeros(n);
+    let ua = &u.a;
+    for_row_pieces(
+        &mut v.a,
+        n,
+        0,
+        threads,
+        |i| (n - i) * (n - i),
+        |first, rows| {
+            for (r, row) in rows.chunks_mut(n).enumerate() {
+                let i = first + r;
+                for j in i..n {
+                    row[j] = dot(&ua[i * n + j..(i + 1) * n], &ua[j * n + j..(j + 1) * n]);
+                }
+            }
+        },
+    );
     for i in 0..n {
-        for j in i..n {
-            let s = dot(&u.a[i * n + j..(i + 1) * n], &u.a[j * n + j..(j + 1) * n]);
-            v.a[i * n + j] = s;
-            v.a[j * n + i] = s;
+        for j in i + 1..n {
+            v.a[j * n + i] = v.a[i * n + j];
         }
     }
     v
@@ -191,8 +295,8 @@ mod tests {
                 a.set(i, j, vals[i][j]);
             }
         }
-        let l = cholesky(&a, 1e-12).unwrap();
-        let v = cholesky_inverse(&l);
+        let l = cholesky(&a, 1e-12, 1).unwrap();
+        let v = cholesky_inverse(&l, 1);
         for i in 0..3 {
             for j in 0..3 {
                 let mut s = 0.0;
@@ -223,6 +327,6 @@ mod tests {
         a.set(1, 0, 1.0);
         a.set(0, 1, 1.0);
         a.set(1, 1, 1.0);
-        assert_eq!(cholesky(&a, 1e-10), Err(1));
+        assert_eq!(cholesky(&a, 1e-10, 1), Err(1));
     }
 }

@@ -2,10 +2,12 @@
 //! pseudo-rankings (strong connectivity of the win/loss digraph), and whether the data-only
 //! Fisher information can be inverted (connectivity of the co-occurrence graph).
 
+use super::data::Canonical;
+
 /// Number of items not in the strongly connected component of item 0 of the digraph
 /// "i beat j" (every item of a group beats every item of each later group; ties add no edge).
 /// 0 means strongly connected.
-pub(crate) fn count_not_strongly_connected(n_items: usize, rankings: &[Vec<Vec<u32>>]) -> usize {
+pub(crate) fn count_not_strongly_connected(n_items: usize, canon: &Canonical) -> usize {
     if n_items <= 1 {
         return 0;
     }
@@ -13,16 +15,20 @@ pub(crate) fn count_not_strongly_connected(n_items: usize, rankings: &[Vec<Vec<u
     // per consecutive pair of groups, which keeps the graph linear in the data size.
     let mut edges: Vec<(u32, u32)> = Vec::new();
     let mut next_virtual = n_items as u32;
-    for groups in rankings {
-        for pair in groups.windows(2) {
-            let v = next_virtual;
-            next_virtual += 1;
-            for &i in &pair[0] {
-                edges.push((i, v));
+    for r in 0..canon.n_rankings() {
+        let mut previous: Option<&[u32]> = None;
+        for group in canon.groups(r) {
+            if let Some(before) = previous {
+                let v = next_virtual;
+                next_virtual += 1;
+                for &i in before {
+                    edges.push((i, v));
+                }
+                for &j in group {
+                    edges.push((v, j));
+                }
             }
-            for &j in &pair[1] {
-                edges.push((v, j));
-            }
+            previous = Some(group);
         }
     }
     let n_nodes = next_virtual as usize;
@@ -65,7 +71,7 @@ fn reach(n_nodes: usize, edges: &[(u32, u32)], reverse: bool) -> Vec<bool> {
 
 /// Whether all items are linked by co-occurring in some ranking (undirected). If not, the
 /// data say nothing about the relative level of the components: the information is singular.
-pub(crate) fn co_occurrence_connected(n_items: usize, rankings: &[Vec<Vec<u32>>]) -> bool {
+pub(crate) fn co_occurrence_connected(n_items: usize, canon: &Canonical) -> bool {
     let mut parent: Vec<u32> = (0..n_items as u32).collect();
     fn find(parent: &mut [u32], mut x: u32) -> u32 {
         while parent[x as usize] != x {
@@ -75,9 +81,9 @@ pub(crate) fn co_occurrence_connected(n_items: usize, rankings: &[Vec<Vec<u32>>]
         }
         x
     }
-    for groups in rankings {
+    for r in 0..canon.n_rankings() {
         let mut first: Option<u32> = None;
-        for &i in groups.iter().flatten() {
+        for &i in canon.ranking(r).0 {
             match first {
                 None => first = Some(i),
                 Some(f) => {

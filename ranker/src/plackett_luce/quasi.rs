@@ -41,7 +41,7 @@ pub(crate) fn quasi_variances(v: &Mat) -> Option<QuasiFit> {
             let w = 1.0 / (c * c);
             add_pair(&mut h, &mut g, i, j, w, w * c);
         }
-        let l = cholesky(&h, 0.0).ok()?;
+        let l = cholesky(&h, 0.0, 1).ok()?;
         cholesky_solve(&l, &g)
     };
     let dev = |q: &[f64]| -> Option<f64> {
@@ -67,7 +67,7 @@ pub(crate) fn quasi_variances(v: &Mat) -> Option<QuasiFit> {
             let w = 1.0 / (eta * eta);
             add_pair(&mut h, &mut g, i, j, w, r / eta);
         }
-        let l = cholesky(&h, 0.0).ok()?;
+        let l = cholesky(&h, 0.0, 1).ok()?;
         let step = cholesky_solve(&l, &g);
         let mut t = 1.0;
         let mut accepted = None;

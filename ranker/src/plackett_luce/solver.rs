@@ -85,11 +85,7 @@ impl<'a> Problem<'a> {
                 weight: npseudo,
             });
         }
-        let threads = if threads == 0 {
-            std::thread::available_parallelism().map_or(1, |t| t.get())
-        } else {
-            threads
-        };
+        let threads = resolve_threads(threads);
         Problem {
             canon,
             eval,
@@ -106,7 +102,7 @@ impl<'a> Problem<'a> {
     /// the same bits for any number of threads.
     fn data_pass(&mut self, mode: Mode) -> Accum {
         let canon = self.canon;
-        let rankings = |range: std::ops::Range<usize>| range.map(move |r| ranking(canon, r));
+        let rankings = |range: std::ops::Range<usize>| range.map(move |r| canon.ranking(r));
         if let [only] = self.chunks.as_slice() {
             return self.eval.pass(rankings(only.clone()), mode);
         }
@@ -239,7 +235,7 @@ impl<'a> Problem<'a> {
                 h = Some(reduced_system(&data, pseudo.as_ref(), &free).0);
             }
             let hm = h.as_ref().ok_or(PlError::NonFinite)?;
-            let dir = newton_direction(hm, &g, large).ok_or(PlError::NonFinite)?;
+            let dir = newton_direction(hm, &g, large, self.threads).ok_or(PlError::NonFinite)?;
             let dec: f64 = g.iter().zip(&dir).map(|(a, b)| a * b).sum();
             let max_step = dir.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
             if !max_step.is_finite() {
@@ -329,25 +325,21 @@ impl<'a> Problem<'a> {
     }
 }
 
-/// Ranking `r` of the canonical data: its members and its choice events.
-fn ranking(canon: &Canonical, r: usize) -> (&[u32], &[Event]) {
-    let (a, b) = (
-        canon.ranking_events[r] as usize,
-        canon.ranking_events[r + 1] as usize,
-    );
-    let events = &canon.events[a..b];
-    let members = events.first().map_or(&canon.members[..0], |e| {
-        &canon.members[e.start as usize..e.end as usize]
-    });
-    (members, events)
+/// The thread count to use for a `SolverOptions::threads` value (0 = available parallelism).
+pub(crate) fn resolve_threads(threads: usize) -> usize {
+    if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |t| t.get())
+    } else {
+        threads
+    }
 }
 
 /// Cut the rankings into at most `MAX_CHUNKS` pieces of about equal cost (members squared,
 /// the size of a ranking's information block), each at least `CHUNK_MIN_MEMBERS` members.
 /// Depends on the data only, never on the thread count.
 fn chunks(canon: &Canonical) -> Vec<std::ops::Range<usize>> {
-    let n_rankings = canon.ranking_events.len().saturating_sub(1);
-    let size = |r: usize| ranking(canon, r).0.len();
+    let n_rankings = canon.n_rankings();
+    let size = |r: usize| canon.ranking(r).0.len();
     let members: usize = (0..n_rankings).map(size).sum();
     let pieces = (members / CHUNK_MIN_MEMBERS).clamp(1, MAX_CHUNKS);
     let cost = |r: usize| {
@@ -403,7 +395,7 @@ pub(crate) fn reduced_system(
 
 /// Solve H d = g (lower triangle of H given); if H is numerically not positive definite, add
 /// a growing ridge.
-fn newton_direction(h: &Mat, g: &[f64], use_pcg: bool) -> Option<Vec<f64>> {
+fn newton_direction(h: &Mat, g: &[f64], use_pcg: bool, threads: usize) -> Option<Vec<f64>> {
     if use_pcg {
         let mut full = h.clone();
         full.symmetrize_from_lower();
@@ -411,7 +403,7 @@ fn newton_direction(h: &Mat, g: &[f64], use_pcg: bool) -> Option<Vec<f64>> {
             return Some(d);
         }
     }
-    if let Ok(l) = cholesky(h, 0.0) {
+    if let Ok(l) = cholesky(h, 0.0, threads) {
         return Some(cholesky_solve(&l, g));
     }
     let n = h.n;
@@ -425,7 +417,7 @@ fn newton_direction(h: &Mat, g: &[f64], use_pcg: bool) -> Option<Vec<f64>> {
             let v = hr.get(i, i) + mu;
             hr.set(i, i, v);
         }
-        if let Ok(l) = cholesky(&hr, 0.0) {
+        if let Ok(l) = cholesky(&hr, 0.0, threads) {
             return Some(cholesky_solve(&l, g));
         }
         mu *= 10.0;
