@@ -17,6 +17,7 @@ mod linalg;
 mod network;
 mod quasi;
 mod solver;
+mod stream;
 
 pub use data::{PlInput, Rankings};
 pub use error::PlError;

@@ -388,3 +388,88 @@ proptest! {
         }
     }
 }
+
+/// Each pair's results keyed by its (sorted) names, as bits: diff oriented from the
+/// name-earlier group to the later one.
+fn pair_bits(hsd: &rb2_ranker::hsd::Hsd) -> Vec<(String, String, [u64; 5])> {
+    let g = &hsd.pooled.groups;
+    let mut out: Vec<_> = hsd
+        .pairs
+        .iter()
+        .map(|p| {
+            let (a, b) = (&g[p.first].name, &g[p.second].name);
+            let (first, second, sign, lwr, upr) = if a < b {
+                (a, b, 1.0, p.lwr, p.upr)
+            } else {
+                (b, a, -1.0, -p.upr, -p.lwr)
+            };
+            let bits = [
+                (sign * p.diff).to_bits(),
+                lwr.to_bits(),
+                upr.to_bits(),
+                p.p_adj.to_bits(),
+                p.q.to_bits(),
+            ];
+            (first.clone(), second.clone(), bits)
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+/// Reversing the `groups` list used to change the pooled variance in its last bit (the sums
+/// of squares were added in input order); every order of groups and of observations must
+/// give the same bits.
+#[test]
+fn hsd_bit_identical_under_any_order_of_groups_and_observations() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let mut sets = vec![groups(&fixture("hsd_8groups_unbalanced"))];
+    for _ in 0..20 {
+        let k = rng.gen_range(3..9);
+        sets.push(
+            (0..k)
+                .map(|i| {
+                    let n = rng.gen_range(2..12);
+                    let mu = rng.gen_range(0.0..1.0);
+                    let v = (0..n).map(|_| mu + rng.gen_range(-0.3..0.3)).collect();
+                    Group::new(format!("method-{i}"), v)
+                })
+                .collect(),
+        );
+    }
+    for base in &sets {
+        let want = tukey_hsd(base, 0.05).unwrap();
+        for trial in 0..6 {
+            let mut g = base.clone();
+            match trial {
+                0 => g.reverse(),
+                1 => g.rotate_left(1),
+                2 => {
+                    let last = g.len() - 1;
+                    g.swap(0, last);
+                }
+                _ => {
+                    for i in (1..g.len()).rev() {
+                        g.swap(i, rng.gen_range(0..=i));
+                    }
+                    for grp in &mut g {
+                        grp.values.reverse();
+                        let r = rng.gen_range(0..grp.values.len());
+                        grp.values.rotate_left(r);
+                    }
+                }
+            }
+            let got = tukey_hsd(&g, 0.05).unwrap();
+            assert_eq!(
+                got.pooled.mse.to_bits(),
+                want.pooled.mse.to_bits(),
+                "mse, trial {trial}: {} vs {}",
+                got.pooled.mse,
+                want.pooled.mse
+            );
+            assert_eq!(got.q_crit.to_bits(), want.q_crit.to_bits());
+            assert_eq!(pair_bits(&got), pair_bits(&want), "trial {trial}");
+        }
+    }
+}

@@ -339,3 +339,90 @@ fn large_problem_path_agrees_with_dense_newton() {
         assert!((a - b).abs() <= 1e-7 * b.abs(), "{a} {b}");
     }
 }
+
+/// Random rankings with ties over `n` items (the benchmarks' recipe), `r` of them.
+fn synthetic(n: usize, r: usize, seed: u64) -> Rankings {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let theta: Vec<f64> = (0..n).map(|_| rng.gen_range(-2.0..2.0)).collect();
+    let items: Vec<String> = (0..n).map(|i| format!("x{i:03}")).collect();
+    let mut set = Rankings::new(items).unwrap();
+    for _ in 0..r {
+        let mut chosen: Vec<usize> = Vec::new();
+        let size = rng.gen_range(3..=6);
+        while chosen.len() < size {
+            let i = rng.gen_range(0..n);
+            if !chosen.contains(&i) {
+                chosen.push(i);
+            }
+        }
+        let mut scored: Vec<(f64, usize)> = chosen
+            .iter()
+            .map(|&i| (theta[i] - (-rng.gen_range(1e-12..1.0f64).ln()).ln(), i))
+            .collect();
+        scored.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let mut groups: Vec<Vec<usize>> = Vec::new();
+        for (k, &(_, i)) in scored.iter().enumerate() {
+            if k > 0 && groups.last().is_some_and(|g| g.len() < 3) && rng.gen_bool(0.25) {
+                groups.last_mut().unwrap().push(i);
+            } else {
+                groups.push(vec![i]);
+            }
+        }
+        set.push(&groups, 1.0).unwrap();
+    }
+    set
+}
+
+/// The passes over the data are split into pieces over threads, and the covariance's
+/// Cholesky factor and inverse by rows: with 300 items (parallel factorisations) and 12,000
+/// rankings (several pieces), every thread count must give the same bits, a board being the
+/// same on every peer whatever its core count.
+#[test]
+fn bit_identical_for_any_thread_count() {
+    let set = synthetic(300, 12_000, 5);
+    let with = |threads: usize| {
+        let mut o = PlOptions {
+            quasi: false,
+            ..PlOptions::default()
+        };
+        o.solver.threads = threads;
+        fit(&set, &o).unwrap()
+    };
+    let one = with(1);
+    assert!(one.log_worth_ref_first_se.is_some());
+    for threads in [2, 3, 8] {
+        assert_eq!(with(threads), one, "threads = {threads}");
+    }
+}
+
+/// Two or more items and no ranking that compares any of them: with pseudo-rankings this
+/// used to "fit" with `df_residual = -3` and `loglik = 0`; it is an error now.
+#[test]
+fn no_data_with_pseudo_rankings_is_an_error() {
+    let pseudo = PlOptions {
+        npseudo: 0.5,
+        ..PlOptions::default()
+    };
+    let items: Vec<String> = vec!["a".into(), "b".into(), "c".into()];
+    let empty = PlInput {
+        items: items.clone(),
+        rankings: vec![],
+        weights: None,
+    };
+    assert_eq!(fit_input(&empty, &pseudo), Err(PlError::NoData));
+    // Rankings of one item, or of zero weight, compare nothing either.
+    let trivial = PlInput {
+        items,
+        rankings: vec![
+            vec![vec!["a".into()]],
+            vec![vec!["b".into()], vec!["c".into()]],
+        ],
+        weights: Some(vec![1.0, 0.0]),
+    };
+    assert_eq!(fit_input(&trivial, &pseudo), Err(PlError::NoData));
+    assert_eq!(
+        fit_input(&trivial, &PlOptions::default()),
+        Err(PlError::NoData)
+    );
+}

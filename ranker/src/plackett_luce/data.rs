@@ -72,6 +72,49 @@ impl Rankings {
     /// Append one ranking: ordered groups of item indices (best first; a group of more than
     /// one item is a tie) with a weight (a frequency; 1 for a single observation).
     pub fn push<G: AsRef<[usize]>>(&mut self, groups: &[G], weight: f64) -> Result<(), PlError> {
+        self.push_groups(groups.iter().map(AsRef::as_ref), weight)
+    }
+
+    /// Append one ranking given flat: `members` with the end of each group in `group_ends`.
+    pub(crate) fn push_flat(
+        &mut self,
+        members: &[usize],
+        group_ends: &[usize],
+        weight: f64,
+    ) -> Result<(), PlError> {
+        let mut start = 0;
+        let groups = group_ends.iter().map(|&end| {
+            let g = members.get(start..end).unwrap_or(&[]);
+            start = end;
+            g
+        });
+        self.push_groups(groups, weight)
+    }
+
+    /// Replace every weight (one per ranking, each finite and non-negative).
+    pub(crate) fn set_weights(&mut self, weights: Vec<f64>) -> Result<(), PlError> {
+        if weights.len() != self.weights.len() {
+            return Err(PlError::WeightCount {
+                n_weights: weights.len(),
+                n_rankings: self.weights.len(),
+            });
+        }
+        if let Some((ranking, &weight)) = weights
+            .iter()
+            .enumerate()
+            .find(|(_, w)| !(w.is_finite() && **w >= 0.0))
+        {
+            return Err(PlError::BadWeight { ranking, weight });
+        }
+        self.weights = weights;
+        Ok(())
+    }
+
+    fn push_groups<'g>(
+        &mut self,
+        groups: impl Iterator<Item = &'g [usize]>,
+        weight: f64,
+    ) -> Result<(), PlError> {
         let r = self.weights.len();
         if !(weight.is_finite() && weight >= 0.0) {
             return Err(PlError::BadWeight { ranking: r, weight });
@@ -88,8 +131,7 @@ impl Rankings {
             s.group_starts.truncate(g0);
             Err(e)
         };
-        for (gi, group) in groups.iter().enumerate() {
-            let group = group.as_ref();
+        for (gi, group) in groups.enumerate() {
             if group.is_empty() {
                 return fail(
                     self,

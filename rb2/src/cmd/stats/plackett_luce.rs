@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
-use rb2_ranker::plackett_luce::{PlInput, PlOptions, fit_input};
+use rb2_ranker::plackett_luce::{PlOptions, Rankings, fit};
 use serde_json::{Value, json};
 
 #[derive(Debug, Args)]
@@ -17,6 +17,10 @@ pub struct PlackettLuceArgs {
     /// Pseudo-rankings per item against a hypothetical item of log-worth 0 (0 = plain MLE).
     #[arg(long, default_value_t = 0.0)]
     pub npseudo: f64,
+    /// Skip the covariance: only the estimates and likelihoods are printed (the `*_se` fields
+    /// and `quasi` are left out), which saves the O(n^3) inverse on large item sets.
+    #[arg(long)]
+    pub no_vcov: bool,
 }
 
 /// An integral count as a JSON integer, otherwise as a float (weights may be fractional).
@@ -29,20 +33,25 @@ fn count(x: f64) -> Value {
 }
 
 pub fn run(args: PlackettLuceArgs) -> anyhow::Result<()> {
-    let text = std::fs::read_to_string(&args.input)
-        .with_context(|| format!("reading {}", args.input.display()))?;
-    let input: PlInput = serde_json::from_str(&text).with_context(|| {
+    let bytes =
+        std::fs::read(&args.input).with_context(|| format!("reading {}", args.input.display()))?;
+    // Straight into the compact ranking set (no JSON tree, no strings per ranking entry).
+    let set: Rankings = serde_json::from_slice(&bytes).with_context(|| {
         format!(
             "parsing {} (want items, rankings, weights)",
             args.input.display()
         )
     })?;
+    drop(bytes);
     let opts = PlOptions {
         npseudo: args.npseudo,
+        vcov: !args.no_vcov,
+        quasi: !args.no_vcov,
         ..PlOptions::default()
     };
-    let f = fit_input(&input, &opts)?;
-    let out = json!({
+    let f = fit(&set, &opts)?;
+    drop(set);
+    let mut out = json!({
         "npseudo": f.npseudo,
         "tie_orders": f.tie_orders,
         "log_worth_ref_first": f.log_worth_ref_first,
@@ -64,6 +73,19 @@ pub fn run(args: PlackettLuceArgs) -> anyhow::Result<()> {
         "quasi": f.quasi,
         "order_by_worth": f.order_by_worth,
     });
+    if args.no_vcov
+        && let Some(o) = out.as_object_mut()
+    {
+        for key in [
+            "log_worth_ref_first_se",
+            "log_worth_centred_se",
+            "worth_se",
+            "log_delta_se",
+            "quasi",
+        ] {
+            o.remove(key);
+        }
+    }
     crate::cmd::print_json(&out)?;
     Ok(())
 }
