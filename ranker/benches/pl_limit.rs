@@ -106,21 +106,44 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Time `new` and `old` alternately, `reps` times each; medians in seconds.
-fn race(reps: usize, mut new: impl FnMut(), mut old: impl FnMut()) -> (f64, f64) {
-    let (mut tn, mut to) = (Vec::new(), Vec::new());
+/// CPU seconds used by this process so far, all threads (utime + stime from /proc, 10 ms
+/// ticks): on a shared machine, work done rather than time waited.
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let after = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<&str> = after.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(0.0);
+    (ticks(11) + ticks(12)) / 100.0
+}
+
+/// Wall and CPU seconds of one call.
+fn timed(f: &mut impl FnMut()) -> (f64, f64) {
+    let (t, c) = (Instant::now(), cpu_seconds());
+    f();
+    (t.elapsed().as_secs_f64(), cpu_seconds() - c)
+}
+
+/// Time `new` and `old` alternately, `reps` times each; medians of (wall, CPU) seconds.
+fn race(reps: usize, mut new: impl FnMut(), mut old: impl FnMut()) -> ((f64, f64), (f64, f64)) {
+    let (mut tn, mut to, mut cn, mut co) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for _ in 0..reps {
-        let t = Instant::now();
-        new();
-        tn.push(t.elapsed().as_secs_f64());
-        let t = Instant::now();
-        old();
-        to.push(t.elapsed().as_secs_f64());
+        let (w, c) = timed(&mut new);
+        tn.push(w);
+        cn.push(c);
+        let (w, c) = timed(&mut old);
+        to.push(w);
+        co.push(c);
     }
-    (median(tn), median(to))
+    ((median(tn), median(cn)), (median(to), median(co)))
 }
 
 fn case(name: &str, input: &PlInput, vcov: bool, quasi: bool, reps: usize) {
+    // `PL_LIMIT_ONLY=<text>`: only the cases whose name contains it.
+    if let Ok(only) = std::env::var("PL_LIMIT_ONLY")
+        && !name.contains(&only)
+    {
+        return;
+    }
     let set = Rankings::from_input(input).unwrap();
     let old_set = baseline::Rankings::from_input(&baseline::PlInput {
         items: input.items.clone(),
@@ -150,7 +173,7 @@ fn case(name: &str, input: &PlInput, vcov: bool, quasi: bool, reps: usize) {
         let f = fit(&set, &opts(vcov, quasi, threads)).unwrap();
         assert_eq!(f, new_fit, "{name}: threads = {threads} changed the fit");
     }
-    let (tn, to) = race(
+    let ((tn, cn), (to, co)) = race(
         reps,
         || {
             std::hint::black_box(fit(&set, &opts(vcov, quasi, 0)).unwrap());
@@ -159,7 +182,7 @@ fn case(name: &str, input: &PlInput, vcov: bool, quasi: bool, reps: usize) {
             std::hint::black_box(baseline::fit(&old_set, &old_opts(vcov, quasi)).unwrap());
         },
     );
-    let (t1, _) = race(
+    let ((t1, c1), _) = race(
         reps.min(3),
         || {
             std::hint::black_box(fit(&set, &opts(vcov, quasi, 1)).unwrap());
@@ -167,11 +190,15 @@ fn case(name: &str, input: &PlInput, vcov: bool, quasi: bool, reps: usize) {
         || {},
     );
     println!(
-        "| {name} | {:.1} ms | {:.1} ms | {:.1} ms | {:.2}x | {} / {} | {:.1e} | {:.1e} |",
+        "| {name} | {:.1} ms ({:.2} s CPU) | {:.1} ms ({:.2} s CPU) | {:.1} ms ({:.2} s CPU) | {:.2}x wall, {:.2}x CPU (1 thread) | {} / {} | {:.1e} | {:.1e} |",
         tn * 1e3,
+        cn,
         t1 * 1e3,
+        c1,
         to * 1e3,
+        co,
         to / tn,
+        co / c1,
         new_fit.iterations,
         old_fit.iterations,
         max_dev,

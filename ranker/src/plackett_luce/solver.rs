@@ -65,7 +65,7 @@ pub(crate) struct Problem<'a> {
 const CHUNK_MIN_MEMBERS: usize = 16_384;
 /// At most this many pieces: each holds its own accumulator (a dense information matrix in
 /// full passes) until it is added to the total in piece order.
-const MAX_CHUNKS: usize = 8;
+const MAX_CHUNKS: usize = 4;
 
 impl<'a> Problem<'a> {
     pub fn new(canon: &'a Canonical, eval: Evaluator, npseudo: f64, threads: usize) -> Self {
