@@ -5,9 +5,11 @@
 //! Why here: a local ranking is decided by which pairs of methods differ significantly, so
 //! this is where rankings are made. Inputs are validated into typed errors; the degenerate
 //! cases that still have a sensible answer get one (a group of one sample contributes no
-//! residual df; zero pooled variance makes every unequal pair significant with p = 0 and a
-//! zero-width interval, and every equal pair p = 1). Values inside a group are summed in
-//! sorted order, so the result does not depend on trial order (bit for bit).
+//! residual df; zero pooled variance makes every unequal pair significant with p = 0, a
+//! zero-width interval and `q = f64::MAX` standing for an unbounded statistic, and every equal
+//! pair p = 1 and q = 0). Values inside a group are summed in sorted order and the groups' sums
+//! of squares in name order, so the result does not depend on the order of trials or groups
+//! (bit for bit).
 
 use serde::Serialize;
 use thiserror::Error;
@@ -90,7 +92,8 @@ pub struct HsdPair {
     pub upr: f64,
     /// Family-wise adjusted p-value, `P(Q > q)`.
     pub p_adj: f64,
-    /// Tukey-Kramer statistic `|diff| / sqrt(mse/2 (1/n_first + 1/n_second))`.
+    /// Tukey-Kramer statistic `|diff| / sqrt(mse/2 (1/n_first + 1/n_second))`; `f64::MAX`
+    /// (not infinity, which JSON cannot carry) when the pooled variance is 0 and the means differ.
     pub q: f64,
 }
 
@@ -140,7 +143,7 @@ fn check_alpha(alpha: f64) -> Result<(), HsdError> {
 /// Sizes, means and pooled variance of one or more groups (validating the input).
 pub fn pooled(groups: &[Group]) -> Result<Pooled, HsdError> {
     let mut summaries = Vec::with_capacity(groups.len());
-    let mut ss = 0.0;
+    let mut group_ss = Vec::with_capacity(groups.len());
     let mut total = 0usize;
     for (gi, g) in groups.iter().enumerate() {
         if groups[..gi].iter().any(|h| h.name == g.name) {
@@ -160,11 +163,12 @@ pub fn pooled(groups: &[Group]) -> Result<Pooled, HsdError> {
         sorted.sort_by(f64::total_cmp);
         let n = sorted.len();
         let mean = sorted.iter().sum::<f64>() / n as f64;
-        ss += sorted.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>();
+        let ss = sorted.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>();
         if !mean.is_finite() || !ss.is_finite() {
             return Err(HsdError::NonFiniteStatistic);
         }
         total += n;
+        group_ss.push(ss);
         summaries.push(GroupSummary {
             name: g.name.clone(),
             n,
@@ -174,6 +178,14 @@ pub fn pooled(groups: &[Group]) -> Result<Pooled, HsdError> {
     let df_residual = total - groups.len();
     if df_residual == 0 {
         return Err(HsdError::NoResidualDf);
+    }
+    // The groups' sums of squares are added in name order (names are unique), not input
+    // order: the pooled variance is then the same bits whatever order the groups come in.
+    let mut by_name: Vec<usize> = (0..groups.len()).collect();
+    by_name.sort_by(|&a, &b| groups[a].name.as_bytes().cmp(groups[b].name.as_bytes()));
+    let ss = by_name.iter().map(|&g| group_ss[g]).sum::<f64>();
+    if !ss.is_finite() {
+        return Err(HsdError::NonFiniteStatistic);
     }
     Ok(Pooled {
         groups: summaries,
@@ -205,7 +217,10 @@ pub fn tukey_hsd(groups: &[Group], alpha: f64) -> Result<Hsd, HsdError> {
             } else if diff == 0.0 {
                 (0.0, 1.0)
             } else {
-                (f64::INFINITY, 0.0)
+                // Zero pooled variance and unequal means: the statistic is unbounded. It is
+                // reported as the largest finite number (above every finite statistic) so
+                // that it stays a number in JSON; p = 0.
+                (f64::MAX, 0.0)
             };
             let half = q_crit * se;
             pairs.push(HsdPair {

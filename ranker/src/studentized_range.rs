@@ -23,6 +23,14 @@
 //! 2.2e-13 and worst quantile relative error 2.4e-12 over the public fixture grid; against
 //! scipy 1.17.1 over k in 2..=100, df in [1, inf], q in [0.1, 50]: 7e-13 (cdf), 4e-11
 //! (quantiles; scipy's own root-finding tolerance).
+//!
+//! The lower tail is accurate in relative terms, not only absolute: for small q the CDF is
+//! its expansion at q = 0 (`LowerTail`, three correction terms, used while the first is below
+//! 1e-3), which also inverts the quantile for tiny p (p = 1e-300 included). Against an
+//! independent relative-accuracy reference (`tests/fixtures/studentized_range_lower_tail.json`,
+//! CDF values from 1e-3 down to 1e-300, k 2..=100): worst relative error 1e-7 (k = 10 at
+//! P ~ 1e-12, where the quadratures' table of P(R_k <= w), accurate to ~1e-20 absolute, is
+//! used), ~1e-11 elsewhere.
 
 mod chebyshev;
 mod gauss_legendre;
@@ -162,7 +170,7 @@ impl StudentizedRange {
         self.df
     }
 
-    /// `P(Q <= q)`.
+    /// `P(Q <= q)`, accurate in relative terms in the lower tail too (module docs).
     pub fn cdf(&self, q: f64) -> Result<f64, StudentizedRangeError> {
         if q.is_nan() {
             return Err(StudentizedRangeError::InvalidQ);
@@ -170,7 +178,7 @@ impl StudentizedRange {
         Ok(self.cdf_and_density(q).0)
     }
 
-    /// `P(Q > q) = 1 - cdf`.
+    /// `P(Q > q) = 1 - cdf` (absolute accuracy; values below ~1e-15 are rounding noise).
     pub fn sf(&self, q: f64) -> Result<f64, StudentizedRangeError> {
         Ok((1.0 - self.cdf(q)?).max(0.0))
     }
@@ -322,25 +330,28 @@ impl RangeBounds {
     }
 }
 
-/// Relative size of the series' second term at its switch point: the neglected terms are of
-/// relative order its square (~1e-14).
-const LOWER_SERIES_TERM: f64 = 1e-7;
+/// Relative size of the series' first correction at its switch point: the neglected
+/// terms are of relative order its fourth power (below ~4e-12 for every k and df).
+const LOWER_SERIES_TERM: f64 = 1e-3;
 
 /// The lower tail in relative terms: the quadratures are accurate in absolute terms only, so
 /// for small q the CDF comes from its expansion at q = 0. For the range of k normals,
-/// `P(R_k <= w) = sqrt(k) (w / sqrt(2 pi))^(k-1) [1 - (k-1)(k+2)/(24 k) w^2 + O(w^4)]`
-/// (the integrand `k phi(u) [Phi(u+w) - Phi(u)]^(k-1)` expanded in w; exact to this order for
-/// k = 2, `erf(w/2)`). Averaging over the scale s = chi_df / sqrt(df) with
-/// `E[s^m] = (2/df)^(m/2) Gamma((df+m)/2) / Gamma(df/2)` gives
-/// `P(Q <= q) = C q^(k-1) (1 - b q^2)`, `C = sqrt(k) (2 pi)^(-(k-1)/2) E[s^(k-1)]`,
-/// `b = (k-1)(k+2)/(24 k) (df + k - 1)/df` (1 for infinite df). It is used for
-/// `q <= q_max`, where `b q^2 <= LOWER_SERIES_TERM`.
+/// expanding `k phi(u) [Phi(u+w) - Phi(u)]^(k-1)` in w (Hermite series of `Phi(u+w) - Phi(u)`,
+/// moments of `phi^k`) gives
+/// `P(R_k <= w) = sqrt(k) (w / sqrt(2 pi))^(k-1) [1 - c2 w^2 + c4 w^4 - c6 w^6 + O(w^8)]`,
+/// `c2 = (k-1)(k+2) / (24 k)`, `c4 = (k-1)(k+4)(5k^2 - k + 6) / (5760 k^2)`,
+/// `c6 = (k-1)(k+6)(35k^4 + 14k^3 + 93k^2 - 102k + 240) / (2903040 k^3)` (for k = 2 these are
+/// the Taylor coefficients of `erf(w/2)`). Averaging `w = q s` over the scale s = chi_df / sqrt(df),
+/// `E[s^(m+2)] / E[s^m] = (df + m) / df`, gives `P(Q <= q) = C q^(k-1) S(q)` with
+/// `C = sqrt(k) (2 pi)^(-(k-1)/2) E[s^(k-1)]`, `E[s^m] = (2/df)^(m/2) Gamma((df+m)/2) / Gamma(df/2)`
+/// and `S = 1 - B2 q^2 + B4 q^4 - B6 q^6` (`B_{2j} = c_{2j}` times the moment ratios; 1 for
+/// infinite df). It is used for `q <= q_max`, where `B2 q^2 <= LOWER_SERIES_TERM`.
 #[derive(Debug, Clone)]
 struct LowerTail {
     /// Exponent k - 1.
     km1: f64,
     ln_c: f64,
-    b: f64,
+    b: [f64; 3],
     q_max: f64,
     /// The CDF at `q_max`.
     p_max: f64,
@@ -358,13 +369,24 @@ impl LowerTail {
         };
         let ln_c =
             0.5 * libm::log(kf) - 0.5 * km1 * libm::log(2.0 * std::f64::consts::PI) + ln_moment;
-        let scale = if df == f64::INFINITY {
-            1.0
-        } else {
-            (df + km1) / df
+        let ratio = |j: f64| {
+            if df == f64::INFINITY {
+                1.0
+            } else {
+                (df + km1 + 2.0 * j) / df
+            }
         };
-        let b = km1 * (kf + 2.0) / (24.0 * kf) * scale;
-        let q_max = libm::sqrt(LOWER_SERIES_TERM / b);
+        let (m2, m4, m6) = {
+            let m2 = ratio(0.0);
+            let m4 = m2 * ratio(1.0);
+            (m2, m4, m4 * ratio(2.0))
+        };
+        let c2 = km1 * (kf + 2.0) / (24.0 * kf);
+        let c4 = km1 * (kf + 4.0) * (5.0 * kf * kf - kf + 6.0) / (5760.0 * kf * kf);
+        let c6 = km1 * (kf + 6.0) * ((((35.0 * kf + 14.0) * kf + 93.0) * kf - 102.0) * kf + 240.0)
+            / (2_903_040.0 * kf * kf * kf);
+        let b = [c2 * m2, c4 * m4, c6 * m6];
+        let q_max = libm::sqrt(LOWER_SERIES_TERM / b[0]);
         let mut tail = LowerTail {
             km1,
             ln_c,
@@ -376,30 +398,35 @@ impl LowerTail {
         tail
     }
 
+    /// `S(q)` and `q S'(q)`.
+    fn correction(&self, q: f64) -> (f64, f64) {
+        let x = q * q;
+        let [b2, b4, b6] = self.b;
+        let s = 1.0 - x * (b2 - x * (b4 - x * b6));
+        let qds = -x * (2.0 * b2 - x * (4.0 * b4 - x * 6.0 * b6));
+        (s, qds)
+    }
+
     /// CDF and density for `0 < q <= q_max`.
     fn cdf_and_density(&self, q: f64) -> (f64, f64) {
         let lead = libm::exp(self.ln_c + self.km1 * libm::log(q));
-        let q2 = q * q;
-        let cdf = lead * (1.0 - self.b * q2);
-        let density = lead / q * (self.km1 - self.b * (self.km1 + 2.0) * q2);
-        (cdf, density)
+        let (s, qds) = self.correction(q);
+        (lead * s, lead / q * (self.km1 * s + qds))
     }
 
-    /// The q with `cdf(q) = p` for `0 < p <= p_max`: Newton on `ln cdf`, from the leading
-    /// term's inverse (the correction is below 1e-7, so two or three steps reach rounding).
+    /// The q with `cdf(q) = p` for `0 < p <= p_max`: Newton on `ln cdf` against `ln q`, from
+    /// the leading term's inverse (the correction is below 1e-3, so a few steps reach rounding).
     fn quantile(&self, p: f64) -> f64 {
         let ln_p = libm::log(p);
         let mut ln_q = (ln_p - self.ln_c) / self.km1;
-        for _ in 0..8 {
-            let q = libm::exp(ln_q);
-            let q2 = q * q;
-            let corr = 1.0 - self.b * q2;
-            let f = self.ln_c + self.km1 * ln_q + libm::log(corr) - ln_p;
-            // d/d(ln q) of ln cdf.
-            let df = self.km1 - 2.0 * self.b * q2 / corr;
-            let step = f / df;
-            ln_q -= step;
-            if step.abs() <= 1e-16 {
+        for _ in 0..12 {
+            let q = libm::exp(ln_q).min(self.q_max);
+            let (s, qds) = self.correction(q);
+            let f = self.ln_c + self.km1 * libm::log(q) + libm::log(s) - ln_p;
+            let slope = self.km1 + qds / s;
+            let step = f / slope;
+            ln_q = libm::log(q) - step;
+            if step.abs() <= 1e-15 {
                 break;
             }
         }

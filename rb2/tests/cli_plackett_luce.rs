@@ -204,3 +204,65 @@ fn rank_global_json_and_table() {
     );
     assert!(table.contains("BC-Open") && table.contains("MOReL"));
 }
+
+/// Items but no comparison: with `--npseudo 0.5` this printed a "fit" with
+/// `df_residual: -3` and `loglik: 0` and exited 0; now it is refused with a message.
+#[test]
+fn stats_plackett_luce_refuses_empty_data_with_pseudo_rankings() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("empty.json");
+    std::fs::write(&path, r#"{"items": ["a", "b", "c"], "rankings": []}"#).unwrap();
+    let (ok, out, err) = rb2(&[
+        "stats",
+        "plackett-luce",
+        "--input",
+        path.to_str().unwrap(),
+        "--npseudo",
+        "0.5",
+    ]);
+    assert!(!ok, "{out}");
+    assert!(err.contains("no data to fit"), "{err}");
+}
+
+/// `--no-vcov`: the same estimates, and no standard-error fields at all (not nulls).
+#[test]
+fn stats_plackett_luce_no_vcov_prints_estimates_only() {
+    let path = fixture_path("pl_pudding");
+    let args = [
+        "stats",
+        "plackett-luce",
+        "--input",
+        &path,
+        "--npseudo",
+        "0.5",
+    ];
+    let (ok, full, err) = rb2(&args);
+    assert!(ok, "{err}");
+    let mut lean_args = args.to_vec();
+    lean_args.push("--no-vcov");
+    let (ok, lean, err) = rb2(&lean_args);
+    assert!(ok, "{err}");
+    let (full, lean): (Value, Value) = (
+        serde_json::from_str(&full).unwrap(),
+        serde_json::from_str(&lean).unwrap(),
+    );
+    for key in [
+        "log_worth_ref_first",
+        "log_delta",
+        "loglik",
+        "iter",
+        "order_by_worth",
+    ] {
+        assert_eq!(lean[key], full[key], "{key}");
+    }
+    assert!(full["log_worth_ref_first_se"].is_object());
+    for key in [
+        "log_worth_ref_first_se",
+        "log_worth_centred_se",
+        "worth_se",
+        "log_delta_se",
+        "quasi",
+    ] {
+        assert!(lean.get(key).is_none(), "{key} should be left out");
+    }
+}

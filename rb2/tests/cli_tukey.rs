@@ -209,3 +209,47 @@ fn bad_csv_names_line_and_column() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("line 3, column 5 (metric)"), "{err}");
 }
+
+/// Zero pooled variance: every number the output promises is a number (the statistic of an
+/// unequal pair used to print as `"q": null`); the studentized range's p = 1 quantile, which
+/// is infinite, is refused with a message instead of printed as null.
+#[test]
+fn no_json_null_where_a_number_is_promised() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("flat.json");
+    std::fs::write(
+        &input,
+        r#"{"groups": ["a", "b", "c"], "data": {"a": [0, 0], "b": [1, 1], "c": [0, 0, 0]}}"#,
+    )
+    .unwrap();
+    let out: Value = serde_json::from_str(&ok_stdout(&[
+        "stats",
+        "tukey-hsd",
+        "--input",
+        input.to_str().unwrap(),
+    ]))
+    .unwrap();
+    assert_eq!(out["mse"].as_f64(), Some(0.0));
+    for p in out["pairs"].as_array().unwrap() {
+        for field in ["diff", "lwr", "upr", "p_adj", "q"] {
+            assert!(p[field].is_number(), "{field} in {p}");
+        }
+    }
+    let ab = &out["pairs"][0];
+    assert_eq!(
+        (ab["p_adj"].as_f64(), ab["q"].as_f64()),
+        (Some(0.0), Some(f64::MAX))
+    );
+
+    let q1 = dir.path().join("q1.json");
+    std::fs::write(&q1, r#"{"quantile_points": [{"p": 1, "k": 3, "df": 10}]}"#).unwrap();
+    let out = rb2(&[
+        "stats",
+        "studentized-range",
+        "--input",
+        q1.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("p = 1 quantile is infinite"), "{err}");
+}

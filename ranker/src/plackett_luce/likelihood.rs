@@ -1,5 +1,6 @@
 //! The Plackett-Luce-with-ties log-likelihood, its gradient and its (expected = observed)
-//! information, accumulated choice event by choice event in one fixed order.
+//! information, accumulated ranking by ranking in one fixed order (a ranking's choice events
+//! are summed by position in the ranking first, then scattered into the totals once).
 //!
 //! For a choice of group C (|C| = c) from the set A (|A| = m),
 //! `log P = log δ_c + mean_{i∈C} θ_i − log D`, with
