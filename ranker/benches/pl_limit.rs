@@ -206,7 +206,64 @@ fn case(name: &str, input: &PlInput, vcov: bool, quasi: bool, reps: usize) {
     );
 }
 
+/// Peak resident set size of this process so far (VmHWM), in MB.
+fn peak_rss_mb() -> f64 {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+/// What `rb2 stats plackett-luce [--no-vcov]` does, in one process, by the new route (streaming
+/// reader, compact rankings) or the old one (JSON tree of strings, previous fit code): read,
+/// parse, fit, print. Prints times, iterations and the peak RSS (run each route in its own
+/// process: the peak is per process).
+fn cli_route(path: &str, route: &str, vcov: bool) {
+    let t0 = Instant::now();
+    let bytes = std::fs::read(path).unwrap();
+    let (parse_s, fit_s, iterations, out) = if route == "new" {
+        let set: Rankings = serde_json::from_slice(&bytes).unwrap();
+        drop(bytes);
+        let parse_s = t0.elapsed().as_secs_f64();
+        let f = fit(&set, &opts(vcov, vcov, 0)).unwrap();
+        let fit_s = t0.elapsed().as_secs_f64() - parse_s;
+        let out =
+            serde_json::to_string(&(&f.log_worth_ref_first, &f.log_worth_ref_first_se)).unwrap();
+        (parse_s, fit_s, f.iterations, out)
+    } else {
+        let input: baseline::PlInput = serde_json::from_slice(&bytes).unwrap();
+        drop(bytes);
+        let parse_s = t0.elapsed().as_secs_f64();
+        let o = baseline::PlOptions {
+            vcov,
+            quasi: vcov,
+            ..baseline::PlOptions::default()
+        };
+        let f = baseline::fit_input(&input, &o).unwrap();
+        let fit_s = t0.elapsed().as_secs_f64() - parse_s;
+        let out =
+            serde_json::to_string(&(&f.log_worth_ref_first, &f.log_worth_ref_first_se)).unwrap();
+        (parse_s, fit_s, f.iterations, out)
+    };
+    println!(
+        "route {route} vcov {vcov}: parse {:.3} s, fit {:.3} s, total {:.3} s, {iterations} iterations, peak RSS {:.0} MB, {} output bytes",
+        parse_s,
+        fit_s,
+        t0.elapsed().as_secs_f64(),
+        peak_rss_mb(),
+        out.len()
+    );
+}
+
 fn main() {
+    if let Ok(path) = std::env::var("PL_LIMIT_CLI") {
+        let route = std::env::var("PL_LIMIT_ROUTE").unwrap_or_else(|_| "new".into());
+        let vcov = std::env::var("PL_LIMIT_NO_VCOV").is_err();
+        cli_route(&path, &route, vcov);
+        return;
+    }
     if let Ok(dir) = std::env::var("PL_LIMIT_WRITE") {
         for (file, ties) in [
             ("pl_1000x200000_ties.json", true),
