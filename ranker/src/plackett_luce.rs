@@ -239,7 +239,7 @@ pub fn fit(set: &Rankings, opts: &PlOptions) -> Result<PlFit, PlError> {
             &canon,
             n,
             n_params,
-            solver::resolve_threads(opts.solver.threads),
+            solver::resolve_threads(opts.solver.threads, n_params >= solver::PARALLEL_MIN_PARAMS),
         )
     } else {
         None

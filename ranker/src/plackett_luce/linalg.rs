@@ -61,7 +61,7 @@ pub(crate) fn dot(x: &[f64], y: &[f64]) -> f64 {
 /// 64 x n) stay in cache while every later row is updated against them.
 const PANEL: usize = 64;
 /// Below this order the factorisations run on one thread (spawning costs more than it saves).
-const PARALLEL_MIN_N: usize = 256;
+const PARALLEL_MIN_N: usize = super::solver::PARALLEL_MIN_PARAMS;
 
 /// Run `f(first_row, rows)` over `rows` (a row-major block of rows of width `n`) cut into at
 /// most `threads` contiguous pieces of about equal `cost(row)`. Each row is computed by the

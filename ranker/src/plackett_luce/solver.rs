@@ -85,15 +85,16 @@ impl<'a> Problem<'a> {
                 weight: npseudo,
             });
         }
-        let threads = resolve_threads(threads);
+        let chunks = chunks(canon);
+        let large = chunks.len() > 1 || eval.n_params() >= PARALLEL_MIN_PARAMS;
         Problem {
             canon,
             eval,
             npseudo,
             pseudo_members,
             pseudo_events,
-            chunks: chunks(canon),
-            threads,
+            chunks,
+            threads: resolve_threads(threads, large),
         }
     }
 
@@ -325,9 +326,16 @@ impl<'a> Problem<'a> {
     }
 }
 
-/// The thread count to use for a `SolverOptions::threads` value (0 = available parallelism).
-pub(crate) fn resolve_threads(threads: usize) -> usize {
-    if threads == 0 {
+/// From this many parameters on, the dense factorisations use threads (see `linalg`).
+pub(crate) const PARALLEL_MIN_PARAMS: usize = 256;
+
+/// The thread count to use for a `SolverOptions::threads` value (0 = available parallelism,
+/// asked of the OS only for `large` problems: small fits, such as the bootstrap's many
+/// replicates, run on the calling thread and never ask).
+pub(crate) fn resolve_threads(threads: usize, large: bool) -> usize {
+    if !large {
+        1
+    } else if threads == 0 {
         std::thread::available_parallelism().map_or(1, |t| t.get())
     } else {
         threads

@@ -7,6 +7,8 @@
 //! Every problem is the same typed [`PlError`] as for [`Rankings::from_input`], reported
 //! through the deserializer's error; unknown keys are skipped.
 
+#![deny(clippy::indexing_slicing, clippy::string_slice)]
+
 use super::data::Rankings;
 use super::error::PlError;
 use serde::Deserialize;
