@@ -82,6 +82,8 @@ pub(crate) struct Evaluator {
     pub orders: Vec<usize>,
     /// `order_index[c]` = position of order c in `orders` (usize::MAX when unobserved).
     order_index: Vec<usize>,
+    /// `1 / orders[o]` (a multiplication in the inner loop instead of a division).
+    inv_orders: Vec<f64>,
     // Per-pass precomputed scaled worths y[o][i] = exp((θ_i − shift) / k_o), i ≤ N
     // (index N is the hypothetical item, θ = 0).
     y: Vec<Vec<f64>>,
@@ -123,10 +125,12 @@ impl Evaluator {
             order_index[k] = o;
         }
         let t = orders.len();
+        let inv_orders = orders.iter().map(|&k| 1.0 / k as f64).collect();
         Evaluator {
             n_items,
             orders,
             order_index,
+            inv_orders,
             y: vec![Vec::new(); t],
             shift: 0.0,
             theta: Vec::new(),
@@ -496,7 +500,7 @@ impl Evaluator {
             // Diagonal: Σ_o q_{o,l} / k_o − g_l².
             let mut dd = 0.0;
             for o in 0..t {
-                dd += self.q[o * m + l] / self.orders[o] as f64;
+                dd += self.q[o * m + l] * self.inv_orders[o];
             }
             let gl = self.g[l];
             self.lh[(off + l) * mr + off + l] += w * (dd - gl * gl);
