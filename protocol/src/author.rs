@@ -127,6 +127,11 @@ pub fn baseline_descriptor(name: &str, preset: BaselinePreset) -> Option<MethodD
     })
 }
 
+/// The ranking version a new federation's genesis names: the latest `rb2-ranker` derives
+/// (its `board::LATEST_VERSION`, which a test there checks against this). A federation keeps
+/// the version of its genesis for ever; every version stays derivable.
+pub const RANKING_VERSION: u16 = 2;
+
 /// Descriptors of the five baselines at `preset`, sorted by method id (the genesis order).
 pub fn baseline_descriptors(preset: BaselinePreset) -> Vec<MethodDescriptor> {
     let mut v: Vec<MethodDescriptor> = BASELINES
@@ -137,8 +142,8 @@ pub fn baseline_descriptors(preset: BaselinePreset) -> Vec<MethodDescriptor> {
     v
 }
 
-/// A new federation's genesis body with the RB2 defaults (alpha 0.05, ranking version 1) and
-/// the five baselines at `preset`.
+/// A new federation's genesis body with the RB2 defaults (alpha 0.05, the latest ranking
+/// version, [`RANKING_VERSION`]) and the five baselines at `preset`.
 pub fn genesis_body(
     name: &str,
     root_keys: &[PublicKey],
@@ -153,7 +158,7 @@ pub fn genesis_body(
         root_keys: keys,
         threshold,
         alpha_ppm: 50_000,
-        ranking_version: 1,
+        ranking_version: RANKING_VERSION,
         baselines: baseline_descriptors(preset),
     }
 }

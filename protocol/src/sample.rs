@@ -27,7 +27,10 @@ impl SampleFederation {
     pub fn new() -> SampleFederation {
         let roots: Vec<SigningKey> = (1..=3).map(key_from_seed).collect();
         let pubs: Vec<PublicKey> = roots.iter().map(PublicKey::from).collect();
-        let genesis = genesis_body("rb2-sample", &pubs, 2, BaselinePreset::Cpu);
+        let mut genesis = genesis_body("rb2-sample", &pubs, 2, BaselinePreset::Cpu);
+        // The sample is a federation made before ranking version 2: its bytes are the golden
+        // vectors (SPEC.md) and it keeps version 1, so it also pins version 1's boards.
+        genesis.ranking_version = 1;
         let genesis_record =
             SignedRecord::genesis(genesis.clone(), &roots[0], T0).expect("sample genesis is valid");
         let federation = genesis_record.federation();

@@ -1,7 +1,8 @@
 //! The ranker-at-the-limit benchmark: the 1,000-item / 200,000-ranking Plackett-Luce fit with
 //! ties (with covariance and standard errors) and the 100-item / 5,000-ranking fixture (with
-//! SEs and quasi-SEs), timed for the current code and for the previous code (`baseline_pl/`,
-//! kept verbatim) in the same run, alternating, so the ratio is fair on a loaded machine.
+//! SEs and quasi-SEs), timed for the current code (ranking version 2) and for the previous
+//! code (`rb2_ranker::v1::plackett_luce`, ranking version 1, kept verbatim) in the same run,
+//! alternating, so the ratio is fair on a loaded machine.
 //! Also checks that the fit is bit-identical for 1, 2 and 3 threads.
 //!
 //! Run: `cargo bench -p rb2-ranker --bench pl_limit`. With `PL_LIMIT_WRITE=<dir>` it only
@@ -16,13 +17,10 @@
     clippy::print_stdout
 )] // benches may panic on a broken fixture, read and write their files and print
 
-#[allow(dead_code, unused_imports, clippy::all)]
-#[path = "baseline_pl/mod.rs"]
-mod baseline;
-
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rb2_ranker::plackett_luce::{PlInput, PlOptions, Rankings, SolverOptions, fit};
+use rb2_ranker::v1::plackett_luce as baseline;
 use std::time::Instant;
 
 /// The anchors' recipe (see `plackett_luce.rs`): log-worth ~ N(0,1), 3-6 items, Gumbel order,
@@ -93,11 +91,11 @@ fn opts(vcov: bool, quasi: bool, threads: usize) -> PlOptions {
     }
 }
 
-fn old_opts(vcov: bool, quasi: bool) -> baseline::PlOptions {
-    baseline::PlOptions {
+fn old_opts(vcov: bool, quasi: bool) -> PlOptions {
+    PlOptions {
         vcov,
         quasi,
-        ..baseline::PlOptions::default()
+        ..PlOptions::default()
     }
 }
 
@@ -145,14 +143,8 @@ fn case(name: &str, input: &PlInput, vcov: bool, quasi: bool, reps: usize) {
         return;
     }
     let set = Rankings::from_input(input).unwrap();
-    let old_set = baseline::Rankings::from_input(&baseline::PlInput {
-        items: input.items.clone(),
-        rankings: input.rankings.clone(),
-        weights: input.weights.clone(),
-    })
-    .unwrap();
     let new_fit = fit(&set, &opts(vcov, quasi, 0)).unwrap();
-    let old_fit = baseline::fit(&old_set, &old_opts(vcov, quasi)).unwrap();
+    let old_fit = baseline::fit(&set, &old_opts(vcov, quasi)).unwrap();
     let max_dev = new_fit
         .log_worth_ref_first
         .values()
@@ -179,7 +171,7 @@ fn case(name: &str, input: &PlInput, vcov: bool, quasi: bool, reps: usize) {
             std::hint::black_box(fit(&set, &opts(vcov, quasi, 0)).unwrap());
         },
         || {
-            std::hint::black_box(baseline::fit(&old_set, &old_opts(vcov, quasi)).unwrap());
+            std::hint::black_box(baseline::fit(&set, &old_opts(vcov, quasi)).unwrap());
         },
     );
     let ((t1, c1), _) = race(
@@ -233,14 +225,10 @@ fn cli_route(path: &str, route: &str, vcov: bool) {
             serde_json::to_string(&(&f.log_worth_ref_first, &f.log_worth_ref_first_se)).unwrap();
         (parse_s, fit_s, f.iterations, out)
     } else {
-        let input: baseline::PlInput = serde_json::from_slice(&bytes).unwrap();
+        let input: PlInput = serde_json::from_slice(&bytes).unwrap();
         drop(bytes);
         let parse_s = t0.elapsed().as_secs_f64();
-        let o = baseline::PlOptions {
-            vcov,
-            quasi: vcov,
-            ..baseline::PlOptions::default()
-        };
+        let o = old_opts(vcov, vcov);
         let f = baseline::fit_input(&input, &o).unwrap();
         let fit_s = t0.elapsed().as_secs_f64() - parse_s;
         let out =

@@ -16,7 +16,8 @@
 //! against a hypothetical average method, a weak shrinkage that keeps every log-worth finite.
 
 use crate::local::LocalRanking;
-use crate::plackett_luce::{PlError, PlFit, PlOptions, Rankings, fit};
+use crate::plackett_luce::{PlError, PlFit, PlOptions, Rankings};
+use crate::version::RankingVersion;
 use rand::Rng;
 pub use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -239,7 +240,13 @@ fn scope_rankings(
     Ok((set, members))
 }
 
-fn fit_scope(set: &Rankings, npseudo: Npseudo, quasi: bool) -> Result<PlFit, PlError> {
+fn fit_scope(
+    set: &Rankings,
+    npseudo: Npseudo,
+    quasi: bool,
+    version: RankingVersion,
+) -> Result<PlFit, PlError> {
+    let fit = |set: &Rankings, opts: &PlOptions| version.fit_plackett_luce(set, opts);
     let base = PlOptions {
         quasi,
         ..PlOptions::default()
@@ -270,6 +277,17 @@ pub fn global_rankings<R: Rng + ?Sized>(
     locals: &[LocalRanking],
     opts: &GlobalOptions,
     rng: &mut R,
+) -> Result<GlobalReport, GlobalError> {
+    global_rankings_with(locals, opts, rng, RankingVersion::LATEST)
+}
+
+/// `global_rankings` with the Plackett-Luce fit of ranking version `version` (a board ranks
+/// with its federation's version).
+pub fn global_rankings_with<R: Rng + ?Sized>(
+    locals: &[LocalRanking],
+    opts: &GlobalOptions,
+    rng: &mut R,
+    version: RankingVersion,
 ) -> Result<GlobalReport, GlobalError> {
     if locals.is_empty() {
         return Err(GlobalError::NoLocalRankings);
@@ -302,10 +320,11 @@ pub fn global_rankings<R: Rng + ?Sized>(
             scope: scope.name.clone(),
             source,
         })?;
-        let f = fit_scope(&set, opts.npseudo, true).map_err(|source| GlobalError::Fit {
-            scope: scope.name.clone(),
-            source,
-        })?;
+        let f =
+            fit_scope(&set, opts.npseudo, true, version).map_err(|source| GlobalError::Fit {
+                scope: scope.name.clone(),
+                source,
+            })?;
         let ranks = significance_ranks(&f, opts.alpha);
         results.push((
             f,
@@ -328,7 +347,7 @@ pub fn global_rankings<R: Rng + ?Sized>(
             let replicate = scope_rankings(scope, &weight)
                 .ok()
                 .and_then(|(set, members)| {
-                    fit_scope(&set, opts.npseudo, false)
+                    fit_scope(&set, opts.npseudo, false, version)
                         .ok()
                         .map(|f| (f, members))
                 });

@@ -14,7 +14,8 @@
 use serde::Serialize;
 use thiserror::Error;
 
-use crate::studentized_range::{StudentizedRange, StudentizedRangeError};
+use crate::studentized_range::StudentizedRangeError;
+use crate::version::RankingVersion;
 
 /// One group's samples (e.g. one method's per-trial test metrics).
 #[derive(Debug, Clone, PartialEq)]
@@ -196,6 +197,16 @@ pub fn pooled(groups: &[Group]) -> Result<Pooled, HsdError> {
 
 /// Tukey-Kramer HSD of `groups` (at least two, unequal sizes allowed) at level `alpha`.
 pub fn tukey_hsd(groups: &[Group], alpha: f64) -> Result<Hsd, HsdError> {
+    tukey_hsd_with(groups, alpha, RankingVersion::LATEST)
+}
+
+/// `tukey_hsd` with the studentized range of ranking version `version` (a board ranks with
+/// its federation's version; `crate::v1` says what version 1 does differently).
+pub fn tukey_hsd_with(
+    groups: &[Group],
+    alpha: f64,
+    version: RankingVersion,
+) -> Result<Hsd, HsdError> {
     check_alpha(alpha)?;
     if groups.len() < 2 {
         return Err(HsdError::TooFewGroups(groups.len()));
@@ -203,7 +214,7 @@ pub fn tukey_hsd(groups: &[Group], alpha: f64) -> Result<Hsd, HsdError> {
     let k = u32::try_from(groups.len()).map_err(|_| HsdError::TooManyGroups(groups.len()))?;
     let pooled = pooled(groups)?;
     let df = pooled.df_residual as f64;
-    let dist = StudentizedRange::new(k, df)?;
+    let dist = version.studentized_range(k, df)?;
     let q_crit = dist.quantile(1.0 - alpha)?;
     let g = &pooled.groups;
     let mut pairs = Vec::with_capacity(g.len() * (g.len() - 1) / 2);

@@ -10,3 +10,5 @@ pub mod hsd;
 pub mod local;
 pub mod plackett_luce;
 pub mod studentized_range;
+pub mod v1;
+pub mod version;

@@ -39,7 +39,7 @@ pub mod letters;
 use thiserror::Error;
 
 use crate::hsd::{self, Group, HsdError};
-use crate::studentized_range;
+use crate::version::RankingVersion;
 
 /// Significance level used when the federation's genesis does not set one.
 pub const DEFAULT_ALPHA: f64 = 0.05;
@@ -108,6 +108,19 @@ pub fn local_ranking(
     methods: &[MethodTrials],
     alpha: f64,
 ) -> Result<LocalRanking, LocalRankingError> {
+    local_ranking_with(lab, task, campaign, methods, alpha, RankingVersion::LATEST)
+}
+
+/// `local_ranking` with the arithmetic of ranking version `version` (a board ranks with its
+/// federation's version).
+pub fn local_ranking_with(
+    lab: &str,
+    task: &str,
+    campaign: &str,
+    methods: &[MethodTrials],
+    alpha: f64,
+    version: RankingVersion,
+) -> Result<LocalRanking, LocalRankingError> {
     if methods.is_empty() {
         return Err(LocalRankingError::NoMethods);
     }
@@ -123,13 +136,15 @@ pub fn local_ranking(
     let (pooled, ranks, letters) = if groups.len() == 1 {
         (hsd::pooled(&groups)?, vec![1], vec!["a".to_string()])
     } else {
-        let hsd = hsd::tukey_hsd(&groups, alpha)?;
+        let hsd = hsd::tukey_hsd_with(&groups, alpha, version)?;
         let (ranks, letters) = hsd_ranks_and_letters(&hsd)?;
         (hsd.pooled, ranks, letters)
     };
     // t_{1 - alpha/2, df} = q_{1 - alpha}(2, df) / sqrt 2 (the k = 2 studentized range is
     // sqrt 2 |T|).
-    let t = studentized_range::quantile(1.0 - alpha, 2, pooled.df_residual as f64)
+    let t = version
+        .studentized_range(2, pooled.df_residual as f64)
+        .and_then(|d| d.quantile(1.0 - alpha))
         .map_err(HsdError::from)?
         * std::f64::consts::FRAC_1_SQRT_2;
     let mut entries: Vec<LocalEntry> = pooled

@@ -109,7 +109,8 @@ pub struct StudentizedRange {
     df: f64,
     bounds: RangeBounds,
     inner: Inner,
-    lower: LowerTail,
+    /// The lower-tail series (`None`: ranking version 1, the quadratures throughout).
+    lower: Option<LowerTail>,
 }
 
 /// How `P(R_k <= w)` and its density are evaluated.
@@ -129,6 +130,14 @@ const TABLE_WIDTH: f64 = 1.0;
 impl StudentizedRange {
     /// Validate (k >= 2, df >= 1 or infinite) and prepare the distribution.
     pub fn new(k: u32, df: f64) -> Result<Self, StudentizedRangeError> {
+        let mut dist = Self::without_lower_tail(k, df)?;
+        dist.lower = Some(LowerTail::new(k, dist.df));
+        Ok(dist)
+    }
+
+    /// The distribution as ranking version 1 evaluates it (`crate::v1::studentized_range`):
+    /// the quadratures at every q, accurate in absolute terms only in the far lower tail.
+    pub(crate) fn without_lower_tail(k: u32, df: f64) -> Result<Self, StudentizedRangeError> {
         check_k_df(k, df)?;
         let bounds = RangeBounds::new(k);
         let df = if df >= DF_AS_INFINITE {
@@ -156,7 +165,7 @@ impl StudentizedRange {
             df,
             bounds,
             inner,
-            lower: LowerTail::new(k, df),
+            lower: None,
         })
     }
 
@@ -195,8 +204,8 @@ impl StudentizedRange {
         if p == 1.0 {
             return Err(StudentizedRangeError::InfiniteQuantile);
         }
-        if p <= self.lower.p_max {
-            return Ok(self.lower.quantile(p));
+        if let Some(lower) = self.lower.as_ref().filter(|l| p <= l.p_max) {
+            return Ok(lower.quantile(p));
         }
         // Bracket: cdf(lo) < p <= cdf(hi).
         let mut lo = 0.0_f64;
@@ -255,8 +264,8 @@ impl StudentizedRange {
         if q == f64::INFINITY {
             return (1.0, 0.0);
         }
-        if q <= self.lower.q_max {
-            return self.lower.cdf_and_density(q);
+        if let Some(lower) = self.lower.as_ref().filter(|l| q <= l.q_max) {
+            return lower.cdf_and_density(q);
         }
         if self.df == f64::INFINITY {
             return self.range_cdf_and_density(q);

@@ -200,14 +200,16 @@ fn degenerate_inputs_give_defined_boards() {
 fn bad_input_is_a_typed_error() {
     let fed = federation();
     let mut input = fed.input();
-    input.genesis.ranking_version = 2;
-    assert_eq!(
-        derive(&input),
-        Err(BoardError::UnsupportedVersion {
-            genesis: 2,
-            supported: 1
-        })
-    );
+    for unknown in [0, 3, u16::MAX] {
+        input.genesis.ranking_version = unknown;
+        assert_eq!(
+            derive(&input),
+            Err(BoardError::UnsupportedVersion {
+                genesis: unknown,
+                supported: &[1, 2]
+            })
+        );
+    }
     let mut input = fed.input();
     input.federation = FederationId([3; 32]);
     assert!(matches!(

@@ -223,15 +223,21 @@ fn every_fixture_fit_matches_r() {
                 npseudo,
                 ..PlOptions::default()
             };
-            let label = format!("{case}/{}", want["label"].as_str().unwrap());
-            match fit_input(&inp, &opts) {
-                Ok(fit) => errors.extend(compare(&label, &fit, want)),
-                Err(e) => errors.push(format!("{label}: fit failed: {e}")),
+            // Both ranking versions' fits (version 1 is kept for old federations' boards).
+            for (version, fit) in [
+                ("v2", fit_input as fn(&_, &_) -> _),
+                ("v1", rb2_ranker::v1::plackett_luce::fit_input),
+            ] {
+                let label = format!("{case}/{} ({version})", want["label"].as_str().unwrap());
+                match fit(&inp, &opts) {
+                    Ok(fit) => errors.extend(compare(&label, &fit, want)),
+                    Err(e) => errors.push(format!("{label}: fit failed: {e}")),
+                }
+                n_fits += 1;
             }
-            n_fits += 1;
         }
     }
-    assert!(n_fits >= 20, "only {n_fits} fits checked");
+    assert!(n_fits >= 40, "only {n_fits} fits checked");
     assert!(
         errors.is_empty(),
         "{} mismatches:\n{}",

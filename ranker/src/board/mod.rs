@@ -1,4 +1,4 @@
-//! The leaderboard as a pure function of (the verified records up to a cut, the algorithm
+//! The leaderboard as a pure function of (the verified records up to a cut, the ranking
 //! version) — DESIGN §2, §6, §7.
 //!
 //! Why a pure function: no node trusts another node's rankings, so every peer must be able to
@@ -8,7 +8,9 @@
 //! globally with Plackett-Luce (`tables`), and assembles a `Board` (`types`) whose canonical
 //! JSON bytes have a BLAKE3 digest peers compare. The bootstrap's seed is derived from the
 //! cut's digest, so every peer draws the same replicates; nothing here reads a clock or an
-//! entropy source.
+//! entropy source. The genesis's `ranking_version` picks the arithmetic (`crate::version`:
+//! version 1 is kept verbatim in `crate::v1` so old federations keep their board bytes); the
+//! rules and the board's shape are the same for every version.
 
 mod facts;
 mod tables;
@@ -31,10 +33,27 @@ use trust::{TaskVerification, promote, task_state, verify_on_task};
 use types::finite;
 
 use crate::global::GlobalRanking;
+use crate::version::RankingVersion;
 
-/// Version of the board derivation implemented here; a genesis naming another version is
-/// refused rather than silently ranked differently from its other peers.
-pub const ALGORITHM_VERSION: u16 = 1;
+/// The ranking versions this build derives (a genesis's `ranking_version`; `crate::version`
+/// says what each is). A genesis naming another version is refused rather than silently
+/// ranked differently from its other peers.
+pub const SUPPORTED_VERSIONS: [u16; RankingVersion::SUPPORTED.len()] = {
+    let mut out = [0; RankingVersion::SUPPORTED.len()];
+    let mut i = 0;
+    while i < out.len() {
+        out[i] = RankingVersion::SUPPORTED[i].number();
+        i += 1;
+    }
+    out
+};
+
+/// The ranking version new federations get.
+pub const LATEST_VERSION: u16 = RankingVersion::LATEST.number();
+
+/// The version number in the bootstrap seed: 1 for every version, so that all versions draw
+/// the same replicates from the same cut and differ only in their arithmetic.
+const BOOTSTRAP_SEED_VERSION: u16 = 1;
 
 /// How many suggested baselines each scope lists.
 pub const SUGGESTED: usize = 3;
@@ -59,9 +78,12 @@ pub struct BoardInput {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum BoardError {
     #[error(
-        "the genesis asks for ranking algorithm version {genesis}; this build derives version {supported}"
+        "the genesis asks for ranking algorithm version {genesis}; this build derives versions {supported:?}"
     )]
-    UnsupportedVersion { genesis: u16, supported: u16 },
+    UnsupportedVersion {
+        genesis: u16,
+        supported: &'static [u16],
+    },
     #[error("alpha {0} ppm is not in (0, 1)")]
     BadAlpha(u32),
     #[error("record {id} belongs to federation {got}, not {expected}")]
@@ -81,24 +103,25 @@ pub fn derive(input: &BoardInput) -> Result<Board, BoardError> {
 /// (a node re-deriving after each record). Same result as `derive`, byte for byte.
 pub fn derive_with_cache(input: &BoardInput, cache: &mut LocalCache) -> Result<Board, BoardError> {
     let genesis = &input.genesis;
-    if genesis.ranking_version != ALGORITHM_VERSION {
+    let Some(version) = RankingVersion::from_number(genesis.ranking_version) else {
         return Err(BoardError::UnsupportedVersion {
             genesis: genesis.ranking_version,
-            supported: ALGORITHM_VERSION,
+            supported: &SUPPORTED_VERSIONS,
         });
-    }
+    };
     if genesis.alpha_ppm == 0 || genesis.alpha_ppm >= 1_000_000 {
         return Err(BoardError::BadAlpha(genesis.alpha_ppm));
     }
     let alpha = genesis.alpha();
     let ledger = facts::ledger(input)?;
-    let ctx = Context::new(&ledger, alpha, cache);
+    let ctx = Context::new(&ledger, version, alpha, cache);
     Ok(ctx.board(genesis))
 }
 
 /// Everything computed once and shared by the scopes.
 struct Context<'a> {
     ledger: &'a TrustFacts,
+    version: RankingVersion,
     alpha: f64,
     labels: BTreeMap<MethodId, String>,
     /// Tasks each method has counted results on.
@@ -113,7 +136,12 @@ struct Context<'a> {
 }
 
 impl<'a> Context<'a> {
-    fn new(ledger: &'a TrustFacts, alpha: f64, cache: &mut LocalCache) -> Context<'a> {
+    fn new(
+        ledger: &'a TrustFacts,
+        version: RankingVersion,
+        alpha: f64,
+        cache: &mut LocalCache,
+    ) -> Context<'a> {
         let labels = labels(&ledger.methods);
         let mut method_tasks: BTreeMap<MethodId, BTreeSet<Task>> = BTreeMap::new();
         for r in &ledger.runs {
@@ -128,10 +156,10 @@ impl<'a> Context<'a> {
                 }
             }
         }
-        let locals = local_results(ledger, alpha, cache);
+        let locals = local_results(ledger, version, alpha, cache);
         let seed = *blake3::hash(
             format!(
-                "RB2BOARD-BOOTSTRAP\0{ALGORITHM_VERSION}\0{}",
+                "RB2BOARD-BOOTSTRAP\0{BOOTSTRAP_SEED_VERSION}\0{}",
                 ledger.cut.digest
             )
             .as_bytes(),
@@ -166,17 +194,24 @@ impl<'a> Context<'a> {
             .map(|r| restrict(r, verified_everywhere))
             .collect();
         let every: Vec<crate::local::LocalRanking> = ok.iter().map(|(_, r)| (*r).clone()).collect();
-        let mut ranked = global_fits(&eligible, alpha, BOOTSTRAP_REPLICATES, &seed);
+        let mut ranked = global_fits(version, &eligible, alpha, BOOTSTRAP_REPLICATES, &seed);
         if eligible_overall != eligible {
-            let overall = global_fits(&eligible_overall, alpha, BOOTSTRAP_REPLICATES, &seed);
+            let overall = global_fits(
+                version,
+                &eligible_overall,
+                alpha,
+                BOOTSTRAP_REPLICATES,
+                &seed,
+            );
             match overall.get(OVERALL) {
                 Some(r) => ranked.insert(OVERALL.to_string(), r.clone()),
                 None => ranked.remove(OVERALL),
             };
         }
-        let all = global_fits(&every, alpha, 0, &seed);
+        let all = global_fits(version, &every, alpha, 0, &seed);
         let mut ctx = Context {
             ledger,
+            version,
             alpha,
             labels,
             method_tasks,
@@ -315,7 +350,7 @@ impl<'a> Context<'a> {
             .map(|t| self.task_board(*t))
             .collect();
         Board {
-            algorithm_version: ALGORITHM_VERSION,
+            algorithm_version: self.version.number(),
             federation: self.ledger.federation,
             federation_name: genesis.name.clone(),
             alpha: self.alpha,

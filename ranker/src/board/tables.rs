@@ -13,8 +13,9 @@ use rb2_protocol::ids::{LabId, MethodId};
 use rb2_protocol::task::Task;
 
 use super::facts::TrustFacts;
-use crate::global::{ChaCha8Rng, GlobalOptions, GlobalRanking, Npseudo, global_rankings};
-use crate::local::{LocalRanking, MethodTrials, local_ranking};
+use crate::global::{ChaCha8Rng, GlobalOptions, GlobalRanking, Npseudo, global_rankings_with};
+use crate::local::{LocalRanking, MethodTrials, local_ranking_with};
+use crate::version::RankingVersion;
 
 /// Lab-cluster bootstrap replicates of the ranked board (part of the algorithm version).
 pub const BOOTSTRAP_REPLICATES: usize = 200;
@@ -31,7 +32,7 @@ pub(crate) struct LocalResult {
 }
 
 /// Memo of local rankings between derivations, keyed by a digest of everything a local
-/// ranking depends on (alpha, task, lab, campaign, each method's id and metric bits). A node
+/// ranking depends on (ranking version, alpha, task, lab, campaign, each method's id and metric bits). A node
 /// that re-derives after every new record recomputes only the groups that changed; the board
 /// is the same with or without it.
 #[derive(Debug, Clone, Default)]
@@ -49,6 +50,7 @@ impl LocalCache {
 }
 
 fn group_key(
+    version: RankingVersion,
     alpha: f64,
     task: Task,
     lab: &LabId,
@@ -57,6 +59,7 @@ fn group_key(
 ) -> [u8; 32] {
     let mut h = blake3::Hasher::new();
     h.update(b"RB2BOARD-LOCAL\0");
+    h.update(&version.number().to_le_bytes());
     h.update(&alpha.to_bits().to_le_bytes());
     h.update(&[task.code()]);
     h.update(lab.as_bytes());
@@ -76,6 +79,7 @@ fn group_key(
 /// cache keeps exactly the groups of this derivation afterwards.
 pub(crate) fn local_results(
     ledger: &TrustFacts,
+    version: RankingVersion,
     alpha: f64,
     cache: &mut LocalCache,
 ) -> Vec<LocalResult> {
@@ -92,7 +96,7 @@ pub(crate) fn local_results(
     let out = groups
         .into_iter()
         .map(|((task, lab, campaign), methods)| {
-            let key = group_key(alpha, task, &lab, campaign, &methods);
+            let key = group_key(version, alpha, task, &lab, campaign, &methods);
             let ranking = match cache.map.get(&key) {
                 Some(r) => r.clone(),
                 None => {
@@ -100,8 +104,15 @@ pub(crate) fn local_results(
                         .into_iter()
                         .map(|(m, v)| MethodTrials::new(m.to_hex(), v))
                         .collect();
-                    local_ranking(&lab.to_hex(), task.name(), campaign, &trials, alpha)
-                        .map_err(|e| e.to_string())
+                    local_ranking_with(
+                        &lab.to_hex(),
+                        task.name(),
+                        campaign,
+                        &trials,
+                        alpha,
+                        version,
+                    )
+                    .map_err(|e| e.to_string())
                 }
             };
             used.insert(key, ranking.clone());
@@ -137,6 +148,7 @@ fn rng_for(seed: &[u8; 32], label: &str) -> ChaCha8Rng {
 /// Global rankings by scope (task name or `OVERALL`). Local rankings with fewer than two
 /// methods carry no comparison and are left out; a scope with none is absent.
 pub(crate) fn global_fits(
+    version: RankingVersion,
     locals: &[LocalRanking],
     alpha: f64,
     bootstrap: usize,
@@ -156,7 +168,8 @@ pub(crate) fn global_fits(
         npseudo: Npseudo::Auto,
         bootstrap,
     };
-    if let Ok(rep) = global_rankings(&locals, &opts, &mut rng_for(seed, "all scopes")) {
+    if let Ok(rep) = global_rankings_with(&locals, &opts, &mut rng_for(seed, "all scopes"), version)
+    {
         for t in rep.tasks {
             out.insert(t.scope.clone(), Ok(t));
         }
@@ -168,7 +181,7 @@ pub(crate) fn global_fits(
     tasks.dedup();
     for task in tasks {
         let ls: Vec<LocalRanking> = locals.iter().filter(|l| l.task == task).cloned().collect();
-        let r = global_rankings(&ls, &opts, &mut rng_for(seed, task))
+        let r = global_rankings_with(&ls, &opts, &mut rng_for(seed, task), version)
             .map_err(|e| e.to_string())
             .and_then(|rep| {
                 rep.tasks
@@ -186,7 +199,7 @@ pub(crate) fn global_fits(
             ..l.clone()
         })
         .collect();
-    let r = global_rankings(&relabelled, &opts, &mut rng_for(seed, OVERALL))
+    let r = global_rankings_with(&relabelled, &opts, &mut rng_for(seed, OVERALL), version)
         .map(|rep| rep.overall)
         .map_err(|e| e.to_string());
     out.insert(OVERALL.to_string(), r);

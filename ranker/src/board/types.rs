@@ -13,8 +13,8 @@ use std::collections::BTreeMap;
 /// A derived leaderboard (DESIGN §6, §7).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Board {
-    /// Version of the derivation (`board::ALGORITHM_VERSION`); equals the genesis's
-    /// `ranking_version`.
+    /// Ranking version that derived the board: the genesis's `ranking_version`, one of
+    /// `board::SUPPORTED_VERSIONS` (`crate::version`).
     pub algorithm_version: u16,
     pub federation: FederationId,
     pub federation_name: String,

@@ -1,171 +1,34 @@
-//! Bench baseline: the Plackett-Luce code as it was before the ranker-at-the-limit work
-//! (commit dde2d09), kept verbatim so the benchmarks time old and new in the same run.
+//! Ranking version 1's Plackett-Luce fit: the code exactly as it ranked every board up to
+//! `ranking_version` 2 (commit 7017ec9), kept so that a federation whose genesis names version 1
+//! derives the same board bytes for ever, whatever build its peers run (see `crate::v1`).
+//!
+//! Do not "improve" this module: a change to any floating-point operation, or to the order of
+//! one, moves the last bits of worths and so the board digest of existing federations. New
+//! arithmetic goes into `crate::plackett_luce` under a new ranking version. The caller-facing
+//! types (`Rankings`, `PlOptions`, `PlFit`, `PlError`) are the current module's, so both
+//! versions read the same input and give the same kind of fit; version 1 never returns the
+//! errors version 2 added (`PlError::NoData`) and ignores `SolverOptions::threads` (it runs on
+//! one thread).
 //!
 //! Plackett-Luce maximum likelihood with ties of any order (Turner et al. 2020; R package
 //! PlackettLuce 0.4.5): partial rankings, weights, pseudo-rankings, data-only standard errors
-//! and quasi-standard errors.
-//!
-//! This is the global-ranking model of DESIGN §7: every local ranking (methods grouped into
-//! tie groups by their local rank) is one PL ranking. The conventions (tie orders that never
-//! occur are left out of the denominators, pseudo-rankings against a hypothetical item of
-//! log-worth 0, log-likelihood and covariance without the pseudo data, referencing) follow R so
-//! results can be checked against it. The solver is Newton on the concave log-likelihood; all
-//! work is done on a canonical ordering of items and rankings, so the result is bit-identical
-//! whatever order the caller lists them in.
+//! and quasi-standard errors; Newton on the concave log-likelihood over a canonical ordering
+//! of items and rankings.
 
 mod data;
-mod error;
 mod likelihood;
 mod linalg;
 mod network;
 mod quasi;
 mod solver;
 
-pub use data::{PlInput, Rankings};
-pub use error::PlError;
-pub use solver::SolverOptions;
-
+use crate::plackett_luce::{
+    Covariance, NamedValues, PlError, PlFit, PlInput, PlOptions, QuasiSe, Rankings,
+};
 use data::Canonical;
 use likelihood::Evaluator;
 use linalg::{Mat, cholesky, cholesky_inverse};
-use serde::de::{MapAccess, Visitor};
-use serde::ser::SerializeMap;
-use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use solver::{Problem, reduced_system};
-
-/// Fit settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PlOptions {
-    /// Pseudo-rankings: a hypothetical item (log-worth 0) wins and loses `npseudo` paired
-    /// comparisons against every item. 0 = plain maximum likelihood (needs a strongly
-    /// connected win/loss network).
-    pub npseudo: f64,
-    /// Compute the covariance matrix and standard errors.
-    pub vcov: bool,
-    /// Compute quasi-standard errors (needs `vcov`).
-    pub quasi: bool,
-    pub solver: SolverOptions,
-}
-
-impl Default for PlOptions {
-    fn default() -> Self {
-        PlOptions {
-            npseudo: 0.0,
-            vcov: true,
-            quasi: true,
-            solver: SolverOptions::default(),
-        }
-    }
-}
-
-/// Values keyed by name, serialised as a JSON object in this order.
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct NamedValues(pub Vec<(String, f64)>);
-
-impl NamedValues {
-    pub fn get(&self, name: &str) -> Option<f64> {
-        self.0.iter().find(|(n, _)| n == name).map(|&(_, v)| v)
-    }
-    pub fn values(&self) -> impl Iterator<Item = f64> + '_ {
-        self.0.iter().map(|&(_, v)| v)
-    }
-}
-
-impl Serialize for NamedValues {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut m = s.serialize_map(Some(self.0.len()))?;
-        for (k, v) in &self.0 {
-            m.serialize_entry(k, v)?;
-        }
-        m.end()
-    }
-}
-
-impl<'de> Deserialize<'de> for NamedValues {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct V;
-        impl<'de> Visitor<'de> for V {
-            type Value = NamedValues;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("an object of numbers")
-            }
-            fn visit_map<A: MapAccess<'de>>(self, mut a: A) -> Result<NamedValues, A::Error> {
-                let mut out = Vec::new();
-                while let Some((k, v)) = a.next_entry::<String, f64>()? {
-                    out.push((k, v));
-                }
-                Ok(NamedValues(out))
-            }
-        }
-        d.deserialize_map(V)
-    }
-}
-
-/// A covariance matrix with row / column names.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Covariance {
-    pub names: Vec<String>,
-    pub matrix: Vec<Vec<f64>>,
-}
-
-/// Quasi-standard errors (qvcalc), reference-free.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct QuasiSe {
-    #[serde(rename = "ref")]
-    pub reference: String,
-    #[serde(rename = "quasiSE")]
-    pub quasi_se: NamedValues,
-    #[serde(rename = "quasiVar")]
-    pub quasi_var: NamedValues,
-    /// Relative errors of the contrast SEs, keyed "a,b" (only for at most 10 items).
-    #[serde(skip_serializing_if = "Option::is_none", default)]
-    pub relerrs: Option<NamedValues>,
-    pub max_abs_relerr: f64,
-}
-
-/// A Plackett-Luce fit, with field names as in the conformance fixtures.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PlFit {
-    pub items: Vec<String>,
-    pub npseudo: f64,
-    /// Observed tie orders including 1; only these enter the model.
-    pub tie_orders: Vec<usize>,
-    /// log(α_i / α_ref), ref = items[0].
-    pub log_worth_ref_first: NamedValues,
-    /// None when the data-only information is singular (or vcov was not requested).
-    pub log_worth_ref_first_se: Option<NamedValues>,
-    pub log_worth_centred: NamedValues,
-    pub log_worth_centred_se: Option<NamedValues>,
-    /// α_i / Σ α (sums to 1).
-    pub worth: NamedValues,
-    pub worth_se: Option<NamedValues>,
-    /// log δ_k keyed "tie<k>" for each observed k > 1.
-    pub log_delta: NamedValues,
-    pub log_delta_se: Option<NamedValues>,
-    /// Log-likelihood at the estimates, pseudo-rankings excluded.
-    pub loglik: f64,
-    pub null_loglik: f64,
-    pub deviance: f64,
-    pub aic: f64,
-    pub rank: usize,
-    pub df_null: f64,
-    pub df_residual: f64,
-    pub iterations: usize,
-    /// Data-only covariance of (log-worths ref = items[0], log-deltas), in `names` order.
-    pub vcov_ref_first: Option<Covariance>,
-    pub quasi: Option<QuasiSe>,
-    /// Items by decreasing worth (ties in caller order).
-    pub order_by_worth: Vec<String>,
-}
-
-impl PlFit {
-    /// Variance of θ_a − θ_b (caller item indices), from the full covariance.
-    pub fn diff_variance(&self, a: usize, b: usize) -> Option<f64> {
-        let v = self.vcov_ref_first.as_ref()?;
-        let m = &v.matrix;
-        Some(m[a][a] + m[b][b] - 2.0 * m[a][b])
-    }
-}
 
 /// Fit from the fixture / CLI input form.
 pub fn fit_input(input: &PlInput, opts: &PlOptions) -> Result<PlFit, PlError> {

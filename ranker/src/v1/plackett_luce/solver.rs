@@ -5,34 +5,12 @@
 //! log-sum-exp of linear functions), so Newton with an Armijo line search converges from the
 //! all-equal start whenever the maximum exists; near the optimum it converges quadratically,
 //! which is why a few passes over the data suffice even for 200,000 rankings.
+//! (Version 1: one thread; `SolverOptions::threads` is not read.)
 
 use super::data::Canonical;
-use super::error::PlError;
 use super::likelihood::{Accum, Evaluator, HYPOTHETICAL, Mode};
 use super::linalg::{Mat, cholesky, cholesky_solve, pcg_solve};
-
-/// Solver settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SolverOptions {
-    pub max_iter: usize,
-    /// Stop when the largest Newton step component is at most this (the estimates are then
-    /// within about this distance of the optimum, in fact much closer: convergence is quadratic).
-    pub step_tol: f64,
-    /// From this many free parameters on, Newton systems are solved by conjugate gradients
-    /// and chord steps are used near the optimum (see `solve`); below it, dense Cholesky and
-    /// full Newton steps throughout.
-    pub large_min_params: usize,
-}
-
-impl Default for SolverOptions {
-    fn default() -> Self {
-        SolverOptions {
-            max_iter: 200,
-            step_tol: 1e-10,
-            large_min_params: 128,
-        }
-    }
-}
+use crate::plackett_luce::{PlError, SolverOptions};
 
 /// Result of the optimisation, in the canonical item order.
 #[derive(Debug, Clone)]

@@ -1,0 +1,180 @@
+//! Ranking versions: one log derived under `ranking_version` 1 and 2 gives the same board up
+//! to the last bits of its floats and the version it names; version 1 is the old arithmetic
+//! (the demo export's recorded digest, `store/tests/board_fixture.rs`, pins it byte for byte).
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::disallowed_methods,
+    clippy::disallowed_types
+)] // tests and benches may panic on a broken fixture and read their fixture files
+
+mod board_support;
+
+use board_support::{Fed, baseline_means};
+use rb2_protocol::task::Task;
+use rb2_ranker::board::{Board, BoardError, LATEST_VERSION, SUPPORTED_VERSIONS, derive};
+use serde_json::Value;
+
+/// Four labs of three orgs on two tasks: baselines, a method verified by two orgs, one that
+/// ties with a baseline, and a pending one (run by its proposer only).
+fn federation() -> Fed {
+    let mut fed = Fed::new();
+    let mut a = fed.lab(20, "org-a");
+    let mut b = fed.lab(21, "org-b");
+    let mut c = fed.lab(22, "org-c");
+    let mut d = fed.lab(23, "org-c");
+    let strong = fed.register(&mut a, "StrongNet");
+    let tie = fed.register(&mut b, "TieNet");
+    let lonely = fed.register(&mut c, "LonelyNet");
+    let base = baseline_means(fed.genesis());
+    for (i, lab) in [&mut a, &mut b, &mut c, &mut d].into_iter().enumerate() {
+        let shift = 7_000 * i as u32;
+        for (m, mean) in &base {
+            fed.run(lab, m, Task::Pouring, 60, mean + shift);
+            fed.run(lab, m, Task::Insertion, 25, mean - shift / 2);
+        }
+        fed.run(lab, &strong, Task::Pouring, 60, 720_000 + shift);
+        fed.run(lab, &strong, Task::Insertion, 25, 650_000);
+        fed.run(lab, &tie, Task::Pouring, 60, 500_000 + shift + 3_000);
+    }
+    fed.run(&mut c, &lonely, Task::Pouring, 60, 900_000);
+    fed
+}
+
+/// Walks two JSON trees in step: the same shape, the same strings, booleans and integers,
+/// floats within a relative 1e-9 (quasi-SEs 1e-7); returns the paths whose values differ at
+/// all.
+fn compare(a: &Value, b: &Value, path: &str, differ: &mut Vec<String>) {
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            assert_eq!(
+                x.keys().collect::<Vec<_>>(),
+                y.keys().collect::<Vec<_>>(),
+                "{path}: fields"
+            );
+            for (k, v) in x {
+                compare(v, &y[k], &format!("{path}.{k}"), differ);
+            }
+        }
+        (Value::Array(x), Value::Array(y)) => {
+            assert_eq!(x.len(), y.len(), "{path}: length");
+            for (i, (u, v)) in x.iter().zip(y).enumerate() {
+                compare(u, v, &format!("{path}[{i}]"), differ);
+            }
+        }
+        (Value::Number(x), Value::Number(y)) if x.is_f64() || y.is_f64() => {
+            let (u, v) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            let scale = u.abs().max(v.abs()).max(1e-300);
+            // Quasi-SEs come from an iterative fit of their own, stopped at its tolerance.
+            let tol = if path.ends_with("quasi_se") {
+                1e-7
+            } else {
+                1e-9
+            };
+            assert!(
+                (u - v).abs() / scale <= tol,
+                "{path}: {u} and {v} differ by more than rounding"
+            );
+            if u.to_bits() != v.to_bits() {
+                differ.push(path.to_string());
+            }
+        }
+        _ => {
+            if a != b {
+                differ.push(path.to_string());
+            }
+        }
+    }
+}
+
+fn board(fed: &Fed, version: u16) -> Board {
+    let mut input = fed.input();
+    input.genesis.ranking_version = version;
+    derive(&input).unwrap()
+}
+
+#[test]
+fn one_log_ranks_the_same_under_versions_1_and_2() {
+    let fed = federation();
+    assert_eq!(
+        fed.genesis().ranking_version,
+        1,
+        "the sample pins version 1"
+    );
+    let (v1, v2) = (board(&fed, 1), board(&fed, 2));
+    assert_eq!(v1.algorithm_version, 1);
+    assert_eq!(v2.algorithm_version, 2);
+    assert_eq!(v1.canonical_bytes(), fed.board().canonical_bytes());
+
+    // The board is not trivial: ranked scopes, a tie, pending methods.
+    let pouring = v1.task(Task::Pouring).unwrap();
+    let ranking = pouring.board.ranking.as_ref().unwrap();
+    assert!(ranking.entries.len() >= 6, "{ranking:?}");
+    assert!(
+        ranking.entries.windows(2).any(|w| w[0].rank == w[1].rank),
+        "some methods tie"
+    );
+    assert!(!pouring.board.pending.is_empty(), "LonelyNet is pending");
+    assert!(v1.overall.ranking.is_some());
+
+    let mut differ = Vec::new();
+    compare(
+        &serde_json::to_value(&v1).unwrap(),
+        &serde_json::to_value(&v2).unwrap(),
+        "board",
+        &mut differ,
+    );
+    // Orders, ranks, intervals, letters, states and reasons are equal; what differs is the
+    // version and the last bits of the arithmetic (the two are different code).
+    assert!(differ.contains(&"board.algorithm_version".to_string()));
+    let floats: Vec<&String> = differ
+        .iter()
+        .filter(|p| *p != "board.algorithm_version")
+        .collect();
+    assert!(
+        !floats.is_empty(),
+        "version 2 ran the same arithmetic as version 1"
+    );
+    assert!(
+        floats.iter().any(|p| p.contains("worth")),
+        "PL worths differ in their last bits: {floats:?}"
+    );
+    assert_ne!(v1.digest(), v2.digest());
+
+    // Each version is deterministic on its own.
+    assert_eq!(board(&fed, 2).canonical_bytes(), v2.canonical_bytes());
+}
+
+#[test]
+fn only_the_supported_versions_derive() {
+    assert_eq!(SUPPORTED_VERSIONS, [1, 2]);
+    assert_eq!(LATEST_VERSION, 2);
+    assert_eq!(
+        rb2_protocol::author::RANKING_VERSION,
+        LATEST_VERSION,
+        "new federations get the latest version"
+    );
+    let fed = federation();
+    for v in 0..=5u16 {
+        let mut input = fed.input();
+        input.genesis.ranking_version = v;
+        match derive(&input) {
+            Ok(b) => {
+                assert!(SUPPORTED_VERSIONS.contains(&v));
+                assert_eq!(b.algorithm_version, v);
+            }
+            Err(e) => {
+                assert!(!SUPPORTED_VERSIONS.contains(&v));
+                assert_eq!(
+                    e,
+                    BoardError::UnsupportedVersion {
+                        genesis: v,
+                        supported: &SUPPORTED_VERSIONS
+                    }
+                );
+                assert!(e.to_string().contains(&format!("version {v}")), "{e}");
+            }
+        }
+    }
+}
