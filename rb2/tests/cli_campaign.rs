@@ -133,6 +133,10 @@ fn a_campaign_survives_kill_9_and_counts_each_trial_once() {
     ok(&["export", "--dir", s(&lab), "--out", s(&log)]);
     let r: serde_json::Value =
         serde_json::from_str(&ok(&["--json", "reproduce", s(&log)])).unwrap();
+    assert_eq!(
+        r["board"]["algorithm_version"], 2,
+        "a new federation ranks with the latest ranking version"
+    );
     let counts = &r["board"]["counts"];
     assert_eq!(counts["eval_runs"], 2, "{counts}");
     assert_eq!(counts["test_trials"], 8, "{counts}");
