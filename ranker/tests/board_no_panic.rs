@@ -55,21 +55,28 @@ fn random_federations_derive_deterministically() {
             let mean = [0u32, 1_000_000, 500_000, rng.next(1_000_001) as u32][rng.next(4) as usize];
             fed.run(&mut labs[who], &m, task, n, mean);
         }
-        let board = derive(&fed.input()).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
-        let mut input = fed.input();
-        input.records.reverse();
-        let again = derive(&input).unwrap();
-        assert_eq!(
-            again.canonical_bytes(),
-            board.canonical_bytes(),
-            "seed {seed}"
-        );
-        let back: rb2_ranker::board::Board =
-            serde_json::from_slice(&board.canonical_bytes()).unwrap();
-        assert_eq!(
-            back.canonical_bytes(),
-            board.canonical_bytes(),
-            "seed {seed}"
-        );
+        // Every ranking version derives these degenerate federations (zero variances, one
+        // trial, empty runs) deterministically.
+        for version in rb2_ranker::board::SUPPORTED_VERSIONS {
+            let mut input = fed.input();
+            input.genesis.ranking_version = version;
+            let board =
+                derive(&input).unwrap_or_else(|e| panic!("seed {seed} version {version}: {e}"));
+            assert_eq!(board.algorithm_version, version);
+            input.records.reverse();
+            let again = derive(&input).unwrap();
+            assert_eq!(
+                again.canonical_bytes(),
+                board.canonical_bytes(),
+                "seed {seed} version {version}"
+            );
+            let back: rb2_ranker::board::Board =
+                serde_json::from_slice(&board.canonical_bytes()).unwrap();
+            assert_eq!(
+                back.canonical_bytes(),
+                board.canonical_bytes(),
+                "seed {seed} version {version}"
+            );
+        }
     }
 }

@@ -285,15 +285,46 @@ impl Canonical {
         };
         // Keep only weight > 0 and >= 2 items; sort by the groups (size, then members), then
         // by weight bits.
-        let mut order: Vec<usize> = (0..set.n_rankings())
+        let order: Vec<usize> = (0..set.n_rankings())
             .filter(|&r| set.weights[r] > 0.0 && size(r) >= 2)
             .collect();
-        order.sort_by(|&a, &b| {
-            let ka = groups_of(a).map(|(s, e)| (e - s, &canon_members[s..e]));
-            let kb = groups_of(b).map(|(s, e)| (e - s, &canon_members[s..e]));
-            ka.cmp(kb)
-                .then(set.weights[a].to_bits().cmp(&set.weights[b].to_bits()))
+        // The sort key of a ranking is its groups flattened as (size, members...) one after
+        // the other: comparing these sequences lexicographically is comparing the (size,
+        // members) pairs group by group (equal sizes align the next group's size), and a
+        // flat slice compares much faster than a chain of iterators. Rankings with equal keys
+        // and weight bits are identical, so an unstable sort gives the same canonical form.
+        let mut key_starts: Vec<usize> = Vec::with_capacity(order.len() + 1);
+        let mut keys: Vec<u32> = Vec::with_capacity(set.members.len() + set.group_starts.len());
+        for &r in &order {
+            key_starts.push(keys.len());
+            for (s, e) in groups_of(r) {
+                keys.push((e - s) as u32);
+                keys.extend_from_slice(&canon_members[s..e]);
+            }
+        }
+        key_starts.push(keys.len());
+        let key = |i: usize| &keys[key_starts[i]..key_starts[i + 1]];
+        // The first four entries packed into one integer decide most comparisons. A key
+        // shorter than four is padded with 0, below any group size, which is what follows
+        // the end of a shorter key in a longer one.
+        let mut sorted: Vec<(u128, usize)> = (0..order.len())
+            .map(|i| {
+                let k = key(i);
+                let word = |j: usize| u128::from(k.get(j).copied().unwrap_or(0));
+                (
+                    (word(0) << 96) | (word(1) << 64) | (word(2) << 32) | word(3),
+                    i,
+                )
+            })
+            .collect();
+        sorted.sort_unstable_by(|&(pa, a), &(pb, b)| {
+            pa.cmp(&pb).then_with(|| key(a).cmp(key(b))).then_with(|| {
+                set.weights[order[a]]
+                    .to_bits()
+                    .cmp(&set.weights[order[b]].to_bits())
+            })
         });
+        let order: Vec<usize> = sorted.into_iter().map(|(_, i)| order[i]).collect();
         let total: usize = order.iter().map(|&r| size(r)).sum();
         if total >= u32::MAX as usize {
             return Err(PlError::TooLarge);
@@ -365,5 +396,60 @@ impl Canonical {
                 &members[s..s + e.chosen as usize]
             })
             .chain((last_end < members.len()).then(|| &members[last_end..]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The canonical rankings come out in the order of their tie groups compared group by
+    /// group as (size, members) — the packed sort key must agree with that order, including
+    /// rankings that are a prefix of others and item 0 (a key entry of 0) anywhere.
+    #[test]
+    fn canonical_rankings_are_sorted_group_by_group() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(18);
+        let n = 5;
+        let mut set = Rankings::new((0..n).map(|i| format!("i{i}")).collect()).unwrap();
+        for fixed in [
+            vec![vec![0, 1]],
+            vec![vec![0, 1], vec![2]],
+            vec![vec![0], vec![1]],
+            vec![vec![0], vec![1], vec![2]],
+            vec![vec![0], vec![1, 2]],
+            vec![vec![1, 0]],
+        ] {
+            set.push(&fixed, 1.0).unwrap();
+        }
+        for _ in 0..2000 {
+            let size = rng.gen_range(2..=n);
+            let mut items: Vec<usize> = (0..n).collect();
+            for i in 0..size {
+                let j = rng.gen_range(i..n);
+                items.swap(i, j);
+            }
+            let mut groups: Vec<Vec<usize>> = Vec::new();
+            for &i in &items[..size] {
+                match groups.last_mut() {
+                    Some(g) if rng.gen_bool(0.3) => g.push(i),
+                    _ => groups.push(vec![i]),
+                }
+            }
+            set.push(&groups, f64::from(rng.gen_range(1..3u8))).unwrap();
+        }
+        let canon = Canonical::build(&set).unwrap();
+        assert_eq!(canon.n_rankings(), set.n_rankings());
+        let groups = |r: usize| -> Vec<(usize, Vec<u32>)> {
+            canon.groups(r).map(|g| (g.len(), g.to_vec())).collect()
+        };
+        for r in 1..canon.n_rankings() {
+            let (a, b) = (groups(r - 1), groups(r));
+            assert!(
+                a <= b,
+                "canonical rankings {} and {r} out of order: {a:?} > {b:?}",
+                r - 1
+            );
+        }
     }
 }
