@@ -7,7 +7,8 @@
 //!
 //! Run: `cargo bench -p rb2-ranker --bench pl_limit`. With `PL_LIMIT_WRITE=<dir>` it only
 //! writes the generated inputs in the `rb2 stats plackett-luce` format (with ties and the
-//! no-ties twin) for the CLI and choix comparisons.
+//! no-ties twin) for the CLI and choix comparisons; with `PL_LIMIT_DIGEST=1` it also prints each
+//! case's fit digest (BLAKE3 of the fit's JSON), to check that a change keeps every bit.
 
 #![allow(
     clippy::unwrap_used,
@@ -160,6 +161,12 @@ fn case(name: &str, input: &PlInput, vcov: bool, quasi: bool, reps: usize) {
             .fold(0.0f64, |m, (x, y)| m.max((x / y - 1.0).abs())),
         _ => f64::NAN,
     };
+    // `PL_LIMIT_DIGEST=1`: the fit's digest (BLAKE3 of its JSON), to check that a change
+    // leaves every bit of the fit as it was.
+    if std::env::var_os("PL_LIMIT_DIGEST").is_some() {
+        let json = serde_json::to_vec(&new_fit).unwrap();
+        println!("fit digest {name}: {}", blake3::hash(&json).to_hex());
+    }
     // Bit-identity across thread counts.
     for threads in [1, 2, 3] {
         let f = fit(&set, &opts(vcov, quasi, threads)).unwrap();
