@@ -160,6 +160,7 @@ pub fn genesis_body(
         alpha_ppm: 50_000,
         ranking_version: RANKING_VERSION,
         baselines: baseline_descriptors(preset),
+        reduced_protocol: Vec::new(),
     }
 }
 
