@@ -33,6 +33,10 @@ impl SampleFederation {
         let roots: Vec<SigningKey> = (1..=3).map(key_from_seed).collect();
         let pubs: Vec<PublicKey> = roots.iter().map(PublicKey::from).collect();
         let mut genesis = genesis_body("rb2-sample", &pubs, 2, BaselinePreset::Cpu);
+        // The sample is a federation made before ranking version 2: its bytes are the golden
+        // vectors (SPEC.md) and it keeps version 1, so it also pins version 1's boards
+        // (`edit` may set another version).
+        genesis.ranking_version = 1;
         edit(&mut genesis);
         let genesis_record =
             SignedRecord::genesis(genesis.clone(), &roots[0], T0).expect("sample genesis is valid");

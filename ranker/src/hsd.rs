@@ -5,14 +5,17 @@
 //! Why here: a local ranking is decided by which pairs of methods differ significantly, so
 //! this is where rankings are made. Inputs are validated into typed errors; the degenerate
 //! cases that still have a sensible answer get one (a group of one sample contributes no
-//! residual df; zero pooled variance makes every unequal pair significant with p = 0 and a
-//! zero-width interval, and every equal pair p = 1). Values inside a group are summed in
-//! sorted order, so the result does not depend on trial order (bit for bit).
+//! residual df; zero pooled variance makes every unequal pair significant with p = 0, a
+//! zero-width interval and `q = f64::MAX` standing for an unbounded statistic, and every equal
+//! pair p = 1 and q = 0). Values inside a group are summed in sorted order and the groups' sums
+//! of squares in name order, so the result does not depend on the order of trials or groups
+//! (bit for bit).
 
 use serde::Serialize;
 use thiserror::Error;
 
-use crate::studentized_range::{StudentizedRange, StudentizedRangeError};
+use crate::studentized_range::StudentizedRangeError;
+use crate::version::RankingVersion;
 
 /// One group's samples (e.g. one method's per-trial test metrics).
 #[derive(Debug, Clone, PartialEq)]
@@ -90,7 +93,8 @@ pub struct HsdPair {
     pub upr: f64,
     /// Family-wise adjusted p-value, `P(Q > q)`.
     pub p_adj: f64,
-    /// Tukey-Kramer statistic `|diff| / sqrt(mse/2 (1/n_first + 1/n_second))`.
+    /// Tukey-Kramer statistic `|diff| / sqrt(mse/2 (1/n_first + 1/n_second))`; `f64::MAX`
+    /// (not infinity, which JSON cannot carry) when the pooled variance is 0 and the means differ.
     pub q: f64,
 }
 
@@ -140,7 +144,7 @@ fn check_alpha(alpha: f64) -> Result<(), HsdError> {
 /// Sizes, means and pooled variance of one or more groups (validating the input).
 pub fn pooled(groups: &[Group]) -> Result<Pooled, HsdError> {
     let mut summaries = Vec::with_capacity(groups.len());
-    let mut ss = 0.0;
+    let mut group_ss = Vec::with_capacity(groups.len());
     let mut total = 0usize;
     for (gi, g) in groups.iter().enumerate() {
         if groups[..gi].iter().any(|h| h.name == g.name) {
@@ -160,11 +164,12 @@ pub fn pooled(groups: &[Group]) -> Result<Pooled, HsdError> {
         sorted.sort_by(f64::total_cmp);
         let n = sorted.len();
         let mean = sorted.iter().sum::<f64>() / n as f64;
-        ss += sorted.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>();
+        let ss = sorted.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>();
         if !mean.is_finite() || !ss.is_finite() {
             return Err(HsdError::NonFiniteStatistic);
         }
         total += n;
+        group_ss.push(ss);
         summaries.push(GroupSummary {
             name: g.name.clone(),
             n,
@@ -175,6 +180,14 @@ pub fn pooled(groups: &[Group]) -> Result<Pooled, HsdError> {
     if df_residual == 0 {
         return Err(HsdError::NoResidualDf);
     }
+    // The groups' sums of squares are added in name order (names are unique), not input
+    // order: the pooled variance is then the same bits whatever order the groups come in.
+    let mut by_name: Vec<usize> = (0..groups.len()).collect();
+    by_name.sort_by(|&a, &b| groups[a].name.as_bytes().cmp(groups[b].name.as_bytes()));
+    let ss = by_name.iter().map(|&g| group_ss[g]).sum::<f64>();
+    if !ss.is_finite() {
+        return Err(HsdError::NonFiniteStatistic);
+    }
     Ok(Pooled {
         groups: summaries,
         mse: ss / df_residual as f64,
@@ -184,6 +197,16 @@ pub fn pooled(groups: &[Group]) -> Result<Pooled, HsdError> {
 
 /// Tukey-Kramer HSD of `groups` (at least two, unequal sizes allowed) at level `alpha`.
 pub fn tukey_hsd(groups: &[Group], alpha: f64) -> Result<Hsd, HsdError> {
+    tukey_hsd_with(groups, alpha, RankingVersion::LATEST)
+}
+
+/// `tukey_hsd` with the studentized range of ranking version `version` (a board ranks with
+/// its federation's version; `crate::v1` says what version 1 does differently).
+pub fn tukey_hsd_with(
+    groups: &[Group],
+    alpha: f64,
+    version: RankingVersion,
+) -> Result<Hsd, HsdError> {
     check_alpha(alpha)?;
     if groups.len() < 2 {
         return Err(HsdError::TooFewGroups(groups.len()));
@@ -191,7 +214,7 @@ pub fn tukey_hsd(groups: &[Group], alpha: f64) -> Result<Hsd, HsdError> {
     let k = u32::try_from(groups.len()).map_err(|_| HsdError::TooManyGroups(groups.len()))?;
     let pooled = pooled(groups)?;
     let df = pooled.df_residual as f64;
-    let dist = StudentizedRange::new(k, df)?;
+    let dist = version.studentized_range(k, df)?;
     let q_crit = dist.quantile(1.0 - alpha)?;
     let g = &pooled.groups;
     let mut pairs = Vec::with_capacity(g.len() * (g.len() - 1) / 2);
@@ -205,7 +228,10 @@ pub fn tukey_hsd(groups: &[Group], alpha: f64) -> Result<Hsd, HsdError> {
             } else if diff == 0.0 {
                 (0.0, 1.0)
             } else {
-                (f64::INFINITY, 0.0)
+                // Zero pooled variance and unequal means: the statistic is unbounded. It is
+                // reported as the largest finite number (above every finite statistic) so
+                // that it stays a number in JSON; p = 0.
+                (f64::MAX, 0.0)
             };
             let half = q_crit * se;
             pairs.push(HsdPair {

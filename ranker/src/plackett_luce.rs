@@ -17,6 +17,7 @@ mod linalg;
 mod network;
 mod quasi;
 mod solver;
+mod stream;
 
 pub use data::{PlInput, Rankings};
 pub use error::PlError;
@@ -177,9 +178,14 @@ pub fn fit(set: &Rankings, opts: &PlOptions) -> Result<PlFit, PlError> {
     }
     let n = set.n_items();
     let canon = Canonical::build(set)?;
+    // With two or more items and no comparison, only the pseudo-rankings would be "fitted"
+    // (negative residual df, log-likelihood 0); a single item needs no data.
+    if canon.events.is_empty() && n >= 2 {
+        return Err(PlError::NoData);
+    }
     let orders = tie_orders(&canon);
     if opts.npseudo == 0.0 {
-        let bad = network::count_not_strongly_connected(n, &canon.ranking_groups);
+        let bad = network::count_not_strongly_connected(n, &canon);
         if bad > 0 {
             return Err(PlError::NotStronglyConnected {
                 n_unreached: bad,
@@ -189,7 +195,8 @@ pub fn fit(set: &Rankings, opts: &PlOptions) -> Result<PlFit, PlError> {
     }
     let eval = Evaluator::new(n, orders.clone());
     let n_params = eval.n_params();
-    let sol = Problem::new(&canon, eval, opts.npseudo).solve(&opts.solver, opts.vcov)?;
+    let sol = Problem::new(&canon, eval, opts.npseudo, opts.solver.threads)
+        .solve(&opts.solver, opts.vcov)?;
 
     let items = set.items();
     let tie_names: Vec<String> = orders[1..].iter().map(|k| format!("tie{k}")).collect();
@@ -227,7 +234,13 @@ pub fn fit(set: &Rankings, opts: &PlOptions) -> Result<PlFit, PlError> {
 
     // Data-only covariance, canonical layout with canonical item 0 as reference.
     let vfull = if opts.vcov {
-        data_covariance(&sol, &canon, n, n_params)
+        data_covariance(
+            &sol,
+            &canon,
+            n,
+            n_params,
+            solver::resolve_threads(opts.solver.threads, n_params >= solver::PARALLEL_MIN_PARAMS),
+        )
     } else {
         None
     };
@@ -407,8 +420,9 @@ fn data_covariance(
     canon: &Canonical,
     n: usize,
     n_params: usize,
+    threads: usize,
 ) -> Option<Mat> {
-    if !network::co_occurrence_connected(n, &canon.ranking_groups) {
+    if !network::co_occurrence_connected(n, canon) {
         return None;
     }
     let free: Vec<usize> = (1..n_params).collect();
@@ -417,8 +431,8 @@ fn data_covariance(
         return Some(full);
     }
     let (h, _) = reduced_system(&sol.data, None, &free);
-    let l = cholesky(&h, 1e-10).ok()?;
-    let v = cholesky_inverse(&l);
+    let l = cholesky(&h, 1e-10, threads).ok()?;
+    let v = cholesky_inverse(&l, threads);
     for (a, &pa) in free.iter().enumerate() {
         for (b, &pb) in free.iter().enumerate() {
             full.set(pa, pb, v.get(a, b));

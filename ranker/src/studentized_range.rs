@@ -23,6 +23,14 @@
 //! 2.2e-13 and worst quantile relative error 2.4e-12 over the public fixture grid; against
 //! scipy 1.17.1 over k in 2..=100, df in [1, inf], q in [0.1, 50]: 7e-13 (cdf), 4e-11
 //! (quantiles; scipy's own root-finding tolerance).
+//!
+//! The lower tail is accurate in relative terms, not only absolute: for small q the CDF is
+//! its expansion at q = 0 (`LowerTail`, three correction terms, used while the first is below
+//! 1e-3), which also inverts the quantile for tiny p (p = 1e-300 included). Against an
+//! independent relative-accuracy reference (`tests/fixtures/studentized_range_lower_tail.json`,
+//! CDF values from 1e-3 down to 1e-300, k 2..=100): worst relative error 1e-7 (k = 10 at
+//! P ~ 1e-12, where the quadratures' table of P(R_k <= w), accurate to ~1e-20 absolute, is
+//! used), ~1e-11 elsewhere.
 
 mod chebyshev;
 mod gauss_legendre;
@@ -41,6 +49,8 @@ pub enum StudentizedRangeError {
     InvalidQ,
     #[error("probability must lie in [0, 1], got {0}")]
     InvalidProbability(f64),
+    #[error("the p = 1 quantile is infinite: p must be below 1")]
+    InfiniteQuantile,
 }
 
 /// Outer tails beyond `h(t) = -OUTER_LOG_TAIL` carry < e^-46 of the chi mass.
@@ -85,7 +95,8 @@ pub fn sf(q: f64, k: u32, df: f64) -> Result<f64, StudentizedRangeError> {
     StudentizedRange::new(k, df)?.sf(q)
 }
 
-/// The `p` quantile: the `q` with `cdf(q) = p`. `p = 0` gives 0 and `p = 1` gives infinity.
+/// The `p` quantile: the `q` with `cdf(q) = p`. `p = 0` gives 0; `p = 1` (an infinite
+/// quantile) is [`StudentizedRangeError::InfiniteQuantile`].
 pub fn quantile(p: f64, k: u32, df: f64) -> Result<f64, StudentizedRangeError> {
     StudentizedRange::new(k, df)?.quantile(p)
 }
@@ -98,6 +109,8 @@ pub struct StudentizedRange {
     df: f64,
     bounds: RangeBounds,
     inner: Inner,
+    /// The lower-tail series (`None`: ranking version 1, the quadratures throughout).
+    lower: Option<LowerTail>,
 }
 
 /// How `P(R_k <= w)` and its density are evaluated.
@@ -117,6 +130,14 @@ const TABLE_WIDTH: f64 = 1.0;
 impl StudentizedRange {
     /// Validate (k >= 2, df >= 1 or infinite) and prepare the distribution.
     pub fn new(k: u32, df: f64) -> Result<Self, StudentizedRangeError> {
+        let mut dist = Self::without_lower_tail(k, df)?;
+        dist.lower = Some(LowerTail::new(k, dist.df));
+        Ok(dist)
+    }
+
+    /// The distribution as ranking version 1 evaluates it (`crate::v1::studentized_range`):
+    /// the quadratures at every q, accurate in absolute terms only in the far lower tail.
+    pub(crate) fn without_lower_tail(k: u32, df: f64) -> Result<Self, StudentizedRangeError> {
         check_k_df(k, df)?;
         let bounds = RangeBounds::new(k);
         let df = if df >= DF_AS_INFINITE {
@@ -144,6 +165,7 @@ impl StudentizedRange {
             df,
             bounds,
             inner,
+            lower: None,
         })
     }
 
@@ -157,7 +179,7 @@ impl StudentizedRange {
         self.df
     }
 
-    /// `P(Q <= q)`.
+    /// `P(Q <= q)`, accurate in relative terms in the lower tail too (module docs).
     pub fn cdf(&self, q: f64) -> Result<f64, StudentizedRangeError> {
         if q.is_nan() {
             return Err(StudentizedRangeError::InvalidQ);
@@ -165,12 +187,13 @@ impl StudentizedRange {
         Ok(self.cdf_and_density(q).0)
     }
 
-    /// `P(Q > q) = 1 - cdf`.
+    /// `P(Q > q) = 1 - cdf` (absolute accuracy; values below ~1e-15 are rounding noise).
     pub fn sf(&self, q: f64) -> Result<f64, StudentizedRangeError> {
         Ok((1.0 - self.cdf(q)?).max(0.0))
     }
 
-    /// The `p` quantile (`p = 0` gives 0, `p = 1` infinity).
+    /// The `p` quantile (`p = 0` gives 0; `p = 1`, whose quantile is infinite, is an error).
+    /// Accurate in relative terms for any `p > 0`, down to subnormal probabilities.
     pub fn quantile(&self, p: f64) -> Result<f64, StudentizedRangeError> {
         if !(0.0..=1.0).contains(&p) {
             return Err(StudentizedRangeError::InvalidProbability(p));
@@ -179,7 +202,10 @@ impl StudentizedRange {
             return Ok(0.0);
         }
         if p == 1.0 {
-            return Ok(f64::INFINITY);
+            return Err(StudentizedRangeError::InfiniteQuantile);
+        }
+        if let Some(lower) = self.lower.as_ref().filter(|l| p <= l.p_max) {
+            return Ok(lower.quantile(p));
         }
         // Bracket: cdf(lo) < p <= cdf(hi).
         let mut lo = 0.0_f64;
@@ -189,7 +215,7 @@ impl StudentizedRange {
             lo = hi;
             hi *= 4.0;
             if !hi.is_finite() {
-                return Ok(f64::INFINITY);
+                return Err(StudentizedRangeError::InfiniteQuantile);
             }
             (f_hi, d_hi) = self.cdf_and_density(hi);
         }
@@ -237,6 +263,9 @@ impl StudentizedRange {
         }
         if q == f64::INFINITY {
             return (1.0, 0.0);
+        }
+        if let Some(lower) = self.lower.as_ref().filter(|l| q <= l.q_max) {
+            return lower.cdf_and_density(q);
         }
         if self.df == f64::INFINITY {
             return self.range_cdf_and_density(q);
@@ -307,6 +336,110 @@ impl RangeBounds {
             power: power.max(zero),
             one: b,
         }
+    }
+}
+
+/// Relative size of the series' first correction at its switch point: the neglected
+/// terms are of relative order its fourth power (below ~4e-12 for every k and df).
+const LOWER_SERIES_TERM: f64 = 1e-3;
+
+/// The lower tail in relative terms: the quadratures are accurate in absolute terms only, so
+/// for small q the CDF comes from its expansion at q = 0. For the range of k normals,
+/// expanding `k phi(u) [Phi(u+w) - Phi(u)]^(k-1)` in w (Hermite series of `Phi(u+w) - Phi(u)`,
+/// moments of `phi^k`) gives
+/// `P(R_k <= w) = sqrt(k) (w / sqrt(2 pi))^(k-1) [1 - c2 w^2 + c4 w^4 - c6 w^6 + O(w^8)]`,
+/// `c2 = (k-1)(k+2) / (24 k)`, `c4 = (k-1)(k+4)(5k^2 - k + 6) / (5760 k^2)`,
+/// `c6 = (k-1)(k+6)(35k^4 + 14k^3 + 93k^2 - 102k + 240) / (2903040 k^3)` (for k = 2 these are
+/// the Taylor coefficients of `erf(w/2)`). Averaging `w = q s` over the scale s = chi_df / sqrt(df),
+/// `E[s^(m+2)] / E[s^m] = (df + m) / df`, gives `P(Q <= q) = C q^(k-1) S(q)` with
+/// `C = sqrt(k) (2 pi)^(-(k-1)/2) E[s^(k-1)]`, `E[s^m] = (2/df)^(m/2) Gamma((df+m)/2) / Gamma(df/2)`
+/// and `S = 1 - B2 q^2 + B4 q^4 - B6 q^6` (`B_{2j} = c_{2j}` times the moment ratios; 1 for
+/// infinite df). It is used for `q <= q_max`, where `B2 q^2 <= LOWER_SERIES_TERM`.
+#[derive(Debug, Clone)]
+struct LowerTail {
+    /// Exponent k - 1.
+    km1: f64,
+    ln_c: f64,
+    b: [f64; 3],
+    q_max: f64,
+    /// The CDF at `q_max`.
+    p_max: f64,
+}
+
+impl LowerTail {
+    fn new(k: u32, df: f64) -> Self {
+        let kf = f64::from(k);
+        let km1 = kf - 1.0;
+        let ln_moment = if df == f64::INFINITY {
+            0.0
+        } else {
+            0.5 * km1 * libm::log(2.0 / df) + libm::lgamma(0.5 * (df + km1))
+                - libm::lgamma(0.5 * df)
+        };
+        let ln_c =
+            0.5 * libm::log(kf) - 0.5 * km1 * libm::log(2.0 * std::f64::consts::PI) + ln_moment;
+        let ratio = |j: f64| {
+            if df == f64::INFINITY {
+                1.0
+            } else {
+                (df + km1 + 2.0 * j) / df
+            }
+        };
+        let (m2, m4, m6) = {
+            let m2 = ratio(0.0);
+            let m4 = m2 * ratio(1.0);
+            (m2, m4, m4 * ratio(2.0))
+        };
+        let c2 = km1 * (kf + 2.0) / (24.0 * kf);
+        let c4 = km1 * (kf + 4.0) * (5.0 * kf * kf - kf + 6.0) / (5760.0 * kf * kf);
+        let c6 = km1 * (kf + 6.0) * ((((35.0 * kf + 14.0) * kf + 93.0) * kf - 102.0) * kf + 240.0)
+            / (2_903_040.0 * kf * kf * kf);
+        let b = [c2 * m2, c4 * m4, c6 * m6];
+        let q_max = libm::sqrt(LOWER_SERIES_TERM / b[0]);
+        let mut tail = LowerTail {
+            km1,
+            ln_c,
+            b,
+            q_max,
+            p_max: 0.0,
+        };
+        tail.p_max = tail.cdf_and_density(q_max).0;
+        tail
+    }
+
+    /// `S(q)` and `q S'(q)`.
+    fn correction(&self, q: f64) -> (f64, f64) {
+        let x = q * q;
+        let [b2, b4, b6] = self.b;
+        let s = 1.0 - x * (b2 - x * (b4 - x * b6));
+        let qds = -x * (2.0 * b2 - x * (4.0 * b4 - x * 6.0 * b6));
+        (s, qds)
+    }
+
+    /// CDF and density for `0 < q <= q_max`.
+    fn cdf_and_density(&self, q: f64) -> (f64, f64) {
+        let lead = libm::exp(self.ln_c + self.km1 * libm::log(q));
+        let (s, qds) = self.correction(q);
+        (lead * s, lead / q * (self.km1 * s + qds))
+    }
+
+    /// The q with `cdf(q) = p` for `0 < p <= p_max`: Newton on `ln cdf` against `ln q`, from
+    /// the leading term's inverse (the correction is below 1e-3, so a few steps reach rounding).
+    fn quantile(&self, p: f64) -> f64 {
+        let ln_p = libm::log(p);
+        let mut ln_q = (ln_p - self.ln_c) / self.km1;
+        for _ in 0..12 {
+            let q = libm::exp(ln_q).min(self.q_max);
+            let (s, qds) = self.correction(q);
+            let f = self.ln_c + self.km1 * libm::log(q) + libm::log(s) - ln_p;
+            let slope = self.km1 + qds / s;
+            let step = f / slope;
+            ln_q = libm::log(q) - step;
+            if step.abs() <= 1e-15 {
+                break;
+            }
+        }
+        libm::exp(ln_q).min(self.q_max)
     }
 }
 
@@ -564,6 +697,9 @@ mod tests {
         assert_eq!(cdf(-1.0, 3, 5.0), Ok(0.0));
         assert_eq!(cdf(f64::INFINITY, 3, 5.0), Ok(1.0));
         assert_eq!(quantile(0.0, 3, 5.0), Ok(0.0));
-        assert_eq!(quantile(1.0, 3, 5.0), Ok(f64::INFINITY));
+        assert_eq!(
+            quantile(1.0, 3, 5.0),
+            Err(StudentizedRangeError::InfiniteQuantile)
+        );
     }
 }

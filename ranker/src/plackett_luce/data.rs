@@ -72,6 +72,49 @@ impl Rankings {
     /// Append one ranking: ordered groups of item indices (best first; a group of more than
     /// one item is a tie) with a weight (a frequency; 1 for a single observation).
     pub fn push<G: AsRef<[usize]>>(&mut self, groups: &[G], weight: f64) -> Result<(), PlError> {
+        self.push_groups(groups.iter().map(AsRef::as_ref), weight)
+    }
+
+    /// Append one ranking given flat: `members` with the end of each group in `group_ends`.
+    pub(crate) fn push_flat(
+        &mut self,
+        members: &[usize],
+        group_ends: &[usize],
+        weight: f64,
+    ) -> Result<(), PlError> {
+        let mut start = 0;
+        let groups = group_ends.iter().map(|&end| {
+            let g = members.get(start..end).unwrap_or(&[]);
+            start = end;
+            g
+        });
+        self.push_groups(groups, weight)
+    }
+
+    /// Replace every weight (one per ranking, each finite and non-negative).
+    pub(crate) fn set_weights(&mut self, weights: Vec<f64>) -> Result<(), PlError> {
+        if weights.len() != self.weights.len() {
+            return Err(PlError::WeightCount {
+                n_weights: weights.len(),
+                n_rankings: self.weights.len(),
+            });
+        }
+        if let Some((ranking, &weight)) = weights
+            .iter()
+            .enumerate()
+            .find(|(_, w)| !(w.is_finite() && **w >= 0.0))
+        {
+            return Err(PlError::BadWeight { ranking, weight });
+        }
+        self.weights = weights;
+        Ok(())
+    }
+
+    fn push_groups<'g>(
+        &mut self,
+        groups: impl Iterator<Item = &'g [usize]>,
+        weight: f64,
+    ) -> Result<(), PlError> {
         let r = self.weights.len();
         if !(weight.is_finite() && weight >= 0.0) {
             return Err(PlError::BadWeight { ranking: r, weight });
@@ -88,8 +131,7 @@ impl Rankings {
             s.group_starts.truncate(g0);
             Err(e)
         };
-        for (gi, group) in groups.iter().enumerate() {
-            let group = group.as_ref();
+        for (gi, group) in groups.enumerate() {
             if group.is_empty() {
                 return fail(
                     self,
@@ -202,9 +244,10 @@ pub(crate) struct Canonical {
     pub inv: Vec<usize>,
     pub members: Vec<u32>,
     pub events: Vec<Event>,
-    /// Canonical rankings (members as canonical ids, groups ordered, each group sorted) with
-    /// positive weight: used for the connectivity checks.
-    pub ranking_groups: Vec<Vec<Vec<u32>>>,
+    /// Start of each ranking's events in `events`, plus a final end marker (a ranking's
+    /// members are `members[events[first].start..events[first].end]`). Only rankings with
+    /// positive weight and at least two items are kept.
+    pub ranking_events: Vec<u32>,
 }
 
 impl Canonical {
@@ -212,65 +255,201 @@ impl Canonical {
         let n = set.n_items();
         let mut perm: Vec<usize> = (0..n).collect();
         perm.sort_by(|&a, &b| set.items[a].as_bytes().cmp(set.items[b].as_bytes()));
-        let mut inv = vec![0usize; n];
+        let mut inv = vec![0u32; n];
         for (c, &u) in perm.iter().enumerate() {
-            inv[u] = c;
+            inv[u] = c as u32;
         }
-        // Canonical rankings: remap, sort within groups; keep only weight > 0 and >= 2 items.
-        let mut rankings: Vec<(Vec<Vec<u32>>, f64)> = Vec::with_capacity(set.n_rankings());
-        for r in 0..set.n_rankings() {
-            let w = set.weight(r);
-            let groups: Vec<Vec<u32>> = set
-                .groups(r)
-                .map(|g| {
-                    let mut v: Vec<u32> = g.iter().map(|&u| inv[u as usize] as u32).collect();
-                    v.sort_unstable();
-                    v
-                })
-                .collect();
-            let size: usize = groups.iter().map(Vec::len).sum();
-            if w > 0.0 && size >= 2 {
-                rankings.push((groups, w));
+        // Canonical members: the caller's flat layout remapped, each group sorted (groups and
+        // rankings keep their places, so `set`'s group and ranking starts still apply).
+        let mut canon_members: Vec<u32> = set.members.iter().map(|&u| inv[u as usize]).collect();
+        for g in set.group_starts.windows(2) {
+            if let Some(group) = canon_members.get_mut(g[0] as usize..g[1] as usize) {
+                group.sort_unstable();
             }
         }
-        rankings.sort_by(|a, b| {
-            let ka = a.0.iter().map(|g| (g.len(), g.as_slice()));
-            let kb = b.0.iter().map(|g| (g.len(), g.as_slice()));
-            ka.cmp(kb).then(a.1.to_bits().cmp(&b.1.to_bits()))
+        let groups_of = |r: usize| {
+            let (a, b) = (
+                set.ranking_starts[r] as usize,
+                set.ranking_starts[r + 1] as usize,
+            );
+            set.group_starts[a..=b]
+                .windows(2)
+                .map(|g| (g[0] as usize, g[1] as usize))
+        };
+        let size = |r: usize| {
+            let (a, b) = (
+                set.ranking_starts[r] as usize,
+                set.ranking_starts[r + 1] as usize,
+            );
+            (set.group_starts[b] - set.group_starts[a]) as usize
+        };
+        // Keep only weight > 0 and >= 2 items; sort by the groups (size, then members), then
+        // by weight bits.
+        let order: Vec<usize> = (0..set.n_rankings())
+            .filter(|&r| set.weights[r] > 0.0 && size(r) >= 2)
+            .collect();
+        // The sort key of a ranking is its groups flattened as (size, members...) one after
+        // the other: comparing these sequences lexicographically is comparing the (size,
+        // members) pairs group by group (equal sizes align the next group's size), and a
+        // flat slice compares much faster than a chain of iterators. Rankings with equal keys
+        // and weight bits are identical, so an unstable sort gives the same canonical form.
+        let mut key_starts: Vec<usize> = Vec::with_capacity(order.len() + 1);
+        let mut keys: Vec<u32> = Vec::with_capacity(set.members.len() + set.group_starts.len());
+        for &r in &order {
+            key_starts.push(keys.len());
+            for (s, e) in groups_of(r) {
+                keys.push((e - s) as u32);
+                keys.extend_from_slice(&canon_members[s..e]);
+            }
+        }
+        key_starts.push(keys.len());
+        let key = |i: usize| &keys[key_starts[i]..key_starts[i + 1]];
+        // The first four entries packed into one integer decide most comparisons. A key
+        // shorter than four is padded with 0, below any group size, which is what follows
+        // the end of a shorter key in a longer one.
+        let mut sorted: Vec<(u128, usize)> = (0..order.len())
+            .map(|i| {
+                let k = key(i);
+                let word = |j: usize| u128::from(k.get(j).copied().unwrap_or(0));
+                (
+                    (word(0) << 96) | (word(1) << 64) | (word(2) << 32) | word(3),
+                    i,
+                )
+            })
+            .collect();
+        sorted.sort_unstable_by(|&(pa, a), &(pb, b)| {
+            pa.cmp(&pb).then_with(|| key(a).cmp(key(b))).then_with(|| {
+                set.weights[order[a]]
+                    .to_bits()
+                    .cmp(&set.weights[order[b]].to_bits())
+            })
         });
-        let total: usize = rankings
-            .iter()
-            .map(|(g, _)| g.iter().map(Vec::len).sum::<usize>())
-            .sum();
+        let order: Vec<usize> = sorted.into_iter().map(|(_, i)| order[i]).collect();
+        let total: usize = order.iter().map(|&r| size(r)).sum();
         if total >= u32::MAX as usize {
             return Err(PlError::TooLarge);
         }
         let mut members = Vec::with_capacity(total);
         let mut events = Vec::new();
-        for (groups, w) in &rankings {
+        let mut ranking_events = Vec::with_capacity(order.len() + 1);
+        for &r in &order {
+            ranking_events.push(events.len() as u32);
+            let w = set.weights[r];
             let base = members.len();
-            let end = base + groups.iter().map(Vec::len).sum::<usize>();
+            let end = base + size(r);
             let mut pos = base;
-            for g in groups {
+            for (s, e) in groups_of(r) {
+                let len = e - s;
                 // The last group is a choice only if it is a tie (more than one item).
-                let is_last = pos + g.len() == end;
-                if !is_last || g.len() > 1 {
+                let is_last = pos + len == end;
+                if !is_last || len > 1 {
                     events.push(Event {
                         start: pos as u32,
                         end: end as u32,
-                        chosen: g.len() as u32,
-                        weight: *w,
+                        chosen: len as u32,
+                        weight: w,
                     });
                 }
-                members.extend_from_slice(g);
-                pos += g.len();
+                members.extend_from_slice(&canon_members[s..e]);
+                pos += len;
             }
         }
+        ranking_events.push(events.len() as u32);
         Ok(Canonical {
-            inv,
+            inv: inv.into_iter().map(|c| c as usize).collect(),
             members,
             events,
-            ranking_groups: rankings.into_iter().map(|(g, _)| g).collect(),
+            ranking_events,
         })
+    }
+
+    /// Number of (kept) rankings.
+    pub fn n_rankings(&self) -> usize {
+        self.ranking_events.len().saturating_sub(1)
+    }
+
+    /// Ranking `r`: its members (best group first) and its choice events.
+    pub fn ranking(&self, r: usize) -> (&[u32], &[Event]) {
+        let (a, b) = (
+            self.ranking_events[r] as usize,
+            self.ranking_events[r + 1] as usize,
+        );
+        let events = &self.events[a..b];
+        let members = events.first().map_or(&self.members[..0], |e| {
+            &self.members[e.start as usize..e.end as usize]
+        });
+        (members, events)
+    }
+
+    /// The tie groups of ranking `r`, best first: one per choice event, plus the final single
+    /// item when the last group is not a tie.
+    pub fn groups(&self, r: usize) -> impl Iterator<Item = &[u32]> + '_ {
+        let (members, events) = self.ranking(r);
+        let base = events.first().map_or(0, |e| e.start as usize);
+        let last_end = events
+            .last()
+            .map_or(0, |e| (e.start + e.chosen) as usize - base);
+        events
+            .iter()
+            .map(move |e| {
+                let s = e.start as usize - base;
+                &members[s..s + e.chosen as usize]
+            })
+            .chain((last_end < members.len()).then(|| &members[last_end..]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The canonical rankings come out in the order of their tie groups compared group by
+    /// group as (size, members) — the packed sort key must agree with that order, including
+    /// rankings that are a prefix of others and item 0 (a key entry of 0) anywhere.
+    #[test]
+    fn canonical_rankings_are_sorted_group_by_group() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(18);
+        let n = 5;
+        let mut set = Rankings::new((0..n).map(|i| format!("i{i}")).collect()).unwrap();
+        for fixed in [
+            vec![vec![0, 1]],
+            vec![vec![0, 1], vec![2]],
+            vec![vec![0], vec![1]],
+            vec![vec![0], vec![1], vec![2]],
+            vec![vec![0], vec![1, 2]],
+            vec![vec![1, 0]],
+        ] {
+            set.push(&fixed, 1.0).unwrap();
+        }
+        for _ in 0..2000 {
+            let size = rng.gen_range(2..=n);
+            let mut items: Vec<usize> = (0..n).collect();
+            for i in 0..size {
+                let j = rng.gen_range(i..n);
+                items.swap(i, j);
+            }
+            let mut groups: Vec<Vec<usize>> = Vec::new();
+            for &i in &items[..size] {
+                match groups.last_mut() {
+                    Some(g) if rng.gen_bool(0.3) => g.push(i),
+                    _ => groups.push(vec![i]),
+                }
+            }
+            set.push(&groups, f64::from(rng.gen_range(1..3u8))).unwrap();
+        }
+        let canon = Canonical::build(&set).unwrap();
+        assert_eq!(canon.n_rankings(), set.n_rankings());
+        let groups = |r: usize| -> Vec<(usize, Vec<u32>)> {
+            canon.groups(r).map(|g| (g.len(), g.to_vec())).collect()
+        };
+        for r in 1..canon.n_rankings() {
+            let (a, b) = (groups(r - 1), groups(r));
+            assert!(
+                a <= b,
+                "canonical rankings {} and {r} out of order: {a:?} > {b:?}",
+                r - 1
+            );
+        }
     }
 }
