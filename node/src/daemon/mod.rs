@@ -6,6 +6,7 @@
 //! off the hot path, debounced, whenever a commit changed something.
 
 mod keyexpr;
+pub mod rejections;
 mod sync;
 
 pub use sync::{Claim, plan};
@@ -51,6 +52,8 @@ pub struct Shared {
     pub first_board: Arc<rb2_ranker::board::Board>,
     /// Campaigns handed to this node, and the runner that runs them (the binary's).
     pub campaigns: crate::campaigns::Campaigns,
+    /// Rate limiter of the "record rejected" warnings.
+    pub rejections: rejections::RejectionLog,
 }
 
 /// A running node.
@@ -185,6 +188,7 @@ impl NodeHandle {
             session,
             first_board,
             campaigns: Default::default(),
+            rejections: Default::default(),
         });
         let (stop, stop_rx) = watch::channel(false);
         let mut tasks = sync::spawn(
@@ -272,6 +276,15 @@ pub async fn author_and_publish(
     bodies: Vec<Body>,
 ) -> NodeResult<Vec<SignedRecord>> {
     let recs = with_state(shared, move |st, store| Ok(st.author(store, bodies)?)).await?;
+    if let (Some(first), Some(last)) = (recs.first(), recs.last()) {
+        let kinds: Vec<String> = recs.iter().map(|r| format!("{:?}", r.kind())).collect();
+        tracing::info!(
+            from = first.header().seq,
+            to = last.header().seq,
+            kinds = %kinds.join(","),
+            "signed into the lab's feed"
+        );
+    }
     shared.board_dirty.notify_one();
     for r in &recs {
         sync::publish(shared, r).await;
@@ -286,17 +299,22 @@ pub async fn ingest_and_publish(
     shared: &Arc<Shared>,
     raw: Vec<Vec<u8>>,
 ) -> NodeResult<IngestReport> {
-    let report = ingest(shared, raw).await?;
+    let report = ingest(shared, raw, "the admin API (rb2 publish)").await?;
     for r in &report.appended {
         sync::publish(shared, r).await;
     }
     Ok(report)
 }
 
-/// Ingests records from peers; publishes new equivocation proofs in the node's own feed.
-pub async fn ingest(shared: &Arc<Shared>, raw: Vec<Vec<u8>>) -> NodeResult<IngestReport> {
+/// Ingests records that came from `origin` (for the log); publishes new equivocation proofs
+/// in the node's own feed.
+pub async fn ingest(
+    shared: &Arc<Shared>,
+    raw: Vec<Vec<u8>>,
+    origin: &str,
+) -> NodeResult<IngestReport> {
     let report = with_state(shared, move |st, store| Ok(st.ledger.ingest(store, raw)?)).await?;
-    after_ingest(shared, &report).await;
+    after_ingest(shared, &report, origin).await;
     Ok(report)
 }
 
@@ -305,6 +323,7 @@ pub async fn ingest(shared: &Arc<Shared>, raw: Vec<Vec<u8>>) -> NodeResult<Inges
 pub async fn ingest_chunks(
     shared: &Arc<Shared>,
     chunks: Vec<Vec<Vec<u8>>>,
+    origin: &str,
 ) -> NodeResult<Vec<IngestReport>> {
     let reports = with_state(shared, move |st, store| {
         let mut reports = Vec::new();
@@ -314,23 +333,26 @@ pub async fn ingest_chunks(
     })
     .await?;
     for r in &reports {
-        after_ingest(shared, r).await;
+        after_ingest(shared, r, origin).await;
     }
     Ok(reports)
 }
 
 /// What follows an ingested chunk: log rejections, re-derive the board, fetch gaps, and
 /// publish proofs of new equivocations in the node's own feed.
-async fn after_ingest(shared: &Arc<Shared>, report: &IngestReport) {
+async fn after_ingest(shared: &Arc<Shared>, report: &IngestReport, origin: &str) {
     let mut ahead = false;
     for r in &report.rejected {
         if r.reason.is_ahead() {
             // Not misbehaviour on its own (live pushes overtake each other): pull in order.
             ahead = true;
-            tracing::debug!(lab = ?r.lab.map(|l| l.short()), seq = ?r.seq, reason = %r.reason, "record not placed yet");
+            tracing::debug!(origin, lab = ?r.lab.map(|l| l.short()), seq = ?r.seq, reason = %r.reason, "record not placed yet");
         } else {
-            tracing::warn!(lab = ?r.lab.map(|l| l.short()), seq = ?r.seq, reason = %r.reason, "record rejected");
+            shared.rejections.note(origin, r);
         }
+    }
+    for r in &report.appended {
+        tracing::debug!(origin, lab = %r.header().lab.short(), seq = r.header().seq, kind = ?r.kind(), "record accepted");
     }
     if report.changed() {
         shared.board_dirty.notify_one();

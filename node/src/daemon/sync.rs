@@ -160,7 +160,7 @@ async fn ingest_loop(
                 next = rx.try_recv().ok();
             }
         }
-        if let Err(e) = super::ingest(&shared, batch).await {
+        if let Err(e) = super::ingest(&shared, batch, "live push").await {
             tracing::error!(error = %e, "ingest failed");
         }
         // The batch is accepted or refused: its bytes leave the budget.
@@ -291,8 +291,11 @@ async fn sync_loop(shared: Arc<Shared>, interval: Duration, mut stop: watch::Rec
         if stopped(&stop) {
             break;
         }
-        if let Err(e) = pull_round(&shared).await {
-            tracing::debug!(error = %e, "pull round incomplete");
+        shared.rejections.flush_if_due();
+        match pull_round(&shared).await {
+            Ok(0) => {}
+            Ok(n) => tracing::info!(records = n, "pull round: caught up from peers"),
+            Err(e) => tracing::debug!(error = %e, "pull round incomplete"),
         }
     }
 }
@@ -550,8 +553,9 @@ async fn fetch_range(
         if !window.is_empty() {
             let (s, w) = (shared.clone(), std::mem::take(&mut window));
             let h = std::mem::take(&mut held);
+            let origin = format!("peer {}", node.short());
             in_flight = Some(tokio::spawn(async move {
-                let reports = super::ingest_chunks(&s, w).await;
+                let reports = super::ingest_chunks(&s, w, &origin).await;
                 drop(h);
                 Ok(reports?.iter().map(|r| r.appended.len()).sum())
             }));
