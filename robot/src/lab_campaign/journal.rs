@@ -41,6 +41,11 @@ pub enum JournalError {
         #[source]
         source: std::io::Error,
     },
+    #[error(
+        "{path} is open for writing by another run of this campaign (a node or `rb2 campaign run`); \
+         wait for it to finish, or stop it"
+    )]
+    Busy { path: PathBuf },
     #[error("{path} line {line}: {why}")]
     Bad {
         path: PathBuf,
@@ -63,12 +68,28 @@ impl Journal {
             path: path.to_path_buf(),
             source,
         };
-        let (done, good, len) = Self::parse(path, plan)?;
         let file = OpenOptions::new()
             .create(true)
             .append(true)
             .open(path)
             .map_err(io)?;
+        // One writer per journal: two runs appending to one file would run trials twice
+        // (each sees the other's slots as not done) and could tear each other's lines. The
+        // lock is advisory and held as long as the journal is open; the OS drops it with the
+        // process, so a run killed with SIGKILL leaves nothing to clean up.
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                return Err(JournalError::Busy {
+                    path: path.to_path_buf(),
+                });
+            }
+            // A file system without locks (some network mounts): run unguarded, as before.
+            Err(std::fs::TryLockError::Error(e)) if e.kind() == std::io::ErrorKind::Unsupported => {
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(io(e)),
+        }
+        let (done, good, len) = Self::parse(path, plan)?;
         if good < len {
             file.set_len(good as u64).map_err(io)?;
             file.sync_all().map_err(io)?;

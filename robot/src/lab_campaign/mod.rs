@@ -188,6 +188,26 @@ mod tests {
     }
 
     #[test]
+    fn a_journal_has_one_writer_at_a_time_and_readers_beside_it() {
+        let dir = tempfile_dir("one-writer");
+        let path = dir.join("c.json.journal");
+        let plan = plan(2);
+        let first = Journal::open(&path, &plan).unwrap();
+        let second = Journal::open(&path, &plan);
+        assert!(
+            matches!(second, Err(journal::JournalError::Busy { .. })),
+            "a second writer was let in"
+        );
+        // Status and results read beside the writer.
+        assert!(Journal::read(&path, &plan).unwrap().is_empty());
+        drop(first);
+        assert!(
+            Journal::open(&path, &plan).is_ok(),
+            "the lock outlived its run"
+        );
+    }
+
+    #[test]
     fn a_run_cut_short_resumes_without_repeating_a_trial() {
         let dir = tempfile_dir("resume");
         let path = dir.join("c.journal");
@@ -232,9 +252,10 @@ mod tests {
         .unwrap();
         assert_eq!((status.done, status.total), (4, 4));
         assert_eq!(ran.len(), 2, "only the unfinished slots ran: {ran:?}");
-        let reopened = Journal::open(&path, &plan).unwrap();
-        assert_eq!(reopened.done().len(), 4);
-        let results = results(&plan, reopened.done());
+        // Read beside the open journal (a writer's lock does not stop readers).
+        let reopened = Journal::read(&path, &plan).unwrap();
+        assert_eq!(reopened.len(), 4);
+        let results = results(&plan, &reopened);
         assert_eq!(results.len(), 2);
         for r in &results {
             r.validate().unwrap();
