@@ -345,3 +345,76 @@ fn errors_read_as_sentences() {
         assert!(!err.contains(debug), "debug formatting {debug:?} in {err}");
     }
 }
+
+#[test]
+fn the_trials_of_a_log_export_as_one_csv_row_each() {
+    let out = rb2(&["export", "trials", "--from", s(&fixture())]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut reader = csv::Reader::from_reader(out.stdout.as_slice());
+    let header: Vec<String> = reader.headers().unwrap().iter().map(String::from).collect();
+    for col in [
+        "lab",
+        "org",
+        "task",
+        "campaign",
+        "method",
+        "code_hash",
+        "config_hash",
+        "split",
+        "object",
+        "position",
+        "metric",
+        "success",
+        "record_id",
+    ] {
+        assert!(
+            header.iter().any(|h| h == col),
+            "no column {col}: {header:?}"
+        );
+    }
+    let col = |name: &str| header.iter().position(|h| h == name).unwrap();
+    let rows: Vec<csv::StringRecord> = reader.records().map(Result::unwrap).collect();
+    // The board of the same log, derived independently: every run of the fixture is
+    // counted, so its test trials are exactly the table's test rows.
+    let board = ok_json(&["--json", "reproduce", s(&fixture())]);
+    let counted = board["board"]["counts"]["test_trials"].as_u64().unwrap();
+    let test_rows = rows.iter().filter(|r| &r[col("split")] == "test").count();
+    assert_eq!(test_rows as u64, counted);
+    let names: std::collections::BTreeSet<String> = board["board"]["methods"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["name"].as_str().unwrap().to_owned())
+        .collect();
+    for r in &rows {
+        assert!(
+            !r[col("lab")].is_empty() && !r[col("org")].is_empty(),
+            "{r:?}"
+        );
+        assert!(names.contains(&r[col("method")]), "{r:?}");
+        let m: f64 = r[col("metric")].parse().unwrap();
+        assert!((0.0..=1.0).contains(&m), "{r:?}");
+    }
+    // A damaged file is refused, not half exported.
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.rb2");
+    let bytes = std::fs::read(fixture()).unwrap();
+    std::fs::write(&bad, &bytes[..bytes.len() / 2]).unwrap();
+    let out = rb2(&["export", "trials", "--from", s(&bad)]);
+    assert!(!out.status.success() && out.stdout.is_empty());
+    // Only formats that exist are accepted.
+    let out = rb2(&[
+        "export",
+        "trials",
+        "--from",
+        s(&fixture()),
+        "--format",
+        "xlsx",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("csv"));
+}

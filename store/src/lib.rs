@@ -20,6 +20,7 @@ pub mod keyfile;
 pub mod lab;
 pub mod ledger;
 pub mod submit;
+pub mod trials;
 
 pub use db::{Store, StoreError};
 pub use error::LabError;

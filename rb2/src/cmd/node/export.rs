@@ -13,14 +13,86 @@ use rb2_store::lab::LabDir;
 use rb2_store::ledger::Ledger;
 
 #[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct ExportArgs {
-    #[arg(long)]
-    pub dir: PathBuf,
-    #[arg(long)]
-    pub out: PathBuf,
+    /// `trials`: the trials as a table instead of the signed log.
+    #[command(subcommand)]
+    pub what: Option<ExportWhat>,
+    /// The lab directory whose signed log to export.
+    #[arg(long, required = true)]
+    pub dir: Option<PathBuf>,
+    /// The export file to write.
+    #[arg(long, required = true)]
+    pub out: Option<PathBuf>,
     /// Set from the global `--json`.
     #[arg(skip)]
     pub json: bool,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub enum ExportWhat {
+    /// One row per trial (lab, org, task, campaign, method and its hashes, split, object,
+    /// position, metric, success, record id) for pandas or R, from a lab's log or an export.
+    Trials(TrialsArgs),
+}
+
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["dir", "from"])))]
+pub struct TrialsArgs {
+    /// Table format (parquet is not built in yet).
+    #[arg(long, default_value = "csv", value_parser = ["csv"])]
+    pub format: String,
+    /// A lab directory (its running node is asked, else its store is read).
+    #[arg(long)]
+    pub dir: Option<PathBuf>,
+    /// An export file (`rb2 export`).
+    #[arg(long)]
+    pub from: Option<PathBuf>,
+    /// Where to write the table (default: standard output).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `rb2 export trials`: the log's trials as CSV. The rows come from records that verify:
+/// an export file is checked whole (its board reproduced, its digest matched) first.
+fn trials(args: TrialsArgs, json: bool) -> anyhow::Result<()> {
+    let bytes = match (&args.dir, &args.from) {
+        (Some(dir), _) => log_of(&LabDir(dir.clone()))?,
+        (None, Some(file)) => {
+            std::fs::read(file).with_context(|| format!("reading {}", file.display()))?
+        }
+        (None, None) => bail!("rb2 export trials needs --dir or --from"),
+    };
+    let export = Export::from_bytes(&bytes)?;
+    let (_, board) = reproduce(&export)?;
+    if board.digest != export.digest {
+        bail!(
+            "the log does not reproduce its own board (digest {} instead of {}): not exported",
+            board.digest,
+            export.digest
+        );
+    }
+    let rows = rb2_store::trials::trial_rows(&export);
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in &rows {
+        w.serialize(r)?;
+    }
+    let table = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
+    match &args.out {
+        Some(out) => {
+            rb2_store::fsutil::write_atomic(out, &table)?;
+            if json {
+                crate::cmd::print_json(&serde_json::json!({"out": out, "rows": rows.len()}))?;
+            } else {
+                outln!("{} trials to {}", rows.len(), out.display());
+            }
+        }
+        None => {
+            use std::io::Write;
+            std::io::stdout().write_all(&table)?;
+        }
+    }
+    Ok(())
 }
 
 #[derive(Debug, Args)]
@@ -51,20 +123,30 @@ fn open_store(dir: &LabDir) -> anyhow::Result<(Store, Ledger)> {
     Ok((store, ledger))
 }
 
-pub fn export(mut args: ExportArgs, json: bool) -> anyhow::Result<()> {
-    args.json |= json;
-    let dir = LabDir(args.dir);
+/// A lab's signed log as export bytes: from its running node, else from its store.
+fn log_of(dir: &LabDir) -> anyhow::Result<Vec<u8>> {
     // A running node owns the store: ask it; otherwise read the store directly.
-    let bytes = match crate::client::NodeApi::find(&dir)? {
+    Ok(match crate::client::NodeApi::find(dir)? {
         Some(node) => node.get("/api/export")?,
         None => {
-            let (store, ledger) = open_store(&dir)?;
+            let (store, ledger) = open_store(dir)?;
             rb2_store::export::snapshot(&store, &ledger)?.to_bytes()
         }
+    })
+}
+
+pub fn export(mut args: ExportArgs, json: bool) -> anyhow::Result<()> {
+    args.json |= json;
+    if let Some(ExportWhat::Trials(t)) = args.what {
+        return trials(t, args.json);
+    }
+    let (Some(dir), Some(out)) = (args.dir, args.out) else {
+        bail!("rb2 export needs --dir and --out");
     };
+    let bytes = log_of(&LabDir(dir))?;
     let ex = Export::from_bytes(&bytes)?;
-    rb2_store::fsutil::write_atomic(&args.out, &bytes)?;
-    let summary = serde_json::json!({"out": args.out, "records": ex.records.len(), "proofs": ex.proofs.len(), "digest": ex.digest});
+    rb2_store::fsutil::write_atomic(&out, &bytes)?;
+    let summary = serde_json::json!({"out": out, "records": ex.records.len(), "proofs": ex.proofs.len(), "digest": ex.digest});
     if args.json {
         crate::cmd::print_json(&summary)?;
     } else {
@@ -72,7 +154,7 @@ pub fn export(mut args: ExportArgs, json: bool) -> anyhow::Result<()> {
             "exported {} records ({} proofs) to {}",
             ex.records.len(),
             ex.proofs.len(),
-            args.out.display()
+            out.display()
         );
         outln!("board digest {}", ex.digest);
     }
