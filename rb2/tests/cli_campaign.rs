@@ -173,7 +173,8 @@ fn wait_until(what: &str, mut cond: impl FnMut() -> bool) {
     let t = Instant::now();
     while !cond() {
         assert!(t.elapsed() < Duration::from_secs(120), "{what}");
-        std::thread::sleep(Duration::from_millis(50));
+        // Often: the kill must land while trials remain (a zipping episode is >= 0.1 s).
+        std::thread::sleep(Duration::from_millis(10));
     }
 }
 
