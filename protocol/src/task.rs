@@ -412,7 +412,7 @@ impl TaskProtocol {
     /// Whether (object, position) of a test trial is in this protocol's test set.
     pub fn in_test_set(&self, object: u16, position: u16) -> bool {
         let objects = self.train_objects.len() + self.test_objects.len();
-        let Some(rank) = self.object_rank_checked(object) else {
+        let Some(rank) = self.object_rank(object) else {
             return false;
         };
         if position >= self.test_positions {
@@ -425,15 +425,11 @@ impl TaskProtocol {
     }
 
     /// An object's place in the test order (test objects first, then train objects).
-    fn object_rank_checked(&self, object: u16) -> Option<usize> {
+    fn object_rank(&self, object: u16) -> Option<usize> {
         self.test_objects
             .iter()
             .chain(self.train_objects.iter())
             .position(|o| o.id == object)
-    }
-
-    fn object_rank(&self, object: u16) -> usize {
-        self.object_rank_checked(object).unwrap_or(usize::MAX)
     }
 
     /// Training positions: one jittered point in each cell of a stratified grid over the

@@ -5,16 +5,8 @@
 #![cfg(feature = "torch")]
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on a broken fixture
 
-use std::path::Path;
-
 mod common;
-use common::{ok, s};
-
-fn journal_lines(p: &Path) -> usize {
-    std::fs::read(p)
-        .map(|b| b.iter().filter(|&&c| c == b'\n').count())
-        .unwrap_or(0)
-}
+use common::{journal_lines, ok, s};
 
 #[test]
 fn the_quick_demo_verifies_the_new_method_from_real_reruns_and_every_board_agrees() {

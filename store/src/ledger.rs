@@ -96,6 +96,25 @@ pub enum Rejected {
 impl Rejected {
     /// A record refused only because the node cannot place it yet: what it lacks is to be
     /// fetched from a peer, in order. Not evidence of misbehaviour on its own.
+    /// A short name of the reason, without its details: what counts of many rejections
+    /// are grouped by (the node's rate-limited log).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Rejected::Undecodable(_) => "undecodable",
+            Rejected::ForeignGenesis => "foreign genesis",
+            Rejected::OtherFederation(_) => "other federation",
+            Rejected::Feed(_) => "invalid in its feed",
+            Rejected::ConflictMissing => "conflict, stored record missing",
+            Rejected::RevocationOutsideRoot => "revocation outside the root feed",
+            Rejected::RevocationNotApproved(_) => "revocation not approved",
+            Rejected::InvalidProof(_) => "invalid proof",
+            Rejected::OutOfOrder(_) => "out of order",
+            Rejected::UnknownLab => "unknown lab",
+            Rejected::AheadUnverified { .. } => "ahead, unverified",
+            Rejected::BufferFull { .. } => "gap buffer full",
+        }
+    }
+
     pub fn is_ahead(&self) -> bool {
         matches!(
             self,

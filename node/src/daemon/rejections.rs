@@ -18,8 +18,8 @@ pub const LOGGED_PER_WINDOW: u32 = 5;
 struct Window {
     started: Instant,
     logged: u32,
-    /// Reason (its sentence's first clause) → rejections not logged one by one.
-    suppressed: BTreeMap<String, u64>,
+    /// Reason kind → rejections not logged one by one.
+    suppressed: BTreeMap<&'static str, u64>,
 }
 
 /// The node's rate limiter for rejection logs.
@@ -39,12 +39,6 @@ impl Default for RejectionLog {
     }
 }
 
-/// The kind of a rejection: its sentence up to the first colon ("undecodable", …).
-fn kind(r: &Rejection) -> String {
-    let s = r.reason.to_string();
-    s.split(':').next().unwrap_or_default().trim().to_owned()
-}
-
 impl RejectionLog {
     /// Logs (or counts) one refused record that came from `origin`.
     pub fn note(&self, origin: &str, r: &Rejection) {
@@ -62,7 +56,7 @@ impl RejectionLog {
                 "record rejected"
             );
         } else {
-            *w.suppressed.entry(kind(r)).or_default() += 1;
+            *w.suppressed.entry(r.reason.kind()).or_default() += 1;
         }
     }
 

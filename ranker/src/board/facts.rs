@@ -105,9 +105,13 @@ pub(crate) struct TrustFacts {
 
 impl TrustFacts {
     pub fn protocol(&self, task: Task) -> &TaskProtocol {
-        // Task codes are 0..4 by construction.
-        &self.protocols[usize::from(task.code()) % 4]
+        protocol_of(&self.protocols, task)
     }
+}
+
+/// `task`'s entry of a by-task-code array (task codes are 0..4 by construction).
+fn protocol_of(protocols: &[TaskProtocol; 4], task: Task) -> &TaskProtocol {
+    &protocols[usize::from(task.code()) % 4]
 }
 
 fn exclude(counts: &mut Counts, reason: &str) {
@@ -438,14 +442,11 @@ fn read_runs(
             exclude(counts, "EvalRun repeating a test instance within the run");
             continue;
         }
-        let protocol = protocols
-            .iter()
-            .find(|p| p.task == run.task)
-            .filter(|p| p.reduced_test_set.is_some());
-        if let Some(p) = protocol
+        let protocol = protocol_of(protocols, run.task);
+        if protocol.reduced_test_set.is_some()
             && run
                 .test_trials()
-                .any(|t| !p.in_test_set(t.object, t.position))
+                .any(|t| !protocol.in_test_set(t.object, t.position))
         {
             exclude(
                 counts,

@@ -53,3 +53,10 @@ pub fn dev_lab(dir: &Path) -> PathBuf {
     ]);
     fed.join("lab1")
 }
+
+/// Finished lines of a campaign journal (0 when it does not exist yet).
+pub fn journal_lines(p: &Path) -> usize {
+    std::fs::read(p)
+        .map(|b| b.iter().filter(|&&c| c == b'\n').count())
+        .unwrap_or(0)
+}

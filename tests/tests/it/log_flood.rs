@@ -3,9 +3,7 @@
 //! network became a flood of the log); now the first few of each window are logged with
 //! where they came from, and the rest only as a count per reason when the window closes.
 
-use std::io::Read;
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use rb2_node::daemon::rejections::{LOGGED_PER_WINDOW, WINDOW};
 use rb2_node::daemon::{KeyExprs, zenoh_config};
@@ -20,20 +18,7 @@ async fn a_flood_of_garbage_is_logged_as_a_few_lines_and_a_count() {
     let tmp = tempfile::tempdir().unwrap();
     let labs = federation(tmp.path(), 2, 300);
     let cfg = labs[0].load_config().unwrap();
-    let addr = cfg.http.listen.clone().unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_rb2-under-test"))
-        .args(["node", "--dir", labs[0].0.to_str().unwrap()])
-        .env_remove("RB2_LOG")
-        .env_remove("RUST_LOG")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let end = Instant::now() + Duration::from_secs(30);
-    while std::net::TcpStream::connect(&addr).is_err() {
-        assert!(Instant::now() < end, "the node did not start");
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    let child = crate::node_with_log(&labs[0]);
     let cert = rb2_store::lab::read_record(&labs[1].cert()).unwrap();
     let keys = KeyExprs::new(&cert.header().federation);
     let mut mcfg = labs[1].load_config().unwrap();
@@ -52,15 +37,7 @@ async fn a_flood_of_garbage_is_logged_as_a_few_lines_and_a_count() {
     // Past the window, so its count is written (the sync loop flushes it on its next tick).
     tokio::time::sleep(WINDOW + Duration::from_secs(2)).await;
     session.close().await.unwrap();
-    child.kill().unwrap();
-    let mut log = String::new();
-    child
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut log)
-        .unwrap();
-    child.wait().unwrap();
+    let log = crate::kill_and_read_log(child);
 
     let one_by_one: Vec<&str> = log
         .lines()

@@ -24,3 +24,41 @@ mod signing_surface;
 mod startup;
 mod store_lock;
 mod strangers;
+
+/// `rb2 node` for `lab` as an operator starts it (the default log filter, stderr piped so a
+/// test can read the log), once its HTTP port answers.
+fn node_with_log(lab: &rb2_store::lab::LabDir) -> std::process::Child {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let addr = lab.load_config().unwrap().http.listen.unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_rb2-under-test"))
+        .args(["node", "--dir", lab.0.to_str().unwrap()])
+        .env_remove("RB2_LOG")
+        .env_remove("RUST_LOG")
+        .env_remove("NO_COLOR")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let end = Instant::now() + Duration::from_secs(30);
+    while std::net::TcpStream::connect(&addr).is_err() {
+        assert!(Instant::now() < end, "the node did not start");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child
+}
+
+/// Stops `child` (SIGKILL) and returns all it wrote to stderr.
+fn kill_and_read_log(mut child: std::process::Child) -> String {
+    use std::io::Read;
+    child.kill().unwrap();
+    let mut log = String::new();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut log)
+        .unwrap();
+    child.wait().unwrap();
+    log
+}

@@ -85,9 +85,9 @@ pub fn run(args: DemoArgs) -> anyhow::Result<()> {
 #[derive(Debug, Clone)]
 pub struct Scale {
     /// The genesis baselines' recipe.
-    pub baselines: &'static str,
+    pub baselines: rb2_baselines::Preset,
     /// The recipe of the new method (BC-Open at another recipe).
-    pub variant: &'static str,
+    pub variant: rb2_baselines::Preset,
     /// Camera (width, height) the data and the campaigns use; each recipe resizes it.
     pub image: (u32, u32),
     pub demos: Option<usize>,
@@ -115,8 +115,8 @@ impl Scale {
         };
         if args.full {
             Scale {
-                baselines: "cpu",
-                variant: "rb2",
+                baselines: rb2_baselines::Preset::Cpu,
+                variant: rb2_baselines::Preset::Rb2,
                 image: (160, 120),
                 demos: None,
                 pose_pairs: 1200,
@@ -126,8 +126,8 @@ impl Scale {
             }
         } else if args.quick {
             Scale {
-                baselines: "tiny",
-                variant: "cpu",
+                baselines: rb2_baselines::Preset::Tiny,
+                variant: rb2_baselines::Preset::Cpu,
                 image: (64, 48),
                 demos: Some(3),
                 pose_pairs: 30,
@@ -137,8 +137,8 @@ impl Scale {
             }
         } else {
             Scale {
-                baselines: "tiny",
-                variant: "cpu",
+                baselines: rb2_baselines::Preset::Tiny,
+                variant: rb2_baselines::Preset::Cpu,
                 image: (64, 48),
                 demos: Some(15),
                 pose_pairs: 200,
@@ -170,7 +170,7 @@ pub fn federation(
     scale: &Scale,
 ) -> anyhow::Result<Vec<rb2_store::lab::LabDir>> {
     let mut args = DevFederationArgs::local(labs, dir.to_path_buf(), 500);
-    args.baseline_preset = scale.baselines.parse().map_err(anyhow::Error::msg)?;
+    args.baseline_preset = scale.baselines.name().parse().map_err(anyhow::Error::msg)?;
     args.reduced_test_sets = scale.reduced.clone();
     let created = create(&args)?;
     // Free ports, so the demo runs beside anything else on this machine.
@@ -185,7 +185,7 @@ pub fn parallel<T: Send, R: Send>(
     work: &(dyn Fn(T) -> anyhow::Result<R> + Sync),
 ) -> anyhow::Result<Vec<R>> {
     let n = jobs.len();
-    let queue = std::sync::Mutex::new(jobs.into_iter().enumerate().collect::<Vec<_>>());
+    let queue = std::sync::Mutex::new(jobs.into_iter().enumerate());
     let results = std::sync::Mutex::new(Vec::with_capacity(n));
     let failed = std::sync::atomic::AtomicBool::new(false);
     std::thread::scope(|s| {
@@ -195,14 +195,7 @@ pub fn parallel<T: Send, R: Send>(
                     if failed.load(std::sync::atomic::Ordering::SeqCst) {
                         return;
                     }
-                    let next = {
-                        let mut q = queue.lock().unwrap_or_else(|e| e.into_inner());
-                        if q.is_empty() {
-                            None
-                        } else {
-                            Some(q.remove(0))
-                        }
-                    };
+                    let next = queue.lock().unwrap_or_else(|e| e.into_inner()).next();
                     let Some((k, job)) = next else { return };
                     let r = work(job);
                     if r.is_err() {
@@ -219,23 +212,6 @@ pub fn parallel<T: Send, R: Send>(
     let mut results = results.into_inner().unwrap_or_else(|e| e.into_inner());
     results.sort_by_key(|(k, _)| *k);
     results.into_iter().map(|(_, r)| r).collect()
-}
-
-#[cfg(feature = "torch")]
-/// Polls `cond` every 50 ms for up to `limit`.
-pub async fn wait_for(
-    limit: Duration,
-    what: &str,
-    mut cond: impl FnMut() -> bool,
-) -> anyhow::Result<()> {
-    let t = Instant::now();
-    while !cond() {
-        if t.elapsed() > limit {
-            bail!("{what} within {} s", limit.as_secs());
-        }
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-    Ok(())
 }
 
 #[cfg(feature = "torch")]
@@ -274,7 +250,7 @@ mod real {
             "rb2 demo: {} labs in {}, {} baselines, test sets: {}",
             labs.len(),
             dir.display(),
-            scale.baselines,
+            scale.baselines.name(),
             test_sets(&genesis)
         );
 
@@ -330,16 +306,6 @@ mod real {
                 .collect();
             let mut total = nodes.len() as u64;
             total += sign(&nodes[0], &by_lab[0]).await?;
-            wait_for(
-                Duration::from_secs(60),
-                "lab1's records did not reach every node",
-                || {
-                    nodes
-                        .iter()
-                        .all(|n| n.shared.store.len().unwrap_or(0) >= total)
-                },
-            )
-            .await?;
             let board = converged(&nodes, total).await?;
             let m = method_id(&board, &new_method)?;
             outln!(
@@ -349,16 +315,6 @@ mod real {
             for (node, results) in nodes.iter().zip(&by_lab).skip(1) {
                 total += sign(node, results).await?;
             }
-            wait_for(
-                Duration::from_secs(60),
-                "the records did not reach every node",
-                || {
-                    nodes
-                        .iter()
-                        .all(|n| n.shared.store.len().unwrap_or(0) >= total)
-                },
-            )
-            .await?;
             let board = converged(&nodes, total).await?;
             out!("{}", rb2_node::web::render_text(&board));
             outln!();
@@ -446,15 +402,14 @@ mod real {
         };
         suite.collect(&mut |_| {})?;
         let data_s = t.elapsed().as_secs_f64();
-        let baselines = scale.baselines.parse()?;
         let mut methods: Methods = suite
-            .train_baselines(baselines, genesis, &mut |_, _| {})?
+            .train_baselines(scale.baselines, genesis, &mut |_, _| {})?
             .into_iter()
             .map(|(n, p, _)| (n, p))
             .collect();
         let (name, spec, variant_s) = suite.train_variant(
             rb2_baselines::Method::BcOpen,
-            scale.variant.parse()?,
+            scale.variant,
             genesis,
             &mut |_, _| {},
         )?;
@@ -550,15 +505,18 @@ mod real {
                 })
                 .unwrap_or_default()
         };
-        wait_for(
-            Duration::from_secs(60),
-            "the boards did not converge",
-            || {
-                let first = view(&nodes[0]);
-                first.1 == total && nodes.iter().all(|n| view(n) == first)
-            },
-        )
-        .await?;
+        // Every node holds every record once its board counts them all, and the digests agree.
+        let t = Instant::now();
+        loop {
+            let first = view(&nodes[0]);
+            if first.1 == total && nodes.iter().all(|n| view(n) == first) {
+                break;
+            }
+            if t.elapsed() > Duration::from_secs(60) {
+                bail!("the boards did not converge on {total} records within 60 s");
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
         nodes[0]
             .shared
             .board
