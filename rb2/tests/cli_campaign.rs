@@ -5,19 +5,33 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests may panic on a broken fixture
 
 use std::collections::BTreeSet;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 
 mod common;
-use common::{dev_lab, ok, rb2, s};
+use common::{dev_lab, journal_lines, ok, rb2, s};
 
-fn journal_lines(p: &Path) -> usize {
-    std::fs::read(p)
-        .map(|b| b.iter().filter(|&&c| c == b'\n').count())
-        .unwrap_or(0)
+/// One zipping demo, then `dir/c.json`: the expert and a replay of that demo on 4 test
+/// instances at 16×12 (8 trials). Returns the campaign file and the `plan` arguments.
+fn planned_campaign(dir: &Path, lab: &Path) -> (PathBuf, Vec<String>) {
+    let small = ["--width", "16", "--height", "12"];
+    let demos = dir.join("demos");
+    let mut collect = vec!["collect", "--task", "zipping", "--limit", "1"];
+    collect.extend(["--out", s(&demos)]);
+    collect.extend(small);
+    ok(&collect);
+    let campaign = dir.join("c.json");
+    let methods = format!("expert,Replay=replay:{}", demos.display());
+    let mut plan = vec!["campaign", "plan", "--dir", s(lab), "--task", "zipping"];
+    plan.extend(["--methods", &methods, "--limit", "4", "--seed", "5"]);
+    plan.extend(["--out", s(&campaign)]);
+    plan.extend(small);
+    ok(&plan);
+    let plan = plan.into_iter().map(String::from).collect();
+    (campaign, plan)
 }
 
 #[test]
@@ -25,41 +39,9 @@ fn a_campaign_survives_kill_9_and_counts_each_trial_once() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
     let lab = dev_lab(dir);
-    let small = ["--width", "16", "--height", "12"];
-    let demos = dir.join("demos");
-    let mut collect = vec![
-        "collect",
-        "--task",
-        "zipping",
-        "--limit",
-        "1",
-        "--out",
-        s(&demos),
-    ];
-    collect.extend(small);
-    ok(&collect);
-
-    let campaign = dir.join("c.json");
-    let methods = format!("expert,Replay=replay:{}", demos.display());
-    let mut plan = vec![
-        "campaign",
-        "plan",
-        "--dir",
-        s(&lab),
-        "--task",
-        "zipping",
-        "--methods",
-        &methods,
-        "--limit",
-        "4",
-        "--seed",
-        "5",
-        "--out",
-        s(&campaign),
-    ];
-    plan.extend(small);
-    ok(&plan);
+    let (campaign, plan) = planned_campaign(dir, &lab);
     // A plan is never overwritten (its journal may hold trials).
+    let plan: Vec<&str> = plan.iter().map(String::as_str).collect();
     assert!(!rb2(&plan).status.success());
     let journal = dir.join("c.json.journal");
 
@@ -183,19 +165,7 @@ fn a_node_runs_a_campaign_resumes_it_after_kill_9_and_signs_each_method_once() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
     let lab = dev_lab(dir);
-    let small = ["--width", "16", "--height", "12"];
-    let demos = dir.join("demos");
-    let mut collect = vec!["collect", "--task", "zipping", "--limit", "1"];
-    collect.extend(["--out", s(&demos)]);
-    collect.extend(small);
-    ok(&collect);
-    let campaign = dir.join("c.json");
-    let methods = format!("expert,Replay=replay:{}", demos.display());
-    let mut plan = vec!["campaign", "plan", "--dir", s(&lab), "--task", "zipping"];
-    plan.extend(["--methods", &methods, "--limit", "4", "--seed", "5"]);
-    plan.extend(["--out", s(&campaign)]);
-    plan.extend(small);
-    ok(&plan);
+    let (campaign, _) = planned_campaign(dir, &lab);
     let journal = dir.join("c.json.journal");
     let submitted = dir.join("c.json.submitted");
 
@@ -218,6 +188,39 @@ fn a_node_runs_a_campaign_resumes_it_after_kill_9_and_signs_each_method_once() {
     wait_until("the restarted node never served", || {
         std::net::TcpStream::connect(&http).is_ok()
     });
+    // Hostile hand-overs through the admin API: each refused with its reason, none started.
+    let lab_dir = rb2_store::lab::LabDir(lab.clone());
+    wait_until("the node never wrote node.admin", || {
+        rb2::client::NodeApi::find(&lab_dir).is_ok_and(|a| a.is_some())
+    });
+    let api = rb2::client::NodeApi::find(&lab_dir).unwrap().unwrap();
+    let big = dir.join("big.json");
+    std::fs::File::create(&big)
+        .unwrap()
+        .set_len(17 << 20)
+        .unwrap();
+    let missing = dir.join("missing.json");
+    for (body, why) in [
+        (
+            serde_json::json!({ "file": big }).to_string(),
+            "larger than",
+        ),
+        (
+            serde_json::json!({ "file": missing }).to_string(),
+            "reading",
+        ),
+        (
+            serde_json::json!({ "file": journal }).to_string(),
+            "not a campaign",
+        ),
+        (r#"{"file": "c.json", "extra": 1}"#.to_owned(), "expected"),
+        ("not json".to_owned(), "expected"),
+    ] {
+        let err = api
+            .post("/api/campaigns", body.as_bytes(), "application/json")
+            .unwrap_err();
+        assert!(format!("{err:#}").contains(why), "{body}: {err:#}");
+    }
     wait_until("the node never wrote node.admin", || {
         rb2(&[
             "campaign",

@@ -17,6 +17,11 @@ use serde::{Deserialize, Serialize};
 /// Version of the campaign file format.
 pub const CAMPAIGN_FORMAT_VERSION: u32 = 1;
 
+/// Largest campaign file read (a plan of every test instance × dozens of methods is well
+/// under 1 MB; the limit stops a mistyped path such as a device or a dataset from being read
+/// whole).
+pub const MAX_PLAN_BYTES: u64 = 16 << 20;
+
 /// One method of a campaign: its label, how to load it, and what it is.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

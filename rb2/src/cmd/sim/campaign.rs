@@ -339,7 +339,18 @@ pub fn journal_path(campaign: &Path) -> PathBuf {
 }
 
 pub fn read_plan(path: &Path) -> anyhow::Result<CampaignPlan> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    use rb2_robot::lab_campaign::plan::MAX_PLAN_BYTES;
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(MAX_PLAN_BYTES + 1).read_to_end(&mut bytes))
+        .with_context(|| format!("reading {}", path.display()))?;
+    if bytes.len() as u64 > MAX_PLAN_BYTES {
+        bail!(
+            "{} is larger than a campaign file can be ({MAX_PLAN_BYTES} bytes)",
+            path.display()
+        );
+    }
     CampaignPlan::from_json(&bytes).with_context(|| format!("{} is not a campaign", path.display()))
 }
 
