@@ -164,7 +164,7 @@ pub fn baseline_descriptor(name: &str, preset: BaselinePreset) -> Option<MethodD
 /// The ranking version a new federation's genesis names: the latest `rb2-ranker` derives
 /// (its `board::LATEST_VERSION`, which a test there checks against this). A federation keeps
 /// the version of its genesis for ever; every version stays derivable.
-pub const RANKING_VERSION: u16 = 2;
+pub const RANKING_VERSION: u16 = 3;
 
 /// Descriptors of the five baselines at `preset`, sorted by method id (the genesis order).
 pub fn baseline_descriptors(preset: BaselinePreset) -> Vec<MethodDescriptor> {

@@ -117,14 +117,7 @@ impl Hsd {
 
     /// The comparison of groups `i` and `j` (either order), if both exist and differ.
     pub fn pair(&self, i: usize, j: usize) -> Option<&HsdPair> {
-        let (a, b) = if i < j { (i, j) } else { (j, i) };
-        let k = self.k();
-        if a == b || b >= k {
-            return None;
-        }
-        // Pairs before row a: sum_{r < a} (k - 1 - r).
-        let index = a * (2 * k - a - 1) / 2 + (b - a - 1);
-        self.pairs.get(index)
+        self.pairs.get(pair_index(self.k(), i, j)?)
     }
 
     /// Whether groups `i` and `j` differ at level `alpha` (`p_adj < alpha`).
@@ -253,9 +246,155 @@ pub fn tukey_hsd_with(
     })
 }
 
+/// How far (relative) a pair's statistic must lie from the critical value for its decision
+/// to be taken without its p-value. Far above every numerical error of `sf` and `quantile`
+/// (below 1e-12) and well below any real difference: a pair this close to the boundary is
+/// rare, and gets its p-value.
+const CLEAR_MARGIN: f64 = 1e-3;
+
+/// Which pairs of groups differ at level `alpha`: the decisions of [`Hsd::significant`]
+/// without the cost of every p-value (a local ranking needs only the decisions; with a
+/// thousand methods there are half a million pairs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Significance {
+    pub pooled: Pooled,
+    /// Pair decisions in [`Hsd::pairs`] order.
+    differs: Vec<bool>,
+}
+
+impl Significance {
+    /// Whether groups `i` and `j` differ (`false` for `i == j` or an unknown index).
+    pub fn significant(&self, i: usize, j: usize) -> bool {
+        pair_index(self.pooled.groups.len(), i, j)
+            .and_then(|index| self.differs.get(index).copied())
+            .unwrap_or(false)
+    }
+}
+
+/// Index of the pair (i, j), either order, in the (0,1), (0,2), ..., (1,2), ... order.
+fn pair_index(k: usize, i: usize, j: usize) -> Option<usize> {
+    let (a, b) = if i < j { (i, j) } else { (j, i) };
+    if a == b || b >= k {
+        return None;
+    }
+    // Pairs before row a: sum_{r < a} (k - 1 - r).
+    Some(a * (2 * k - a - 1) / 2 + (b - a - 1))
+}
+
+/// The significance decisions of `tukey_hsd_with(groups, alpha, version)`, pair for pair the
+/// same: `p_adj < alpha` is `q > q_crit` (the survival function is decreasing), so a pair
+/// whose statistic is clearly above or below the critical value is decided by comparing the
+/// two, and only a pair within `CLEAR_MARGIN` of it (or with a non-finite statistic) gets its
+/// p-value computed and compared as `tukey_hsd` does.
+pub fn significance_with(
+    groups: &[Group],
+    alpha: f64,
+    version: RankingVersion,
+) -> Result<Significance, HsdError> {
+    check_alpha(alpha)?;
+    if groups.len() < 2 {
+        return Err(HsdError::TooFewGroups(groups.len()));
+    }
+    let k = u32::try_from(groups.len()).map_err(|_| HsdError::TooManyGroups(groups.len()))?;
+    let pooled = pooled(groups)?;
+    let dist = version.studentized_range(k, pooled.df_residual as f64)?;
+    let q_crit = dist.quantile(1.0 - alpha)?;
+    let (above, below) = (q_crit * (1.0 + CLEAR_MARGIN), q_crit * (1.0 - CLEAR_MARGIN));
+    let g = &pooled.groups;
+    let mut differs = Vec::with_capacity(g.len() * (g.len() - 1) / 2);
+    for i in 0..g.len() {
+        for j in i + 1..g.len() {
+            let diff = g[j].mean - g[i].mean;
+            let se = libm::sqrt(0.5 * pooled.mse * (1.0 / g[i].n as f64 + 1.0 / g[j].n as f64));
+            let differ = if se > 0.0 {
+                let q = diff.abs() / se;
+                if q.is_finite() && q > above {
+                    true
+                } else if q.is_finite() && q < below {
+                    false
+                } else {
+                    dist.sf(q)? < alpha
+                }
+            } else {
+                diff != 0.0
+            };
+            differs.push(differ);
+        }
+    }
+    Ok(Significance { pooled, differs })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn decisions_agree(groups: &[Group], alpha: f64) {
+        for version in RankingVersion::SUPPORTED {
+            let hsd = tukey_hsd_with(groups, alpha, version).unwrap();
+            let sig = significance_with(groups, alpha, version).unwrap();
+            assert_eq!(sig.pooled, hsd.pooled);
+            for p in &hsd.pairs {
+                assert_eq!(
+                    sig.significant(p.first, p.second),
+                    p.p_adj < alpha,
+                    "pair {}-{}: q {} q_crit {} p {}",
+                    p.first,
+                    p.second,
+                    p.q,
+                    hsd.q_crit,
+                    p.p_adj
+                );
+                assert_eq!(
+                    sig.significant(p.second, p.first),
+                    hsd.significant(p.first, p.second)
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn significance_decides_every_pair_as_the_full_hsd() {
+        // Statistics placed on, just inside and just outside the critical value and the
+        // margin around it, for several alphas.
+        for alpha in [0.05, 0.01, 1e-6] {
+            let base: Vec<Group> = (0..4)
+                .map(|i| Group::new(format!("g{i}"), vec![0.0, 1.0, 2.0, 3.0, 4.0]))
+                .collect();
+            let hsd = tukey_hsd(&base, alpha).unwrap();
+            let se = (0.5 * hsd.pooled.mse * (2.0 / 5.0)).sqrt();
+            for rel in [-2e-3, -1e-3, -1e-6, -1e-12, 0.0, 1e-12, 1e-6, 1e-3, 2e-3] {
+                let shift = hsd.q_crit * (1.0 + rel) * se;
+                let mut groups = base.clone();
+                for (gi, g) in groups.iter_mut().enumerate() {
+                    for v in &mut g.values {
+                        *v += shift * gi as f64 * 0.5;
+                    }
+                }
+                groups[1].values.iter_mut().for_each(|v| *v += shift * 0.5);
+                decisions_agree(&groups, alpha);
+            }
+        }
+        // Zero pooled variance: unequal means differ, equal ones do not.
+        let flat = vec![
+            Group::new("a", vec![1.0, 1.0]),
+            Group::new("b", vec![1.0, 1.0]),
+            Group::new("c", vec![2.0, 2.0]),
+        ];
+        decisions_agree(&flat, 0.05);
+        let sig = significance_with(&flat, 0.05, RankingVersion::LATEST).unwrap();
+        assert!(sig.significant(0, 2) && !sig.significant(0, 1) && !sig.significant(1, 1));
+        // Many groups of unequal sizes.
+        let many: Vec<Group> = (0..40)
+            .map(|i| {
+                let n = 3 + i % 5;
+                let values = (0..n)
+                    .map(|t| (i * 7 % 23) as f64 * 0.1 + (t % 3) as f64 * 0.3)
+                    .collect();
+                Group::new(format!("m{i:02}"), values)
+            })
+            .collect();
+        decisions_agree(&many, 0.05);
+    }
 
     #[test]
     fn pair_index_matches_enumeration_order() {

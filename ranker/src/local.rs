@@ -85,12 +85,18 @@ pub fn ranks(means: &[f64], significant: impl Fn(usize, usize) -> bool) -> Vec<u
 
 /// Ranks and compact letters for every group of an HSD (in the HSD's group order).
 pub fn hsd_ranks_and_letters(hsd: &hsd::Hsd) -> Result<(Vec<u32>, Vec<String>), LocalRankingError> {
-    let groups = &hsd.pooled.groups;
-    let means: Vec<f64> = groups.iter().map(|g| g.mean).collect();
-    let names: Vec<&str> = groups.iter().map(|g| g.name.as_str()).collect();
-    let sig = |i: usize, j: usize| hsd.significant(i, j);
-    let ranks = ranks(&means, sig);
-    let letters = letters::compact_letters(&means, &names, sig)?;
+    ranks_and_letters(&hsd.pooled, |i, j| hsd.significant(i, j))
+}
+
+/// Ranks and compact letters of the pooled groups under the decisions `significant`.
+fn ranks_and_letters(
+    pooled: &hsd::Pooled,
+    significant: impl Fn(usize, usize) -> bool,
+) -> Result<(Vec<u32>, Vec<String>), LocalRankingError> {
+    let means: Vec<f64> = pooled.groups.iter().map(|g| g.mean).collect();
+    let names: Vec<&str> = pooled.groups.iter().map(|g| g.name.as_str()).collect();
+    let ranks = ranks(&means, &significant);
+    let letters = letters::compact_letters(&means, &names, &significant)?;
     Ok((ranks, letters))
 }
 
@@ -136,9 +142,10 @@ pub fn local_ranking_with(
     let (pooled, ranks, letters) = if groups.len() == 1 {
         (hsd::pooled(&groups)?, vec![1], vec!["a".to_string()])
     } else {
-        let hsd = hsd::tukey_hsd_with(&groups, alpha, version)?;
-        let (ranks, letters) = hsd_ranks_and_letters(&hsd)?;
-        (hsd.pooled, ranks, letters)
+        // Only the decisions are needed, not every pair's p-value.
+        let sig = hsd::significance_with(&groups, alpha, version)?;
+        let (ranks, letters) = ranks_and_letters(&sig.pooled, |i, j| sig.significant(i, j))?;
+        (sig.pooled, ranks, letters)
     };
     // t_{1 - alpha/2, df} = q_{1 - alpha}(2, df) / sqrt 2 (the k = 2 studentized range is
     // sqrt 2 |T|).

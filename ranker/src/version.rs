@@ -12,6 +12,10 @@
 //!   fixed data pieces reduced in piece order, blocked Cholesky, the lower tail in relative
 //!   terms. Same model and same rules; estimates agree with version 1's to ~1e-12, so rankings
 //!   only differ where a test statistic sits on its threshold to the last bits.
+//! - **3**: version 2's arithmetic, and one rule changed: the suggested baselines are read
+//!   from the fit the board ranks with, instead of a second fit of every method with the
+//!   pending ones included. Pending methods are whatever their proposer registered, as many
+//!   as it likes: with 400 of them in one campaign that second fit took every peer 65 s.
 //!
 //! New federations get [`RankingVersion::LATEST`].
 
@@ -23,14 +27,16 @@ use crate::studentized_range::{StudentizedRange, StudentizedRangeError};
 pub enum RankingVersion {
     V1,
     V2,
+    V3,
 }
 
 impl RankingVersion {
     /// The version new federations get.
-    pub const LATEST: RankingVersion = RankingVersion::V2;
+    pub const LATEST: RankingVersion = RankingVersion::V3;
 
     /// Every version this build derives, oldest first.
-    pub const SUPPORTED: [RankingVersion; 2] = [RankingVersion::V1, RankingVersion::V2];
+    pub const SUPPORTED: [RankingVersion; 3] =
+        [RankingVersion::V1, RankingVersion::V2, RankingVersion::V3];
 
     /// The version a genesis's `ranking_version` names, if this build derives it.
     pub fn from_number(n: u16) -> Option<RankingVersion> {
@@ -42,6 +48,7 @@ impl RankingVersion {
         match self {
             RankingVersion::V1 => 1,
             RankingVersion::V2 => 2,
+            RankingVersion::V3 => 3,
         }
     }
 
@@ -53,7 +60,7 @@ impl RankingVersion {
     ) -> Result<StudentizedRange, StudentizedRangeError> {
         match self {
             RankingVersion::V1 => crate::v1::studentized_range(k, df),
-            RankingVersion::V2 => StudentizedRange::new(k, df),
+            RankingVersion::V2 | RankingVersion::V3 => StudentizedRange::new(k, df),
         }
     }
 
@@ -61,8 +68,14 @@ impl RankingVersion {
     pub fn fit_plackett_luce(self, set: &Rankings, opts: &PlOptions) -> Result<PlFit, PlError> {
         match self {
             RankingVersion::V1 => crate::v1::plackett_luce::fit(set, opts),
-            RankingVersion::V2 => crate::plackett_luce::fit(set, opts),
+            RankingVersion::V2 | RankingVersion::V3 => crate::plackett_luce::fit(set, opts),
         }
+    }
+
+    /// Whether the suggested baselines come from a fit of every method, pending ones
+    /// included (versions 1 and 2), rather than from the fit of the ranked methods.
+    pub const fn suggests_from_every_method(self) -> bool {
+        matches!(self, RankingVersion::V1 | RankingVersion::V2)
     }
 }
 
@@ -76,7 +89,7 @@ mod tests {
             assert_eq!(RankingVersion::from_number(v.number()), Some(v));
         }
         assert_eq!(RankingVersion::from_number(0), None);
-        assert_eq!(RankingVersion::from_number(3), None);
-        assert_eq!(RankingVersion::LATEST.number(), 2);
+        assert_eq!(RankingVersion::from_number(4), None);
+        assert_eq!(RankingVersion::LATEST.number(), 3);
     }
 }

@@ -200,13 +200,13 @@ fn degenerate_inputs_give_defined_boards() {
 fn bad_input_is_a_typed_error() {
     let fed = federation();
     let mut input = fed.input();
-    for unknown in [0, 3, u16::MAX] {
+    for unknown in [0, 4, u16::MAX] {
         input.genesis.ranking_version = unknown;
         assert_eq!(
             derive(&input),
             Err(BoardError::UnsupportedVersion {
                 genesis: unknown,
-                supported: &[1, 2]
+                supported: &[1, 2, 3]
             })
         );
     }

@@ -1,5 +1,6 @@
 //! Ranking versions: one log derived under `ranking_version` 1 and 2 gives the same board up
-//! to the last bits of its floats and the version it names; version 1 is the old arithmetic
+//! to the last bits of its floats and the version it names (3 has version 2's bits and reads
+//! its suggested baselines from the ranked fit); version 1 is the old arithmetic
 //! (the demo export's recorded digest, `store/tests/board_fixture.rs`, pins it byte for byte).
 
 #![allow(
@@ -147,9 +148,54 @@ fn one_log_ranks_the_same_under_versions_1_and_2() {
 }
 
 #[test]
+fn version_3_ranks_with_version_2s_bits_and_suggests_from_the_ranked_fit() {
+    let fed = federation();
+    let (v2, v3) = (board(&fed, 2), board(&fed, 3));
+    assert_eq!(v3.algorithm_version, 3);
+    // Same arithmetic: apart from the version and the suggested lists, the same bytes.
+    let without_suggestions = |b: &Board| {
+        let mut b = b.clone();
+        b.algorithm_version = 0;
+        b.overall.suggested.clear();
+        for t in &mut b.tasks {
+            t.board.suggested.clear();
+        }
+        b.canonical_bytes()
+    };
+    assert_eq!(without_suggestions(&v2), without_suggestions(&v3));
+    assert_ne!(
+        v2.overall.suggested, v3.overall.suggested,
+        "the fixture's pending methods move version 2's suggestions"
+    );
+    // Version 3's suggestions are the ranked methods in the order of the board's fit.
+    for scope in v3.tasks.iter().map(|t| &t.board).chain([&v3.overall]) {
+        let Some(ranking) = &scope.ranking else {
+            assert!(
+                scope.suggested.is_empty(),
+                "{}: nothing ranked",
+                scope.scope
+            );
+            continue;
+        };
+        assert!(!scope.suggested.is_empty(), "{}", scope.scope);
+        let ranks: Vec<u32> = scope.suggested.iter().map(|s| s.rank).collect();
+        assert!(ranks.windows(2).all(|w| w[0] <= w[1]), "{ranks:?}");
+        for s in &scope.suggested {
+            let row = ranking
+                .entries
+                .iter()
+                .find(|e| e.method == s.method)
+                .unwrap_or_else(|| panic!("{}: suggested {} is not ranked", scope.scope, s.label));
+            assert_eq!(row.worth, s.worth, "{}: {}", scope.scope, s.label);
+            assert_eq!(row.statistical_rank, s.rank, "{}: {}", scope.scope, s.label);
+        }
+    }
+}
+
+#[test]
 fn only_the_supported_versions_derive() {
-    assert_eq!(SUPPORTED_VERSIONS, [1, 2]);
-    assert_eq!(LATEST_VERSION, 2);
+    assert_eq!(SUPPORTED_VERSIONS, [1, 2, 3]);
+    assert_eq!(LATEST_VERSION, 3);
     assert_eq!(
         rb2_protocol::author::RANKING_VERSION,
         LATEST_VERSION,

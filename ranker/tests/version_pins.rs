@@ -111,7 +111,7 @@ fn local_digests(version: RankingVersion) -> Vec<String> {
 
 #[test]
 fn every_versions_arithmetic_is_pinned() {
-    let pins: [(RankingVersion, [&str; 5]); 2] = [
+    let pins: [(RankingVersion, [&str; 5]); 3] = [
         (
             RankingVersion::V1,
             [
@@ -124,6 +124,17 @@ fn every_versions_arithmetic_is_pinned() {
         ),
         (
             RankingVersion::V2,
+            [
+                "b6e2e69190fff40f",
+                "941bc093fdaed74b",
+                "3dc06ab8c8ad9eb5",
+                "1f04acd9ba0d7bf8",
+                "8e71fc7031ccc739",
+            ],
+        ),
+        // Version 3 changes a board rule, not the arithmetic: the same bits as version 2.
+        (
+            RankingVersion::V3,
             [
                 "b6e2e69190fff40f",
                 "941bc093fdaed74b",

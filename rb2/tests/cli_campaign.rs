@@ -116,7 +116,7 @@ fn a_campaign_survives_kill_9_and_counts_each_trial_once() {
     let r: serde_json::Value =
         serde_json::from_str(&ok(&["--json", "reproduce", s(&log)])).unwrap();
     assert_eq!(
-        r["board"]["algorithm_version"], 2,
+        r["board"]["algorithm_version"], 3,
         "a new federation ranks with the latest ranking version"
     );
     let counts = &r["board"]["counts"];

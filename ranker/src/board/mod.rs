@@ -10,7 +10,8 @@
 //! cut's digest, so every peer draws the same replicates; nothing here reads a clock or an
 //! entropy source. The genesis's `ranking_version` picks the arithmetic (`crate::version`:
 //! version 1 is kept verbatim in `crate::v1` so old federations keep their board bytes); the
-//! rules and the board's shape are the same for every version.
+//! rules and the board's shape are the same for every version, except where a version says
+//! otherwise (version 3 suggests baselines from the ranked fit).
 
 mod facts;
 mod tables;
@@ -128,7 +129,8 @@ struct Context<'a> {
     method_tasks: BTreeMap<MethodId, BTreeSet<Task>>,
     verification: BTreeMap<(MethodId, Task), TaskVerification>,
     locals: Vec<LocalResult>,
-    /// Fits of the verified methods, and of every method (for the suggested baselines).
+    /// Fits of the verified methods, and (versions 1 and 2) of every method, for the
+    /// suggested baselines.
     ranked: BTreeMap<String, Result<GlobalRanking, String>>,
     all: BTreeMap<String, Result<GlobalRanking, String>>,
     /// Per scope: held method -> the incumbent it is held below.
@@ -193,7 +195,6 @@ impl<'a> Context<'a> {
             .iter()
             .map(|r| restrict(r, verified_everywhere))
             .collect();
-        let every: Vec<crate::local::LocalRanking> = ok.iter().map(|(_, r)| (*r).clone()).collect();
         let mut ranked = global_fits(version, &eligible, alpha, BOOTSTRAP_REPLICATES, &seed);
         if eligible_overall != eligible {
             let overall = global_fits(
@@ -208,7 +209,13 @@ impl<'a> Context<'a> {
                 None => ranked.remove(OVERALL),
             };
         }
-        let all = global_fits(version, &every, alpha, 0, &seed);
+        let all = if version.suggests_from_every_method() {
+            let every: Vec<crate::local::LocalRanking> =
+                ok.iter().map(|(_, r)| (*r).clone()).collect();
+            global_fits(version, &every, alpha, 0, &seed)
+        } else {
+            BTreeMap::new()
+        };
         let mut ctx = Context {
             ledger,
             version,
@@ -572,7 +579,12 @@ impl<'a> Context<'a> {
             })
             .collect();
         pending.sort_by(|a, b| (&a.label, a.method).cmp(&(&b.label, b.method)));
-        let suggested = match self.all.get(scope) {
+        let suggested_from = if self.version.suggests_from_every_method() {
+            &self.all
+        } else {
+            &self.ranked
+        };
+        let suggested = match suggested_from.get(scope) {
             Some(Ok(g)) => g
                 .entries
                 .iter()

@@ -232,7 +232,8 @@ pub struct Suggested {
     pub method: MethodId,
     pub label: String,
     pub state: MethodState,
-    /// Rank in the fit over every method (verified or not).
+    /// Statistical rank in the fit the list is read from: over every method, pending ones
+    /// included, in ranking versions 1 and 2; the board's own fit from version 3.
     pub rank: u32,
     pub worth: Option<f64>,
 }
