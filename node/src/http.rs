@@ -23,14 +23,10 @@ use crate::daemon::Shared;
 struct NodeBoards(Arc<Shared>);
 
 impl crate::web::BoardSource for NodeBoards {
-    fn board(&self) -> Arc<rb2_ranker::board::Board> {
-        // `NodeHandle::start` refuses to start without a derived board, and later
-        // derivations only replace it, so a board is always there.
+    fn board(&self) -> Option<Arc<rb2_ranker::board::Board>> {
+        // None until the first derivation ends; later ones only replace the board.
         let derived = self.0.board.read().map(|b| b.clone());
-        match derived.ok().and_then(|d| d.board.clone()) {
-            Some(b) => b,
-            None => self.0.first_board.clone(),
-        }
+        derived.ok().and_then(|d| d.board.clone())
     }
 
     fn campaigns(&self) -> Vec<crate::campaigns::CampaignProgress> {

@@ -195,6 +195,7 @@ pub fn genesis_body(
         ranking_version: RANKING_VERSION,
         baselines: baseline_descriptors(preset),
         reduced_protocol: Vec::new(),
+        registration_cap: None,
     }
 }
 

@@ -4,7 +4,8 @@
 //! (10 test trials each, means spread over the whole metric range); two more labs run the
 //! baselines and three of those methods, so some methods are verified and the global fits
 //! have several labs to bootstrap. `RB2_BENCH_METHODS=100,200,400,1000` picks the sizes
-//! (default 100,1000), `RB2_BENCH_VERSION` the ranking version (default the latest). Prints the median of `RB2_BENCH_REPEAT` (default 3) derivations and
+//! (default 100,1000); with `RB2_BENCH_VERIFIED` set the second lab runs every method,
+//! so all are verified and ranked; `RB2_BENCH_VERSION` the ranking version (default the latest). Prints the median of `RB2_BENCH_REPEAT` (default 3) derivations and
 //! the board's digest, so two builds can be compared for identical bytes.
 
 #![allow(
@@ -46,7 +47,11 @@ fn federation(n_methods: usize) -> BoardInput {
     plan.extend(methods.iter().map(|(m, v)| (m, *v)));
     fed.campaign(&mut a, Task::Pouring, 10, &plan);
     let few: Vec<(&_, u32)> = plan.iter().take(baselines.len() + 3).copied().collect();
-    fed.campaign(&mut b, Task::Pouring, 10, &few);
+    if std::env::var_os("RB2_BENCH_VERIFIED").is_some() {
+        fed.campaign(&mut b, Task::Pouring, 10, &plan);
+    } else {
+        fed.campaign(&mut b, Task::Pouring, 10, &few);
+    }
     fed.campaign(&mut c, Task::Pouring, 10, &few);
     fed.input()
 }

@@ -544,3 +544,63 @@ fn the_a1_a2_story() {
     );
     assert!(board.task(Task::Pouring).unwrap().board.pending.is_empty());
 }
+
+#[test]
+fn registrations_beyond_the_genesis_cap_are_not_counted_until_the_next_period() {
+    const HOUR: u64 = 3_600_000;
+    let cap = rb2_protocol::body::RegistrationCap {
+        methods: 3,
+        period_ms: HOUR,
+    };
+    let mut fed = Fed::with_genesis(|g| g.registration_cap = Some(cap));
+    let mut a = fed.lab(10, "org-a");
+    let mut b = fed.lab(11, "org-b");
+    // Start at the top of an hour so five registrations fall in one period.
+    fed.now = (fed.now / HOUR + 1) * HOUR;
+    let spam: Vec<MethodDescriptor> = (0..5)
+        .map(|i| fed.register(&mut a, &format!("Spam{i}")))
+        .collect();
+    // Another lab's cap is its own.
+    let other = fed.register(&mut b, "OtherNet");
+    fed.now += HOUR;
+    let later = fed.register(&mut a, "NextHour");
+    for m in spam.iter().chain([&later]) {
+        fed.run(&mut a, m, Task::Pouring, 20, 500_000);
+    }
+    fed.run(&mut b, &other, Task::Pouring, 20, 500_000);
+    let board = fed.board();
+    let registered = |m: &MethodDescriptor| board.method(&m.id()).is_some();
+    assert!(spam[..3].iter().all(registered), "the first three count");
+    assert!(
+        !spam[3..].iter().any(registered),
+        "the fourth and fifth do not"
+    );
+    assert!(registered(&later), "a new period, a new allowance");
+    assert!(registered(&other));
+    assert_eq!(
+        board
+            .counts
+            .excluded
+            .get("registration beyond the genesis's cap for its period"),
+        Some(&2),
+        "{:?}",
+        board.counts.excluded
+    );
+    // Their runs are not counted either.
+    assert_eq!(
+        board
+            .counts
+            .excluded
+            .get("EvalRun of an unregistered method"),
+        Some(&2)
+    );
+
+    // Without a cap all six are registered.
+    let mut fed = Fed::new();
+    let mut a = fed.lab(10, "org-a");
+    let all: Vec<MethodDescriptor> = (0..6)
+        .map(|i| fed.register(&mut a, &format!("Spam{i}")))
+        .collect();
+    let board = fed.board();
+    assert!(all.iter().all(|m| board.method(&m.id()).is_some()));
+}

@@ -33,6 +33,14 @@ impl DerivedBoard {
         }
     }
 
+    /// A node's board before its first derivation ends.
+    pub fn deriving() -> DerivedBoard {
+        DerivedBoard {
+            error: Some("the node is deriving its first board".into()),
+            ..DerivedBoard::empty()
+        }
+    }
+
     /// The `board/<task>` reply: for `all`, the board document (the same bytes as
     /// `GET /api/board`); for one task, the whole board's digest, its cut and that task's part.
     pub fn reply_for(&self, task: &str) -> Vec<u8> {

@@ -50,6 +50,18 @@ pub enum LabError {
     Sign(#[from] rb2_protocol::record::BuildError),
     #[error("own records refused: {}", sentences(.0))]
     OwnRecordsRefused(Vec<Rejection>),
+    #[error(
+        "this lab has registered {registered} of the {cap} new methods its federation's genesis \
+         allows per {period_s} s; {asked} more would not be counted (the next period starts at \
+         {next_period_ms} ms Unix time)"
+    )]
+    RegistrationCap {
+        registered: u32,
+        asked: usize,
+        cap: u32,
+        period_s: u64,
+        next_period_ms: u64,
+    },
     #[error("{field}: {why}")]
     Results { field: &'static str, why: String },
     #[error(transparent)]

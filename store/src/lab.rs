@@ -358,6 +358,7 @@ impl State {
         store: &Store,
         bodies: Vec<Body>,
     ) -> Result<Vec<SignedRecord>, LabError> {
+        self.check_registration_cap(&bodies)?;
         let mut recs = Vec::with_capacity(bodies.len());
         for body in bodies {
             let now = crate::clock::now_ms().max(self.last_time_ms);
@@ -386,6 +387,39 @@ impl State {
                 Err(e.into())
             }
         }
+    }
+
+    /// Refuses `bodies` if their new method registrations would take this lab past the
+    /// genesis's registration cap in the current period (the board would not count them).
+    fn check_registration_cap(&self, bodies: &[Body]) -> Result<(), LabError> {
+        let Some(cap) = self.ledger.genesis().registration_cap else {
+            return Ok(());
+        };
+        let mut new: Vec<rb2_protocol::ids::MethodId> = bodies
+            .iter()
+            .filter_map(|b| match b {
+                Body::MethodRegister(m) => Some(m.method.id()),
+                _ => None,
+            })
+            .filter(|id| !self.ledger.knows_method(id))
+            .collect();
+        new.sort();
+        new.dedup();
+        if new.is_empty() {
+            return Ok(());
+        }
+        let now = crate::clock::now_ms().max(self.last_time_ms);
+        let registered = self.ledger.registrations_in_period(&self.author.lab(), now);
+        if u64::from(registered) + new.len() as u64 > u64::from(cap.methods) {
+            return Err(LabError::RegistrationCap {
+                registered,
+                asked: new.len(),
+                cap: cap.methods,
+                period_s: cap.period_ms / 1000,
+                next_period_ms: (cap.period_of(now) + 1).saturating_mul(cap.period_ms),
+            });
+        }
+        Ok(())
     }
 
     fn resync_author(&mut self) {

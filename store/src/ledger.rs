@@ -171,6 +171,10 @@ pub struct Ledger {
     budget: Arc<ByteBudget>,
     /// Methods known to the federation: the genesis baselines and every MethodRegister.
     methods: BTreeMap<MethodId, MethodDescriptor>,
+    /// New methods each lab registered, by period of the genesis's registration cap (empty
+    /// without a cap): what lets a lab refuse to sign a registration the board would not
+    /// count. The board decides from the records themselves (`rb2_ranker::board`).
+    registered: BTreeMap<(LabId, u64), u32>,
 }
 
 /// The appends and evidence of one chunk, before commit.
@@ -225,6 +229,7 @@ impl Ledger {
                 .iter()
                 .map(|m| (m.id(), m.clone()))
                 .collect(),
+            registered: BTreeMap::new(),
         })
     }
 
@@ -284,6 +289,17 @@ impl Ledger {
     /// Whether a method is registered (by the genesis or a MethodRegister record).
     pub fn knows_method(&self, id: &MethodId) -> bool {
         self.methods.contains_key(id)
+    }
+
+    /// How many new methods `lab` registered in the registration cap's period holding
+    /// `time_ms` (0 without a cap).
+    pub fn registrations_in_period(&self, lab: &LabId, time_ms: u64) -> u32 {
+        self.genesis.registration_cap.map_or(0, |cap| {
+            self.registered
+                .get(&(*lab, cap.period_of(time_ms)))
+                .copied()
+                .unwrap_or(0)
+        })
     }
 
     /// Registered methods called `name` at `version` (one, unless two labs registered the
@@ -642,7 +658,17 @@ impl Ledger {
             }
             Body::EquivocationProof(p) => self.bind_proof(p.clone()),
             Body::MethodRegister(m) => {
-                self.methods.insert(m.method.id(), m.method.clone());
+                let id = m.method.id();
+                if let Some(cap) = self.genesis.registration_cap
+                    && !self.methods.contains_key(&id)
+                {
+                    let period = cap.period_of(rec.header().time_ms);
+                    *self
+                        .registered
+                        .entry((rec.header().lab, period))
+                        .or_insert(0) += 1;
+                }
+                self.methods.insert(id, m.method.clone());
             }
             _ => {}
         }

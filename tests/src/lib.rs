@@ -13,7 +13,19 @@ use rb2_store::lab::LabDir;
 
 /// Creates a federation of `n` labs under `dir`, each on its own free Zenoh and HTTP port.
 pub fn federation(dir: &Path, n: u16, sync_interval_ms: u64) -> Vec<LabDir> {
-    let args = DevFederationArgs::local(n, dir.to_path_buf(), sync_interval_ms);
+    federation_with(dir, n, sync_interval_ms, |_| {})
+}
+
+/// `federation`, with its `rb2 dev-federation` arguments changed by `edit` first (genesis
+/// rules: a ranking version, a registration cap, reduced test sets).
+pub fn federation_with(
+    dir: &Path,
+    n: u16,
+    sync_interval_ms: u64,
+    edit: impl FnOnce(&mut DevFederationArgs),
+) -> Vec<LabDir> {
+    let mut args = DevFederationArgs::local(n, dir.to_path_buf(), sync_interval_ms);
+    edit(&mut args);
     let labs = create(&args).expect("dev federation");
     let dirs = use_free_ports(&labs, true).expect("free ports");
     for d in &dirs {

@@ -48,8 +48,6 @@ pub struct Shared {
     pub keys: KeyExprs,
     pub me: LabId,
     pub session: zenoh::Session,
-    /// The board derived at start: served until a newer derivation replaces it.
-    pub first_board: Arc<rb2_ranker::board::Board>,
     /// Campaigns handed to this node, and the runner that runs them (the binary's).
     pub campaigns: crate::campaigns::Campaigns,
     /// Rate limiter of the "record rejected" warnings.
@@ -166,11 +164,11 @@ impl NodeHandle {
         let budget = ByteBudget::new(limit / 2);
         ledger.set_budget(ByteBudget::new(limit - limit / 2));
         let keys = KeyExprs::new(&ledger.federation());
-        let records = tokio::task::block_in_place(|| store.all_records())?;
-        let first = tokio::task::block_in_place(|| rb2_store::board::derive_from(&ledger, records));
-        let Some(first_board) = first.board.clone() else {
-            return Err(NodeError::Board(first.error.unwrap_or_default()));
-        };
+        // A genesis this build cannot rank is refused now; the first board itself is derived
+        // after Zenoh and HTTP are up (a large log takes a while, and the node syncs and
+        // serves heads meanwhile; the board API answers 503 until then).
+        rb2_ranker::board::check_genesis(ledger.genesis())
+            .map_err(|e| NodeError::Board(e.to_string()))?;
         let session = zenoh::open(zenoh_config(cfg)?)
             .await
             .map_err(|e| NodeError::Zenoh(format!("opening the session: {e}")))?;
@@ -178,7 +176,7 @@ impl NodeHandle {
             store,
             budget,
             state: Mutex::new(State::new(ledger, key, me)),
-            board: RwLock::new(Arc::new(first)),
+            board: RwLock::new(Arc::new(DerivedBoard::deriving())),
             board_cache: Mutex::new(rb2_ranker::board::LocalCache::default()),
             board_dirty: Notify::new(),
             sync_now: Notify::new(),
@@ -186,7 +184,6 @@ impl NodeHandle {
             keys,
             me,
             session,
-            first_board,
             campaigns: Default::default(),
             rejections: Default::default(),
         });
@@ -201,6 +198,8 @@ impl NodeHandle {
             shared.clone(),
             stop_rx.clone(),
         )));
+        // The first derivation.
+        shared.board_dirty.notify_one();
         let limits = crate::http::Limits::from_config(&cfg.http);
         let admin_addr = start_admin(dir, cfg, &shared, &stop_rx, &mut tasks, limits).await?;
         let mut http_addr = None;

@@ -258,6 +258,31 @@ pub fn render_html(board: &Board) -> String {
 }
 
 /// The whole page, with the node's running campaigns (if any) above the board.
+/// The page before the node's first board is derived: it says so and reloads itself.
+pub fn render_deriving() -> String {
+    html! {
+        (DOCTYPE)
+        html lang="en" {
+            head {
+                meta charset="utf-8";
+                meta http-equiv="refresh" content="2";
+                title { "RB2 leaderboard · deriving" }
+                style { (PreEscaped(STYLE)) }
+            }
+            body {
+                header { h1 { "RB2 leaderboard" } }
+                main {
+                    section.card {
+                        p { "The node started recently and is deriving its first board from its log. "
+                            "This page reloads itself." }
+                    }
+                }
+            }
+        }
+    }
+    .into_string()
+}
+
 pub fn render_page(board: &Board, running: &[CampaignProgress]) -> String {
     let digest = board.digest();
     let page = html! {

@@ -24,7 +24,9 @@ pub use text::render_text;
 
 /// Where the router gets the current board from (the daemon's latest derivation).
 pub trait BoardSource: Send + Sync + 'static {
-    fn board(&self) -> Arc<Board>;
+    /// The board, or `None` while the first one is being derived (a node serves before its
+    /// first derivation ends, which can take a while on a large log).
+    fn board(&self) -> Option<Arc<Board>>;
     /// Campaigns the node is running for its lab (shown on the page; none by default).
     fn campaigns(&self) -> Vec<crate::campaigns::CampaignProgress> {
         Vec::new()
@@ -33,10 +35,13 @@ pub trait BoardSource: Send + Sync + 'static {
 
 /// A fixed board: for tests, `rb2 reproduce --serve` and the like.
 impl BoardSource for Arc<Board> {
-    fn board(&self) -> Arc<Board> {
-        self.clone()
+    fn board(&self) -> Option<Arc<Board>> {
+        Some(self.clone())
     }
 }
+
+/// What `/api/board` and `/` say before the first board is derived.
+pub const DERIVING: &str = "the node started recently and is deriving its first board";
 
 type Source = Arc<dyn BoardSource>;
 
@@ -50,7 +55,18 @@ pub fn router(source: Arc<dyn BoardSource>) -> Router {
 
 /// `{"digest": BLAKE3 of the canonical bytes, "board": the canonical bytes verbatim}`.
 async fn api_board(State(source): State<Source>) -> Response {
-    let board = source.board();
+    let Some(board) = source.board() else {
+        return (
+            StatusCode::SERVICE_UNAVAILABLE,
+            [
+                (header::CONTENT_TYPE, "application/json"),
+                (header::CACHE_CONTROL, "no-store"),
+                (header::RETRY_AFTER, "2"),
+            ],
+            serde_json::json!({ "error": DERIVING }).to_string(),
+        )
+            .into_response();
+    };
     (
         StatusCode::OK,
         [
@@ -63,7 +79,17 @@ async fn api_board(State(source): State<Source>) -> Response {
 }
 
 async fn page(State(source): State<Source>) -> Response {
-    let board = source.board();
+    let Some(board) = source.board() else {
+        return (
+            StatusCode::SERVICE_UNAVAILABLE,
+            [
+                (header::CACHE_CONTROL, "no-store"),
+                (header::RETRY_AFTER, "2"),
+            ],
+            Html(html::render_deriving()),
+        )
+            .into_response();
+    };
     (
         [(header::CACHE_CONTROL, "no-store")],
         Html(html::render_page(&board, &source.campaigns())),

@@ -83,8 +83,8 @@ fn board() -> Board {
 struct Fixed(Arc<Board>);
 
 impl BoardSource for Fixed {
-    fn board(&self) -> Arc<Board> {
-        self.0.clone()
+    fn board(&self) -> Option<Arc<Board>> {
+        Some(self.0.clone())
     }
 }
 

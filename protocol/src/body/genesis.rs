@@ -26,6 +26,86 @@ pub struct Genesis {
     /// full protocol). Strictly increasing by task; encoded only when not empty, so every
     /// genesis without it keeps its bytes and its id.
     pub reduced_protocol: Vec<ReducedTestSet>,
+    /// At most this many method registrations per lab and period count (the rest are listed
+    /// as excluded). `None`: no cap. Encoded only when set (after `reduced_protocol`, which
+    /// is then encoded even when empty), so every genesis without it keeps its bytes.
+    pub registration_cap: Option<RegistrationCap>,
+}
+
+/// A cap on method registrations: `methods` per lab in each period of `period_ms`
+/// milliseconds of author time (periods are fixed: `time_ms / period_ms`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct RegistrationCap {
+    pub methods: u32,
+    pub period_ms: u64,
+}
+
+impl RegistrationCap {
+    /// Checks what the decoder checks: at least one method in a period of at least a second.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.methods == 0 {
+            return Err("a registration cap of 0 methods (no lab could register one)".into());
+        }
+        if self.period_ms < 1000 {
+            return Err(format!(
+                "a registration period of {} ms (at least 1000)",
+                self.period_ms
+            ));
+        }
+        Ok(())
+    }
+
+    /// The period a registration authored at `time_ms` falls in.
+    pub fn period_of(&self, time_ms: u64) -> u64 {
+        time_ms / self.period_ms.max(1)
+    }
+}
+
+/// `N/PERIOD`, as the command line spells a cap (`20/day`, `5/hour`, `100/7d`).
+impl std::str::FromStr for RegistrationCap {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (n, period) = s.split_once('/').ok_or_else(|| {
+            format!("a registration cap is N/PERIOD (20/day, 5/hour, 100/7d), not {s:?}")
+        })?;
+        let methods: u32 = n
+            .trim()
+            .parse()
+            .map_err(|_| format!("{n:?} is not a number of methods"))?;
+        let period = period.trim();
+        let (count, unit) = match period.find(|c: char| !c.is_ascii_digit()) {
+            Some(0) => ("1", period),
+            Some(i) => period.split_at(i),
+            None => {
+                return Err(format!(
+                    "{period:?} has no unit (s, min, hour, day, d, week, w)"
+                ));
+            }
+        };
+        let count: u64 = count
+            .parse()
+            .map_err(|_| format!("{count:?} is not a number of periods"))?;
+        let unit_ms: u64 = match unit {
+            "s" | "second" => 1000,
+            "min" | "minute" => 60_000,
+            "h" | "hour" => 3_600_000,
+            "d" | "day" => 86_400_000,
+            "w" | "week" => 7 * 86_400_000,
+            other => {
+                return Err(format!(
+                    "unknown period unit {other:?} (s, min, hour, day, week)"
+                ));
+            }
+        };
+        let cap = RegistrationCap {
+            methods,
+            period_ms: count
+                .checked_mul(unit_ms)
+                .ok_or_else(|| format!("a period of {period:?} is too long"))?,
+        };
+        cap.validate()?;
+        Ok(cap)
+    }
 }
 
 /// A task's reduced test set: its first `test_instances` test instances taken position by
@@ -87,6 +167,9 @@ impl Genesis {
         for r in &self.reduced_protocol {
             r.task.protocol().reduced(r.test_instances)?;
         }
+        if let Some(cap) = &self.registration_cap {
+            cap.validate()?;
+        }
         super::check_name(&self.name)
     }
 
@@ -120,11 +203,15 @@ impl Canonical for Genesis {
         w.u32(self.alpha_ppm);
         w.u16(self.ranking_version);
         w.seq(&self.baselines, |w, m| m.encode(w));
-        if !self.reduced_protocol.is_empty() {
+        if !self.reduced_protocol.is_empty() || self.registration_cap.is_some() {
             w.seq(&self.reduced_protocol, |w, r| {
                 w.u8(r.task.code());
                 w.u32(r.test_instances);
             });
+        }
+        if let Some(cap) = &self.registration_cap {
+            w.u32(cap.methods);
+            w.u64(cap.period_ms);
         }
     }
 
@@ -194,7 +281,7 @@ impl Canonical for Genesis {
                 },
                 |t| t.task,
             )?;
-            if v.is_empty() {
+            if v.is_empty() && r.remaining() == 0 {
                 return Err(r.error_at(
                     at,
                     "the reduced test sets",
@@ -202,6 +289,20 @@ impl Canonical for Genesis {
                 ));
             }
             v
+        };
+        // Another optional trailing field, after the reduced test sets (encoded, empty or
+        // not, whenever a cap follows).
+        let registration_cap = if r.remaining() == 0 {
+            None
+        } else {
+            let at = r.offset();
+            let cap = RegistrationCap {
+                methods: r.u32("the registration cap's methods")?,
+                period_ms: r.u64("the registration cap's period")?,
+            };
+            cap.validate()
+                .map_err(|why| r.error_at(at, "the registration cap", Problem::Invalid(why)))?;
+            Some(cap)
         };
         let _ = MAX_NAME;
         Ok(Genesis {
@@ -212,6 +313,7 @@ impl Canonical for Genesis {
             ranking_version,
             baselines,
             reduced_protocol,
+            registration_cap,
         })
     }
 }

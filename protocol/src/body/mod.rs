@@ -15,7 +15,7 @@ pub use attestation::Attestation;
 pub use cert::{CertError, Cosignature, KeyRotate, LabCert, Revoke, verify_cosignatures};
 pub use equivocation::{Equivocation, EquivocationProof, ProofError};
 pub use eval::{EvalRun, Param, Trial};
-pub use genesis::{Genesis, ReducedTestSet};
+pub use genesis::{Genesis, ReducedTestSet, RegistrationCap};
 pub use method::{MethodDescriptor, MethodRegister};
 pub use witness::{Head, Witness};
 
@@ -276,7 +276,7 @@ mod name_tests {
 
 #[cfg(test)]
 mod genesis_tests {
-    use super::{Body, Genesis, ReducedTestSet};
+    use super::{Body, Genesis, ReducedTestSet, RegistrationCap};
     use crate::author::{BaselinePreset, genesis_body, key_from_seed};
     use crate::codec::{Reader, Writer};
     use crate::keys::PublicKey;
@@ -365,5 +365,54 @@ mod genesis_tests {
             test_instances: 60,
         }];
         assert!(g.validate().unwrap_err().contains("insertion"));
+    }
+
+    #[test]
+    fn a_registration_cap_round_trips_after_the_reduced_sets_and_is_checked() {
+        let full = genesis();
+        let full_bytes = encode(&full);
+        let cap = RegistrationCap {
+            methods: 20,
+            period_ms: 86_400_000,
+        };
+        // Without reduced test sets: an empty list, then the cap.
+        let mut capped = full.clone();
+        capped.registration_cap = Some(cap);
+        capped.validate().unwrap();
+        let bytes = encode(&capped);
+        assert_eq!(&bytes[..full_bytes.len()], &full_bytes[..]);
+        assert_eq!(bytes.len(), full_bytes.len() + 4 + 4 + 8);
+        assert_eq!(decode(&bytes).unwrap(), capped);
+        // With them.
+        capped.reduced_protocol = vec![ReducedTestSet {
+            task: Task::Pouring,
+            test_instances: 12,
+        }];
+        assert_eq!(decode(&encode(&capped)).unwrap(), capped);
+        // A zero cap, a period under a second, and a truncated cap are refused by name.
+        for (methods, period_ms) in [(0u32, 86_400_000u64), (5, 999)] {
+            let mut b = full_bytes.clone();
+            b.extend_from_slice(&0u32.to_le_bytes());
+            b.extend_from_slice(&methods.to_le_bytes());
+            b.extend_from_slice(&period_ms.to_le_bytes());
+            let e = decode(&b).unwrap_err().to_string();
+            assert!(e.contains("registration cap"), "{e}");
+        }
+        let mut b = full_bytes.clone();
+        b.extend_from_slice(&0u32.to_le_bytes());
+        b.extend_from_slice(&5u32.to_le_bytes());
+        let e = decode(&b).unwrap_err().to_string();
+        assert!(e.contains("registration cap's period"), "{e}");
+        // The command line's spelling.
+        assert_eq!("20/day".parse::<RegistrationCap>(), Ok(cap));
+        assert_eq!(
+            "5/2h"
+                .parse::<RegistrationCap>()
+                .map(|c| (c.methods, c.period_ms)),
+            Ok((5, 7_200_000))
+        );
+        for bad in ["20", "x/day", "20/fortnight", "0/day", "3/0s", "5/"] {
+            assert!(bad.parse::<RegistrationCap>().is_err(), "{bad}");
+        }
     }
 }

@@ -376,6 +376,8 @@ fn read_methods(
         .filter(|r| matches!(r.body(), Body::MethodRegister(_)))
         .collect();
     regs.sort_by_key(|r| (r.header().time_ms, r.id()));
+    // New methods counted per (lab, period) under the genesis's registration cap.
+    let mut registered: BTreeMap<(LabId, u64), u32> = BTreeMap::new();
     for r in regs {
         let Body::MethodRegister(m) = r.body() else {
             continue;
@@ -390,6 +392,17 @@ fn read_methods(
         if methods.contains_key(&id) {
             exclude(counts, "registration of an already registered method");
             continue;
+        }
+        if let Some(cap) = genesis.registration_cap {
+            let n = registered.entry((lab, cap.period_of(time_ms))).or_insert(0);
+            if *n >= cap.methods {
+                exclude(
+                    counts,
+                    "registration beyond the genesis's cap for its period",
+                );
+                continue;
+            }
+            *n += 1;
         }
         methods.insert(
             id,

@@ -95,15 +95,9 @@ pub enum BoardError {
     },
 }
 
-/// Derives the board. Deterministic: the same records (in any order) give the same bytes.
-pub fn derive(input: &BoardInput) -> Result<Board, BoardError> {
-    derive_with_cache(input, &mut LocalCache::default())
-}
-
-/// `derive`, reusing the local rankings of groups unchanged since the last call with `cache`
-/// (a node re-deriving after each record). Same result as `derive`, byte for byte.
-pub fn derive_with_cache(input: &BoardInput, cache: &mut LocalCache) -> Result<Board, BoardError> {
-    let genesis = &input.genesis;
+/// Whether this build can derive boards for `genesis` (its ranking version and alpha), and
+/// with which version's arithmetic: what a node checks before it starts.
+pub fn check_genesis(genesis: &Genesis) -> Result<RankingVersion, BoardError> {
     let Some(version) = RankingVersion::from_number(genesis.ranking_version) else {
         return Err(BoardError::UnsupportedVersion {
             genesis: genesis.ranking_version,
@@ -113,6 +107,19 @@ pub fn derive_with_cache(input: &BoardInput, cache: &mut LocalCache) -> Result<B
     if genesis.alpha_ppm == 0 || genesis.alpha_ppm >= 1_000_000 {
         return Err(BoardError::BadAlpha(genesis.alpha_ppm));
     }
+    Ok(version)
+}
+
+/// Derives the board. Deterministic: the same records (in any order) give the same bytes.
+pub fn derive(input: &BoardInput) -> Result<Board, BoardError> {
+    derive_with_cache(input, &mut LocalCache::default())
+}
+
+/// `derive`, reusing the local rankings of groups unchanged since the last call with `cache`
+/// (a node re-deriving after each record). Same result as `derive`, byte for byte.
+pub fn derive_with_cache(input: &BoardInput, cache: &mut LocalCache) -> Result<Board, BoardError> {
+    let genesis = &input.genesis;
+    let version = check_genesis(genesis)?;
     let alpha = genesis.alpha();
     let ledger = facts::ledger(input)?;
     let ctx = Context::new(&ledger, version, alpha, cache);

@@ -18,6 +18,7 @@ mod http_limits;
 mod import;
 mod log_flood;
 mod names;
+mod registration_cap;
 mod revocation;
 mod rotation;
 mod signing_surface;

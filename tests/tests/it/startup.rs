@@ -4,7 +4,7 @@
 
 use std::time::Duration;
 
-use rb2_tests::federation;
+use rb2_tests::{federation, federation_with};
 
 #[test]
 fn a_normal_node_start_logs_no_warning_and_no_colour() {
@@ -20,4 +20,63 @@ fn a_normal_node_start_logs_no_warning_and_no_colour() {
         !log.contains('\x1b'),
         "colour codes in a log that is not a terminal:\n{log}"
     );
+}
+
+/// One plain HTTP/1.0 GET: (status, body).
+fn get(addr: &str, path: &str) -> (u16, String) {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect(addr).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    write!(s, "GET {path} HTTP/1.0\r\nHost: {addr}\r\n\r\n").unwrap();
+    let mut out = String::new();
+    s.read_to_string(&mut out).unwrap();
+    let status = out
+        .split(' ')
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0);
+    let body = out.split_once("\r\n\r\n").map_or("", |(_, b)| b).to_owned();
+    (status, body)
+}
+
+/// A log whose board takes minutes to derive (ranking version 2 fits every method of a
+/// 400-method campaign for its suggested baselines, tied 400 deep): the node must open Zenoh
+/// and HTTP at once, answer heads and say the board is coming, not sit silent until it is
+/// derived (issue #13 item 8: a node with such a log needed ~55 s to start).
+#[test]
+fn a_node_serves_while_its_first_board_is_derived() {
+    use rb2_protocol::body::{Body, MethodRegister};
+    let tmp = tempfile::tempdir().unwrap();
+    let labs = federation_with(tmp.path(), 1, 1000, |a| a.rules.ranking_version = Some(2));
+    let (store, mut state) = rb2_store::lab::open_lab(&labs[0]).unwrap().into_state();
+    let bodies: Vec<Body> = (0..400)
+        .flat_map(|i| {
+            let m = rb2_protocol::sample::method(&format!("method-{i:03}")).method;
+            let run = rb2_protocol::sample::eval_run(&m, i);
+            [
+                Body::MethodRegister(MethodRegister { method: m }),
+                Body::EvalRun(run),
+            ]
+        })
+        .collect();
+    state.author(&store, bodies).unwrap();
+    drop((store, state));
+
+    let addr = labs[0].load_config().unwrap().http.listen.unwrap();
+    let child = crate::node_with_log(&labs[0]);
+    let (heads, body) = get(&addr, "/api/heads");
+    assert_eq!(heads, 200, "{body}");
+    let heads: serde_json::Value = serde_json::from_str(&body).unwrap();
+    assert!(
+        heads.as_object().unwrap().values().any(|h| h[0] == 800),
+        "the lab's 800 records are served: {heads}"
+    );
+    let (board, body) = get(&addr, "/api/board");
+    let (page, html) = get(&addr, "/");
+    let log = crate::kill_and_read_log(child);
+    assert_eq!(board, 503, "{body}\n{log}");
+    assert!(body.contains("deriving its first board"), "{body}");
+    assert_eq!(page, 503);
+    assert!(html.contains("deriving its first board"), "{html}");
+    assert!(log.contains("node started"), "{log}");
 }

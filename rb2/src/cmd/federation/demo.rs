@@ -171,7 +171,7 @@ pub fn federation(
 ) -> anyhow::Result<Vec<rb2_store::lab::LabDir>> {
     let mut args = DevFederationArgs::local(labs, dir.to_path_buf(), 500);
     args.baseline_preset = scale.baselines.name().parse().map_err(anyhow::Error::msg)?;
-    args.reduced_test_sets = scale.reduced.clone();
+    args.rules.reduced_test_sets = scale.reduced.clone();
     let created = create(&args)?;
     // Free ports, so the demo runs beside anything else on this machine.
     use_free_ports(&created, true)

@@ -35,9 +35,8 @@ pub struct DevFederationArgs {
     /// The genesis baselines' recipe (the two-core `cpu` one by default).
     #[arg(long, default_value = "cpu")]
     pub baseline_preset: BaselinePreset,
-    /// A reduced test set for a task (`TASK=N`, repeatable; see `rb2 federation new`).
-    #[arg(long = "reduced-test-set", value_name = "TASK=N")]
-    pub reduced_test_sets: Vec<rb2_protocol::body::ReducedTestSet>,
+    #[command(flatten)]
+    pub rules: super::GenesisRules,
     /// Set from the global `--json`.
     #[arg(skip)]
     pub json: bool,
@@ -52,7 +51,7 @@ impl DevFederationArgs {
             base_port: 20_000,
             sync_interval_ms,
             baseline_preset: BaselinePreset::Cpu,
-            reduced_test_sets: Vec::new(),
+            rules: super::GenesisRules::default(),
             json: false,
         }
     }
@@ -110,7 +109,7 @@ pub fn create(args: &DevFederationArgs) -> anyhow::Result<Vec<DevLab>> {
     }
     let pubs: Vec<PublicKey> = roots.iter().map(PublicKey::from).collect();
     let mut genesis = genesis_body("rb2-dev", &pubs, 2, args.baseline_preset);
-    genesis.reduced_protocol = super::reduced_protocol(&args.reduced_test_sets)?;
+    args.rules.apply(&mut genesis)?;
     let now = rb2_store::clock::now_ms();
     let genesis_rec = SignedRecord::genesis(genesis.clone(), &roots[0], now)?;
     let federation = genesis_rec.federation();

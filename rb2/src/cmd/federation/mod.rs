@@ -105,11 +105,8 @@ pub struct NewArgs {
     /// the same recipe; a baseline trained with another does not count as the baseline.
     #[arg(long, default_value = "rb2")]
     pub baseline_preset: BaselinePreset,
-    /// Cut a task's test set to its first N instances, position by position (`TASK=N`,
-    /// repeatable; verification then needs N/2 test trials). For demo and smoke-test
-    /// federations only: boards say the protocol is reduced. Default: RB2's full protocol.
-    #[arg(long = "reduced-test-set", value_name = "TASK=N")]
-    pub reduced_test_sets: Vec<rb2_protocol::body::ReducedTestSet>,
+    #[command(flatten)]
+    pub rules: GenesisRules,
     /// Set from the global `--json`.
     #[arg(skip)]
     pub json: bool,
@@ -305,7 +302,7 @@ fn new(args: NewArgs) -> anyhow::Result<()> {
     }
     let mut genesis = genesis_body(&args.name, &pubs, args.threshold, args.baseline_preset);
     genesis.alpha_ppm = (args.alpha * 1e6).round() as u32;
-    genesis.reduced_protocol = reduced_protocol(&args.reduced_test_sets)?;
+    args.rules.apply(&mut genesis)?;
     let rec = SignedRecord::genesis(genesis.clone(), &keys[0], rb2_store::clock::now_ms())?;
     rb2_store::fsutil::write_atomic(&args.out.join("genesis.rec"), rec.bytes())?;
     let summary = serde_json::json!({
@@ -337,13 +334,45 @@ fn new(args: NewArgs) -> anyhow::Result<()> {
 }
 
 /// The genesis field from `--reduced-test-set` flags: sorted by task, one per task.
-pub fn reduced_protocol(
-    sets: &[rb2_protocol::body::ReducedTestSet],
-) -> anyhow::Result<Vec<rb2_protocol::body::ReducedTestSet>> {
-    let mut v = sets.to_vec();
-    v.sort_by_key(|r| r.task);
-    if let Some(w) = v.windows(2).find(|w| w[0].task == w[1].task) {
-        anyhow::bail!("--reduced-test-set names {} twice", w[0].task);
+/// The genesis settings a federation may choose beyond alpha, roots and baselines (the same
+/// flags on `rb2 federation new` and `rb2 dev-federation`).
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct GenesisRules {
+    /// Cut a task's test set to its first N instances, position by position (`TASK=N`,
+    /// repeatable; verification then needs N/2 test trials). For demo and smoke-test
+    /// federations only: boards say the protocol is reduced. Default: RB2's full protocol.
+    #[arg(long = "reduced-test-set", value_name = "TASK=N")]
+    pub reduced_test_sets: Vec<rb2_protocol::body::ReducedTestSet>,
+    /// At most N new method registrations per lab and period count (`N/PERIOD`: `20/day`,
+    /// `5/hour`, `100/7d`; periods are fixed windows of author time). Registrations beyond
+    /// it are listed as excluded, and `rb2 submit` refuses to sign them. Default: no cap.
+    #[arg(long, value_name = "N/PERIOD")]
+    pub registration_cap: Option<rb2_protocol::body::RegistrationCap>,
+    /// The ranking version every peer derives the board with, for the federation's whole
+    /// life (SPEC.md § Genesis). Default: the latest this build derives.
+    #[arg(long, value_name = "N")]
+    pub ranking_version: Option<u16>,
+}
+
+impl GenesisRules {
+    /// Writes these settings into `genesis`, refusing a repeated task or an unknown version.
+    pub fn apply(&self, genesis: &mut rb2_protocol::body::Genesis) -> anyhow::Result<()> {
+        let mut v = self.reduced_test_sets.clone();
+        v.sort_by_key(|r| r.task);
+        if let Some(w) = v.windows(2).find(|w| w[0].task == w[1].task) {
+            anyhow::bail!("--reduced-test-set names {} twice", w[0].task);
+        }
+        genesis.reduced_protocol = v;
+        genesis.registration_cap = self.registration_cap;
+        if let Some(version) = self.ranking_version {
+            let supported = rb2_ranker::board::SUPPORTED_VERSIONS;
+            if !supported.contains(&version) {
+                anyhow::bail!(
+                    "--ranking-version {version}: this build derives versions {supported:?}"
+                );
+            }
+            genesis.ranking_version = version;
+        }
+        genesis.validate().map_err(anyhow::Error::msg)
     }
-    Ok(v)
 }

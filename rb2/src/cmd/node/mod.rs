@@ -43,7 +43,7 @@ pub fn run(args: NodeArgs) -> anyhow::Result<()> {
         .enable_all()
         .build()
         .context("starting the runtime")?;
-    rt.block_on(async move {
+    let ran = rt.block_on(async move {
         let node = NodeHandle::start(&dir, &cfg).await?;
         if let Some(addr) = node.http_addr() {
             outln!("rb2 node {} serving http://{addr}/", cfg.lab_name);
@@ -60,7 +60,11 @@ pub fn run(args: NodeArgs) -> anyhow::Result<()> {
         tracing::info!("shutting down");
         node.shutdown().await;
         Ok(())
-    })
+    });
+    // Everything acknowledged is on disk by now; a board derivation still running on the
+    // blocking pool (minutes, on a large log) is abandoned rather than waited for.
+    rt.shutdown_timeout(std::time::Duration::from_secs(2));
+    ran
 }
 
 /// Registers the simulator's campaign runner and hands it `files`.
