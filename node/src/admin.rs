@@ -45,6 +45,7 @@ pub async fn serve(
         .route("/api/records", post(records))
         .route("/api/export", get(export))
         .route("/api/campaigns", get(campaigns).post(start_campaign))
+        .route("/api/keys", get(keys))
         .with_state(admin);
     let served = crate::http::serve_limited(
         listener,
@@ -158,6 +159,23 @@ async fn records(
 async fn export(State(admin): State<Arc<Admin>>, headers: HeaderMap) -> Result<Vec<u8>, Refusal> {
     guard(&admin.file, &headers, None)?;
     crate::http::export_bytes(&admin.shared).await
+}
+
+/// `GET /api/keys`: `{lab id: key in force}` for every feed this node holds: what
+/// `rb2 leaderboard` checks each peer's signed board reply against.
+async fn keys(State(admin): State<Arc<Admin>>, headers: HeaderMap) -> ApiResult {
+    guard(&admin.file, &headers, None)?;
+    let st = admin.shared.state.lock().map_err(|_| {
+        (
+            StatusCode::INTERNAL_SERVER_ERROR,
+            "state poisoned".to_string(),
+        )
+    })?;
+    let keys: serde_json::Map<String, serde_json::Value> = crate::query::lab_keys(&st.ledger)
+        .into_iter()
+        .map(|(lab, key)| (lab.to_hex(), hex::encode(key.as_bytes()).into()))
+        .collect();
+    Ok(Json(serde_json::Value::Object(keys)))
 }
 
 /// `GET /api/campaigns`: the progress of every campaign handed to this node.

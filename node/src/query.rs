@@ -5,11 +5,17 @@
 //! `MAX_DOCUMENT` is refused unread, and a document is kept only if its digest is the BLAKE3
 //! of the board bytes it carries and those bytes are JSON. What was refused is returned with
 //! the reason, so the caller can say which peer misbehaved. A node counts once however often
-//! it answers, and not at all if two of the answers in its name differ.
+//! it answers, and not at all if two of the answers in its name differ. And it counts only
+//! when its reply is signed, for this query's nonce, by the key in force of the lab it
+//! claims to be (as the asker's own node knows the federation's keys): a keyless peer
+//! answering in other labs' names with copies of a real board adds nobody to the count.
 
 use std::time::Duration;
 
+use std::collections::BTreeMap;
+
 use rb2_protocol::ids::{FederationId, LabId};
+use rb2_protocol::keys::PublicKey;
 use rb2_store::lab::Config;
 use zenoh::query::ConsolidationMode;
 
@@ -88,13 +94,25 @@ pub fn check_document(node: LabId, doc: &[u8]) -> Result<PeerBoard, String> {
     })
 }
 
-/// Every board document that answered within `timeout`, checked.
+/// The key in force of every feed a ledger holds (what signed board replies are checked
+/// against).
+pub fn lab_keys(ledger: &rb2_store::ledger::Ledger) -> BTreeMap<LabId, PublicKey> {
+    ledger
+        .feeds()
+        .filter_map(|f| Some((f.lab(), f.key_for(f.next_seq())?)))
+        .collect()
+}
+
+/// Every board document that answered within `timeout`, checked, and kept only if signed
+/// by the key `keys` holds for the lab it names.
 pub async fn boards(
     cfg: &Config,
     federation: &FederationId,
     timeout: Duration,
+    keys: &BTreeMap<LabId, PublicKey>,
 ) -> NodeResult<Answers> {
-    let keys = KeyExprs::new(federation);
+    let nonce = hex::encode(rand::random::<[u8; 16]>());
+    let exprs = KeyExprs::new(federation);
     let mut zc = zenoh_config(cfg)?;
     zc.insert_json5("connect/timeout_ms", "5000")
         .map_err(|e| NodeError::ZenohConfig {
@@ -110,7 +128,7 @@ pub async fn boards(
     for attempt in 0..4 {
         tokio::time::sleep(Duration::from_millis(if attempt == 0 { 1000 } else { 700 })).await;
         let replies = session
-            .get(keys.all_boards("all"))
+            .get(format!("{}?nonce={nonce}", exprs.all_boards("all")))
             .consolidation(ConsolidationMode::None)
             .timeout(timeout)
             .await
@@ -120,13 +138,25 @@ pub async fn boards(
                 break;
             }
             let Ok(sample) = reply.result() else { continue };
-            let Some(node) = keys.node_of(sample.key_expr().as_str()) else {
+            let Some(node) = exprs.node_of(sample.key_expr().as_str()) else {
                 continue;
             };
             // The size is checked before the payload is copied out of zenoh's buffers.
             let payload = sample.payload();
-            let checked =
-                size_ok(payload.len()).and_then(|()| check_document(node, &payload.to_bytes()));
+            let block = sample.attachment().map(|a| a.to_bytes().into_owned());
+            let checked = size_ok(payload.len()).and_then(|()| {
+                let doc = payload.to_bytes();
+                rb2_protocol::board::check_reply(
+                    federation,
+                    &node,
+                    keys.get(&node),
+                    nonce.as_bytes(),
+                    &doc,
+                    block.as_deref(),
+                )
+                .map_err(|e| format!("not authenticated: {e}"))?;
+                check_document(node, &doc)
+            });
             out.add(node, checked);
         }
         if !out.boards.is_empty() {

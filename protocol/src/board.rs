@@ -58,6 +58,76 @@ pub fn split(doc: &[u8]) -> Result<(String, &[u8]), DocumentError> {
     Ok((claimed, board))
 }
 
+/// Length of a board reply's signature block (a Zenoh attachment): key ‖ signature.
+pub const REPLY_SIGNATURE_LEN: usize = 32 + 64;
+/// Longest nonce a board query may carry.
+pub const MAX_NONCE: usize = 64;
+
+/// What a node signs when it answers a board query that carries a nonce: its board
+/// document bound to the federation, the node, and the asker's nonce (so a reply cannot be
+/// replayed into another query, or claimed by another node). SPEC.md §Board document.
+pub fn reply_message(
+    federation: &crate::ids::FederationId,
+    node: &crate::ids::LabId,
+    nonce: &[u8],
+    document: &[u8],
+) -> Vec<u8> {
+    let mut m = Vec::with_capacity(14 + 32 + 32 + 4 + nonce.len() + 32);
+    m.extend_from_slice(b"RB2BOARDREPLY\0");
+    m.extend_from_slice(federation.as_bytes());
+    m.extend_from_slice(node.as_bytes());
+    m.extend_from_slice(&(nonce.len() as u32).to_le_bytes());
+    m.extend_from_slice(nonce);
+    m.extend_from_slice(blake3::hash(document).as_bytes());
+    m
+}
+
+/// Why a board reply is not signed by the lab it claims to be from.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ReplyAuthError {
+    #[error("the reply is not signed (no signature block)")]
+    Unsigned,
+    #[error("the signature block is {0} bytes, not {REPLY_SIGNATURE_LEN}")]
+    BadLength(usize),
+    #[error("it is signed by a key that is not the key in force of lab {0}")]
+    WrongKey(String),
+    #[error("no lab {0} is known to the asking node")]
+    UnknownLab(String),
+    #[error("the signature does not verify")]
+    BadSignature,
+}
+
+/// Checks a board reply's signature block against `key`, the key in force of the lab the
+/// reply claims to come from (as the asker's own node knows it).
+pub fn check_reply(
+    federation: &crate::ids::FederationId,
+    node: &crate::ids::LabId,
+    key: Option<&crate::keys::PublicKey>,
+    nonce: &[u8],
+    document: &[u8],
+    block: Option<&[u8]>,
+) -> Result<(), ReplyAuthError> {
+    let block = block.ok_or(ReplyAuthError::Unsigned)?;
+    let (Some(k), Some(sig)) = (block.get(..32), block.get(32..)) else {
+        return Err(ReplyAuthError::BadLength(block.len()));
+    };
+    if block.len() != REPLY_SIGNATURE_LEN {
+        return Err(ReplyAuthError::BadLength(block.len()));
+    }
+    let key = key.ok_or_else(|| ReplyAuthError::UnknownLab(node.short()))?;
+    if key.as_bytes().as_slice() != k {
+        return Err(ReplyAuthError::WrongKey(node.short()));
+    }
+    let sig: [u8; 64] = sig
+        .try_into()
+        .map_err(|_| ReplyAuthError::BadLength(block.len()))?;
+    key.verify_strict(
+        &reply_message(federation, node, nonce, document),
+        &ed25519_dalek::Signature::from_bytes(&sig),
+    )
+    .map_err(|_| ReplyAuthError::BadSignature)
+}
+
 #[cfg(test)]
 #[allow(clippy::indexing_slicing)]
 mod tests {

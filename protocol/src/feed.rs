@@ -274,7 +274,9 @@ impl FeedValidator {
     /// Freezes the feed after a verified equivocation: nothing more is appended.
     pub fn freeze(&mut self, proof: &EquivocationProof) -> Result<(), crate::body::ProofError> {
         let eq = proof.verify(&self.federation)?;
-        if self.frozen.is_none() {
+        // The lowest equivocating seq wins, whichever proof arrived first: every node that
+        // holds the same proofs then freezes the lab at the same seq.
+        if self.frozen.as_ref().is_none_or(|f| eq.seq < f.seq) {
             self.frozen = Some(eq);
         }
         Ok(())

@@ -16,6 +16,8 @@
 //!   from the fit the board ranks with, instead of a second fit of every method with the
 //!   pending ones included. Pending methods are whatever their proposer registered, as many
 //!   as it likes: with 400 of them in one campaign that second fit took every peer 65 s.
+//!   And the board's cut lists the equivocations the board applied, its digest covering
+//!   them: two nodes holding the same feeds but not the same proofs show different cuts.
 //!
 //! New federations get [`RankingVersion::LATEST`].
 
@@ -70,6 +72,12 @@ impl RankingVersion {
             RankingVersion::V1 => crate::v1::plackett_luce::fit(set, opts),
             RankingVersion::V2 | RankingVersion::V3 => crate::plackett_luce::fit(set, opts),
         }
+    }
+
+    /// Whether the board's cut lists the equivocations it applied (and its digest covers
+    /// them): version 3 on.
+    pub const fn cut_names_equivocations(self) -> bool {
+        matches!(self, RankingVersion::V3)
     }
 
     /// Whether the suggested baselines come from a fit of every method, pending ones

@@ -389,6 +389,21 @@ impl State {
         }
     }
 
+    /// Signs a board reply for `nonce` (`rb2_protocol::board::reply_message`) with the key
+    /// in force: the signature block `key ‖ signature` a node attaches to its answer.
+    pub fn sign_board_reply(&self, nonce: &[u8], document: &[u8]) -> Vec<u8> {
+        use ed25519_dalek::Signer;
+        let msg = rb2_protocol::board::reply_message(
+            &self.ledger.federation(),
+            &self.author.lab(),
+            nonce,
+            document,
+        );
+        let mut block = PublicKey::from(&self.key).as_bytes().to_vec();
+        block.extend_from_slice(&self.key.sign(&msg).to_bytes());
+        block
+    }
+
     /// Refuses `bodies` if their new method registrations would take this lab past the
     /// genesis's registration cap in the current period (the board would not count them).
     fn check_registration_cap(&self, bodies: &[Body]) -> Result<(), LabError> {

@@ -674,6 +674,56 @@ impl Ledger {
         }
     }
 
+    /// Proofs a peer forwarded (outside any feed: a node whose own lab is frozen cannot sign
+    /// them into its feed, and every node must still learn of them). Each is decoded
+    /// strictly and verified; one that freezes a lab this node did not know to be frozen, or
+    /// at a lower seq, is stored and applied. Returns those, for forwarding on.
+    pub fn accept_proofs(
+        &mut self,
+        store: &Store,
+        raw: Vec<Vec<u8>>,
+    ) -> Result<Vec<EquivocationProof>, StoreError> {
+        let mut new = Vec::new();
+        for bytes in raw {
+            let mut r = rb2_protocol::codec::Reader::new(&bytes);
+            let Ok(proof) = <EquivocationProof as rb2_protocol::body::Canonical>::decode(&mut r)
+            else {
+                continue;
+            };
+            if r.finish("the end of the proof").is_err() {
+                continue;
+            }
+            let Ok(eq) = proof.verify(&self.federation) else {
+                continue;
+            };
+            // The key must be (or have been) the accused lab's; a lab not known yet is bound
+            // when its feed appears.
+            let binds = self.feeds.get(&eq.lab).is_none_or(|f| {
+                f.key_for(eq.seq) == Some(proof.key) || proof.key.lab_id() == eq.lab
+            });
+            let known = self
+                .feeds
+                .get(&eq.lab)
+                .and_then(|f| f.frozen().map(|e| e.seq))
+                .or_else(|| {
+                    self.unbound_proofs
+                        .iter()
+                        .filter_map(|p| p.slot())
+                        .filter(|(lab, _)| *lab == eq.lab)
+                        .map(|(_, seq)| seq)
+                        .min()
+                });
+            if !binds || known.is_some_and(|s| s <= eq.seq) {
+                continue;
+            }
+            if store.put_proof(&eq.lab, &proof)? {
+                self.bind_proof(proof.clone());
+                new.push(proof);
+            }
+        }
+        Ok(new)
+    }
+
     /// Freezes the accused lab if the proof's key is (or was) that lab's key; a proof against
     /// a lab not known yet is kept until its feed appears.
     pub fn bind_proof(&mut self, proof: EquivocationProof) {

@@ -34,9 +34,16 @@ pub fn federation_with(
     dirs
 }
 
+/// Starts a node in-process and waits for its first board (a node serves before its first
+/// derivation ends; the stories here read boards from the start).
 pub async fn start(lab: &LabDir) -> NodeHandle {
     let cfg = lab.load_config().unwrap();
-    NodeHandle::start(lab, &cfg).await.expect("node starts")
+    let node = NodeHandle::start(lab, &cfg).await.expect("node starts");
+    assert!(
+        eventually(Duration::from_secs(60), || !digest(&node).is_empty()).await,
+        "the node derived no first board"
+    );
+    node
 }
 
 /// Polls `cond` every 50 ms until it holds or `timeout` passes.

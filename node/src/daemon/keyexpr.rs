@@ -60,6 +60,17 @@ impl KeyExprs {
     pub fn all_boards(&self, task: &str) -> String {
         format!("{}/node/*/board/{task}", self.prefix)
     }
+    /// Live push of equivocation proofs (outside any feed: any node forwards any proof).
+    pub fn proof(&self) -> String {
+        format!("{}/proof", self.prefix)
+    }
+    /// Queryable serving every proof `node` holds.
+    pub fn proofs_of(&self, node: &LabId) -> String {
+        format!("{}/node/{}/proofs", self.prefix, node.to_hex())
+    }
+    pub fn all_proofs(&self) -> String {
+        format!("{}/node/*/proofs", self.prefix)
+    }
     pub fn alive(&self, node: &LabId) -> String {
         format!("{}/alive/{}", self.prefix, node.to_hex())
     }

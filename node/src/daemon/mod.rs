@@ -317,6 +317,33 @@ pub async fn ingest(
     Ok(report)
 }
 
+/// Takes proofs a peer forwarded (`Ledger::accept_proofs`) and forwards on the ones that
+/// were new here, so every proof reaches every node whatever the state of the feed of the
+/// node that found it.
+pub async fn accept_proofs(
+    shared: &Arc<Shared>,
+    raw: Vec<Vec<u8>>,
+    origin: &str,
+) -> NodeResult<()> {
+    let new = with_state(shared, move |st, store| {
+        Ok(st.ledger.accept_proofs(store, raw)?)
+    })
+    .await?;
+    if new.is_empty() {
+        return Ok(());
+    }
+    tracing::warn!(
+        origin,
+        n = new.len(),
+        "equivocation proof received; lab frozen"
+    );
+    shared.board_dirty.notify_one();
+    for p in &new {
+        sync::publish_proof(shared, p).await;
+    }
+    Ok(())
+}
+
 /// Like [`ingest`] for a run of chunks (a range fetched from a peer), through
 /// `Ledger::ingest_chunks`; returns each chunk's report, all of them durable.
 pub async fn ingest_chunks(
@@ -364,14 +391,29 @@ async fn after_ingest(shared: &Arc<Shared>, report: &IngestReport, origin: &str)
             n = report.equivocations.len(),
             "equivocation detected; publishing proof"
         );
-        let bodies = report
-            .equivocations
-            .iter()
-            .cloned()
-            .map(Body::EquivocationProof)
-            .collect();
-        if let Err(e) = author_and_publish(shared, bodies).await {
-            tracing::error!(error = %e, "could not publish equivocation proof");
+        // Forwarded on the proof channel first: that needs no signature of this lab, so it
+        // works even when this lab's own feed is frozen.
+        for p in &report.equivocations {
+            sync::publish_proof(shared, p).await;
+        }
+        let own_feed_frozen = shared
+            .state
+            .lock()
+            .ok()
+            .and_then(|st| st.ledger.feed(&shared.me).map(|f| f.frozen().is_some()))
+            .unwrap_or(false);
+        if own_feed_frozen {
+            tracing::info!("this lab's own feed is frozen: the proof is forwarded, not signed");
+        } else {
+            let bodies = report
+                .equivocations
+                .iter()
+                .cloned()
+                .map(Body::EquivocationProof)
+                .collect();
+            if let Err(e) = author_and_publish(shared, bodies).await {
+                tracing::error!(error = %e, "could not sign the equivocation proof into this lab's feed");
+            }
         }
     }
 }

@@ -15,6 +15,7 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use rb2_protocol::body::Canonical;
 use rb2_protocol::feed::FeedValidator;
 use rb2_protocol::ids::{LabId, RecordId};
 use rb2_protocol::record::SignedRecord;
@@ -47,6 +48,18 @@ pub async fn publish(shared: &Shared, rec: &SignedRecord) {
         .await
     {
         tracing::warn!(%key, error = %e, "live push failed; peers will pull it");
+    }
+}
+
+/// Pushes one equivocation proof to every subscriber.
+pub async fn publish_proof(shared: &Shared, proof: &rb2_protocol::body::EquivocationProof) {
+    if let Err(e) = shared
+        .session
+        .put(shared.keys.proof(), proof.to_bytes())
+        .congestion_control(CongestionControl::Block)
+        .await
+    {
+        tracing::warn!(error = %e, "proof push failed; peers will pull it");
     }
 }
 
@@ -88,7 +101,35 @@ pub async fn spawn(
         sub,
     )));
 
+    // Live proofs: few and small in number, each verified before anything else is done.
+    let (ptx, prx) = mpsc::channel::<Vec<u8>>(PROOF_QUEUE);
+    let proof_sub = s
+        .declare_subscriber(shared.keys.proof())
+        .callback(move |sample| {
+            let payload = sample.payload();
+            if payload.len() <= MAX_PROOF_BYTES {
+                let _ = ptx.try_send(payload.to_bytes().into_owned());
+            }
+        })
+        .await
+        .map_err(zerr)?;
+    tasks.push(tokio::spawn(proof_loop(
+        shared.clone(),
+        prx,
+        stop.clone(),
+        proof_sub,
+    )));
+
     // Queryables.
+    let proofs_q = s
+        .declare_queryable(shared.keys.proofs_of(&me))
+        .await
+        .map_err(zerr)?;
+    tasks.push(tokio::spawn(serve_proofs(
+        shared.clone(),
+        proofs_q,
+        stop.clone(),
+    )));
     let heads_q = s
         .declare_queryable(shared.keys.heads_of(&me))
         .await
@@ -169,6 +210,88 @@ async fn ingest_loop(
             break;
         }
     }
+}
+
+/// Live proofs queued for verification; more are dropped (pull rounds fetch them).
+const PROOF_QUEUE: usize = 64;
+/// Largest proof accepted live: two envelopes of the largest record and a key.
+const MAX_PROOF_BYTES: usize = 2
+    * (rb2_protocol::record::HEADER_LEN
+        + rb2_protocol::record::MAX_BODY
+        + rb2_protocol::record::SIGNATURE_LEN
+        + 4)
+    + 64;
+/// Largest proofs reply read in a pull round.
+const MAX_PROOFS_REPLY: usize = 64 << 20;
+
+async fn proof_loop(
+    shared: Arc<Shared>,
+    mut rx: mpsc::Receiver<Vec<u8>>,
+    mut stop: watch::Receiver<bool>,
+    _sub: zenoh::pubsub::Subscriber<()>,
+) {
+    loop {
+        let bytes = tokio::select! {
+            r = rx.recv() => match r { Some(r) => r, None => break },
+            _ = stop.changed() => break,
+        };
+        if let Err(e) = super::accept_proofs(&shared, vec![bytes], "live push").await {
+            tracing::error!(error = %e, "storing a proof failed");
+        }
+    }
+}
+
+/// Answers with every proof this node holds (one chunk; `sync::encode_chunk`).
+async fn serve_proofs(shared: Arc<Shared>, q: QueryRx, mut stop: watch::Receiver<bool>) {
+    loop {
+        let query = tokio::select! {
+            r = q.recv_async() => match r { Ok(q) => q, Err(_) => break },
+            _ = stop.changed() => break,
+        };
+        let proofs = match shared.store.proofs() {
+            Ok(p) => p,
+            Err(e) => {
+                tracing::error!(error = %e, "cannot read the proofs");
+                continue;
+            }
+        };
+        let bytes: Vec<Vec<u8>> = proofs.iter().map(|p| p.to_bytes()).collect();
+        let key = shared.keys.proofs_of(&shared.me);
+        if let Err(e) = query.reply(key, sync::encode_chunk(&bytes)).await {
+            tracing::debug!(error = %e, "proofs reply failed");
+        }
+    }
+}
+
+/// Asks every peer for the proofs it holds and takes those new here (each verified).
+async fn pull_proofs(shared: &Arc<Shared>) -> NodeResult<()> {
+    let replies = shared
+        .session
+        .get(shared.keys.all_proofs())
+        .consolidation(ConsolidationMode::None)
+        .timeout(QUERY_TIMEOUT)
+        .await
+        .map_err(zerr)?;
+    let mut read = 0;
+    while let Ok(reply) = replies.recv_async().await {
+        read += 1;
+        if read > MAX_HEADS_ANSWERS {
+            break;
+        }
+        let Ok(sample) = reply.result() else { continue };
+        let Some(node) = shared.keys.node_of(sample.key_expr().as_str()) else {
+            continue;
+        };
+        let payload = sample.payload();
+        if node == shared.me || payload.len() > MAX_PROOFS_REPLY {
+            continue;
+        }
+        let raw = sync::decode_chunk(&payload.to_bytes());
+        if !raw.is_empty() {
+            super::accept_proofs(shared, raw, &format!("peer {}", node.short())).await?;
+        }
+    }
+    Ok(())
 }
 
 type QueryRx = zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>;
@@ -252,8 +375,24 @@ async fn serve_board(shared: Arc<Shared>, q: QueryRx, mut stop: watch::Receiver<
             Ok(b) => b.reply_for(&task),
             Err(_) => break,
         };
+        // A query with a nonce gets the reply signed with this lab's key, bound to that
+        // nonce: askers count a node only if it is who it says it is.
+        let nonce = query
+            .parameters()
+            .get("nonce")
+            .filter(|n| n.len() <= rb2_protocol::board::MAX_NONCE)
+            .map(|n| n.as_bytes().to_vec());
+        let block = match (&nonce, shared.state.lock()) {
+            (Some(n), Ok(st)) => Some(st.sign_board_reply(n, &payload)),
+            _ => None,
+        };
         let key = shared.keys.board_of(&shared.me, &task);
-        if let Err(e) = query.reply(key, payload).await {
+        let reply = query.reply(key, payload);
+        let sent = match block {
+            Some(b) => reply.attachment(b).await,
+            None => reply.await,
+        };
+        if let Err(e) = sent {
             tracing::debug!(error = %e, "board reply failed");
         }
     }
@@ -292,6 +431,9 @@ async fn sync_loop(shared: Arc<Shared>, interval: Duration, mut stop: watch::Rec
             break;
         }
         shared.rejections.flush_if_due();
+        if let Err(e) = pull_proofs(&shared).await {
+            tracing::debug!(error = %e, "proof round incomplete");
+        }
         match pull_round(&shared).await {
             Ok(0) => {}
             Ok(n) => tracing::info!(records = n, "pull round: caught up from peers"),

@@ -70,6 +70,13 @@ impl EquivocationProof {
     }
 
     /// Standalone check: both envelopes decode, conflict, and verify under `self.key`.
+    /// The (lab, seq) of the slot the proof is about, read from its first envelope without
+    /// verifying anything (for choosing between proofs already verified once).
+    pub fn slot(&self) -> Option<(crate::ids::LabId, u64)> {
+        let rec = crate::record::SignedRecord::decode(&self.first).ok()?;
+        Some((rec.header().lab, rec.header().seq))
+    }
+
     pub fn verify(&self, federation: &FederationId) -> Result<Equivocation, ProofError> {
         let a = decode_nested(&self.first, 0)?;
         let b = decode_nested(&self.second, 0)?;

@@ -17,8 +17,9 @@ use rb2_protocol::record::SignedRecord;
 use rb2_protocol::schedule::KeySchedule;
 use rb2_protocol::task::{Task, TaskProtocol};
 
-use super::types::{Counts, Cut, CutHead};
+use super::types::{Counts, Cut, CutEquivocation, CutHead};
 use super::{BoardError, BoardInput};
+use crate::version::RankingVersion;
 
 /// A certificate that verified, and where it sits in the lab's feed.
 #[derive(Debug, Clone)]
@@ -148,17 +149,32 @@ fn make_cut(records: &[&SignedRecord], given: &[rb2_protocol::body::Head]) -> Cu
         }
     }
     let heads: Vec<CutHead> = heads.into_values().collect();
+    let digest = cut_digest(&heads, &[]);
+    Cut {
+        heads,
+        equivocations: Vec::new(),
+        digest,
+    }
+}
+
+/// BLAKE3 of the domain-tagged heads, then (only when there are any, so that every cut
+/// without them keeps its digest) of the equivocations.
+fn cut_digest(heads: &[CutHead], equivocations: &[CutEquivocation]) -> String {
     let mut hasher = blake3::Hasher::new();
     hasher.update(b"RB2BOARD-CUT\0");
-    for h in &heads {
+    for h in heads {
         hasher.update(h.lab.as_bytes());
         hasher.update(&h.seq.to_le_bytes());
         hasher.update(h.id.as_bytes());
     }
-    Cut {
-        heads,
-        digest: hasher.finalize().to_hex().to_string(),
+    if !equivocations.is_empty() {
+        hasher.update(b"RB2BOARD-CUT-EQUIVOCATIONS\0");
+        for e in equivocations {
+            hasher.update(e.lab.as_bytes());
+            hasher.update(&e.seq.to_le_bytes());
+        }
     }
+    hasher.finalize().to_hex().to_string()
 }
 
 /// Reads every record into a ledger.
@@ -199,6 +215,19 @@ pub(crate) fn ledger(input: &BoardInput) -> Result<TrustFacts, BoardError> {
 
     let mut labs: BTreeMap<LabId, LabFacts> = BTreeMap::new();
     find_equivocations(input, &records, &mut labs, &fed);
+    let mut cut = cut;
+    if RankingVersion::from_number(genesis.ranking_version)
+        .is_some_and(RankingVersion::cut_names_equivocations)
+    {
+        cut.equivocations = labs
+            .iter()
+            .filter_map(|(lab, f)| {
+                f.equivocated_at
+                    .map(|seq| CutEquivocation { lab: *lab, seq })
+            })
+            .collect();
+        cut.digest = cut_digest(&cut.heads, &cut.equivocations);
+    }
     read_keys(&records, &mut labs, &fed, genesis, &mut counts);
 
     let methods = read_methods(&records, &mut labs, genesis, &mut counts);

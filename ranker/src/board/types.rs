@@ -37,8 +37,21 @@ pub struct Board {
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Cut {
     pub heads: Vec<CutHead>,
-    /// BLAKE3 (hex) of the domain-tagged heads; the bootstrap seed is derived from it.
+    /// Labs the board treats as equivocating, and from which seq (ranking version 3; absent
+    /// when none): the board depends on proofs as much as on feeds, so they are part of
+    /// what two nodes must hold alike, and a node that lacks a proof shows another cut.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub equivocations: Vec<CutEquivocation>,
+    /// BLAKE3 (hex) of the domain-tagged heads (and equivocations); the bootstrap seed is
+    /// derived from it.
     pub digest: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct CutEquivocation {
+    pub lab: LabId,
+    /// The lowest seq at which the lab signed two records.
+    pub seq: u64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]

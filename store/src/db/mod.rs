@@ -200,10 +200,7 @@ impl Store {
             let mut proofs = txn.open_table(PROOFS)?;
             for (rec, proof) in &chunk.equivocations {
                 conflicts.insert(&rec.id().as_bytes()[..], rec.bytes())?;
-                let lab = rec.header().lab;
-                if proofs.get(&lab.as_bytes()[..])?.is_none() {
-                    proofs.insert(&lab.as_bytes()[..], &proof.to_bytes()[..])?;
-                }
+                keep_lowest_proof(&mut proofs, &rec.header().lab, proof)?;
             }
         }
         txn.commit()?;
@@ -300,7 +297,19 @@ impl Store {
         Ok(txn.open_table(RECORDS)?.len()?)
     }
 
-    /// The equivocation proofs held, one per frozen lab.
+    /// Stores a verified proof against `lab` unless one at a lower or equal seq is held
+    /// already; returns whether it was stored.
+    pub fn put_proof(&self, lab: &LabId, proof: &EquivocationProof) -> Result<bool, StoreError> {
+        let txn = self.db.begin_write()?;
+        let stored = {
+            let mut proofs = txn.open_table(PROOFS)?;
+            keep_lowest_proof(&mut proofs, lab, proof)?
+        };
+        txn.commit()?;
+        Ok(stored)
+    }
+
+    /// The equivocation proofs held, one per frozen lab (the lowest seq known).
     pub fn proofs(&self) -> Result<Vec<EquivocationProof>, StoreError> {
         let txn = self.db.begin_read()?;
         let t = txn.open_table(PROOFS)?;
@@ -363,4 +372,32 @@ impl Store {
     pub(crate) fn db(&self) -> &Database {
         &self.db
     }
+}
+
+/// Keeps one proof per lab, the one at the lowest seq: every node holding the same proofs
+/// then holds the same one. Returns whether `proof` was stored.
+fn keep_lowest_proof(
+    proofs: &mut redb::Table<'_, &[u8], &[u8]>,
+    lab: &LabId,
+    proof: &EquivocationProof,
+) -> Result<bool, StoreError> {
+    let seq_of = |bytes: &[u8]| {
+        let mut r = Reader::new(bytes);
+        EquivocationProof::decode(&mut r)
+            .ok()
+            .and_then(|p| p.slot())
+            .map(|(_, seq)| seq)
+    };
+    let held = proofs.get(&lab.as_bytes()[..])?.map(|v| seq_of(v.value()));
+    let new_seq = proof.slot().map(|(_, seq)| seq);
+    let better = match held {
+        None => true,
+        // A held value that does not decode is replaced by one that does.
+        Some(None) => true,
+        Some(Some(h)) => new_seq.is_some_and(|n| n < h),
+    };
+    if better {
+        proofs.insert(&lab.as_bytes()[..], &proof.to_bytes()[..])?;
+    }
+    Ok(better)
 }

@@ -11,7 +11,7 @@ use rb2_protocol::keys::PublicKey;
 use rb2_protocol::record::SignedRecord;
 use rb2_protocol::sample::method;
 use rb2_protocol::task::Task;
-use rb2_tests::{eventually, federation, record_count, results, start, submission};
+use rb2_tests::{digest, eventually, federation, record_count, results, start, submission};
 use zenoh::qos::CongestionControl;
 
 async fn push(session: &zenoh::Session, keys: &KeyExprs, rec: &SignedRecord) {
@@ -191,6 +191,119 @@ async fn a_misbehaving_peer_cannot_inject_and_gets_frozen() {
         assert_eq!(n.shared.store.proofs().unwrap().len(), 1);
     }
     session.close().await.unwrap();
+    n1.shutdown().await;
+    n2.shutdown().await;
+}
+
+/// Two equivocations in a row, both detected by a node whose own lab is the first of them
+/// (issue #13 item 4). That node cannot sign either proof into its frozen feed, and a node
+/// that starts later pulls only one record of each forked slot, so it could learn of neither:
+/// the proofs travel on their own channel, and the board's cut names the equivocations.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn proofs_reach_a_node_that_missed_both_forks_from_a_frozen_lab() {
+    let tmp = tempfile::tempdir().unwrap();
+    let labs = federation(tmp.path(), 3, 300);
+    let n1 = start(&labs[0]).await;
+    let lab_a = n1.shared.me;
+    let fed = rb2_store::lab::read_record(&labs[0].cert())
+        .unwrap()
+        .header()
+        .federation;
+    let keys = KeyExprs::new(&fed);
+    // Lab A's own node signs its seq 1.
+    let r = results(Task::Pouring, "BC-Open", 0.8, 1, "c1");
+    let signed = n1.author(submission(&n1, &r)).await.unwrap();
+    let a1 = signed.first().unwrap().clone();
+
+    // A client session (no lab key of its own) that reaches lab A's node only.
+    let mut cfg = labs[2].load_config().unwrap();
+    cfg.zenoh.mode = "client".into();
+    cfg.zenoh.connect = labs[0].load_config().unwrap().zenoh.listen;
+    cfg.zenoh.listen.clear();
+    let session = zenoh::open(zenoh_config(&cfg).unwrap()).await.unwrap();
+    tokio::time::sleep(Duration::from_millis(500)).await;
+
+    // Lab A's key (stolen, or a second machine of lab A) signs another seq 1.
+    let a_key = rb2_store::keyfile::read(&labs[0].key()).unwrap();
+    let a_cert = rb2_store::lab::read_record(&labs[0].cert()).unwrap();
+    let fork = Author::resume(fed, lab_a, a_key, Some((0, a_cert.id())))
+        .sign_at(
+            1,
+            a_cert.id(),
+            Body::MethodRegister(method("fork-of-a")),
+            a1.header().time_ms,
+        )
+        .unwrap();
+    assert_ne!(fork.id(), a1.id());
+    push(&session, &keys, &fork).await;
+    let frozen = |n: &rb2_node::daemon::NodeHandle, lab| {
+        n.shared
+            .state
+            .lock()
+            .unwrap()
+            .ledger
+            .equivocators()
+            .iter()
+            .any(|(l, s)| *l == lab && *s == 1)
+    };
+    assert!(
+        eventually(Duration::from_secs(20), || frozen(&n1, lab_a)).await,
+        "lab A's node saw its own lab fork"
+    );
+
+    // Then lab C forks its seq 1, seen by lab A's (frozen) node only.
+    let c_key = rb2_store::keyfile::read(&labs[2].key()).unwrap();
+    let c_cert = rb2_store::lab::read_record(&labs[2].cert()).unwrap();
+    let lab_c = c_cert.header().lab;
+    push(&session, &keys, &c_cert).await;
+    let c = Author::resume(fed, lab_c, c_key, Some((0, c_cert.id())));
+    let now = rb2_store::clock::now_ms();
+    for name in ["fork-c-1", "fork-c-2"] {
+        let rec = c
+            .sign_at(1, c_cert.id(), Body::MethodRegister(method(name)), now)
+            .unwrap();
+        push(&session, &keys, &rec).await;
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+    assert!(
+        eventually(Duration::from_secs(20), || frozen(&n1, lab_c)).await,
+        "lab A's node saw lab C fork"
+    );
+    session.close().await.unwrap();
+    assert_eq!(
+        record_count(&n1),
+        3 + signed.len() as u64,
+        "A's cert and its submission, C's cert and one of its forks; no proof signed"
+    );
+
+    // Lab B's node starts afterwards and syncs from lab A's node alone.
+    let n2 = start(&labs[1]).await;
+    assert!(
+        eventually(Duration::from_secs(30), || frozen(&n2, lab_a)
+            && frozen(&n2, lab_c))
+        .await,
+        "both proofs reached the node that missed both forks"
+    );
+    assert_eq!(n2.shared.store.proofs().unwrap().len(), 2);
+    // The same records and the same proofs: the same board, whose cut names both.
+    assert!(
+        eventually(Duration::from_secs(30), || {
+            let (d1, d2) = (digest(&n1), digest(&n2));
+            !d1.is_empty() && d1 == d2
+        })
+        .await,
+        "the boards agree"
+    );
+    let board = n2.shared.board.read().unwrap().board.clone().unwrap();
+    let named: Vec<_> = board
+        .cut
+        .equivocations
+        .iter()
+        .map(|e| (e.lab, e.seq))
+        .collect();
+    let mut want = vec![(lab_a, 1), (lab_c, 1)];
+    want.sort();
+    assert_eq!(named, want);
     n1.shutdown().await;
     n2.shutdown().await;
 }

@@ -62,6 +62,15 @@ pub fn run(mut args: LeaderboardArgs, json: bool) -> anyhow::Result<()> {
     cfg.zenoh.mode = "client".into();
     cfg.zenoh.connect = cfg.zenoh.listen.clone();
     cfg.zenoh.listen.clear();
+    // The federation's keys as this lab's own node knows them (over its admin surface,
+    // behind the lab directory's token): each peer's signed reply is checked against them.
+    let Some(api) = crate::client::NodeApi::find(&dir)? else {
+        bail!(
+            "the node of {} is not running (rb2 leaderboard asks the federation through it)",
+            args.dir.display()
+        );
+    };
+    let keys = lab_keys(&api.get("/api/keys")?)?;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
@@ -69,6 +78,7 @@ pub fn run(mut args: LeaderboardArgs, json: bool) -> anyhow::Result<()> {
         &cfg,
         &genesis.federation(),
         Duration::from_secs(args.timeout),
+        &keys,
     ))?;
     for (node, why) in &answered.refused {
         eprintln!("node {}: {why}; ignored", node.short());
@@ -119,7 +129,7 @@ pub fn run(mut args: LeaderboardArgs, json: bool) -> anyhow::Result<()> {
     }
     outln!();
     outln!(
-        "{} peer(s) answered; digests {}",
+        "{} authenticated peer(s) answered; digests {}",
         peers.len(),
         if agree { "AGREE" } else { "DIFFER" }
     );
@@ -141,6 +151,24 @@ pub fn run(mut args: LeaderboardArgs, json: bool) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// `GET /api/keys`'s answer: `{lab id: key}`, both hex.
+fn lab_keys(
+    body: &[u8],
+) -> anyhow::Result<std::collections::BTreeMap<rb2_protocol::ids::LabId, PublicKey>> {
+    let map: std::collections::BTreeMap<String, String> =
+        serde_json::from_slice(body).map_err(|e| anyhow::anyhow!("the node's keys: {e}"))?;
+    map.into_iter()
+        .map(|(lab, key)| {
+            Ok((
+                lab.parse()
+                    .map_err(|e| anyhow::anyhow!("lab id {lab:?}: {e}"))?,
+                key.parse()
+                    .map_err(|e| anyhow::anyhow!("key {key:?}: {e}"))?,
+            ))
+        })
+        .collect()
 }
 
 /// The first 16 characters of a peer-supplied string (by character: a peer's board may hold
