@@ -12,6 +12,8 @@
 //! of rankings. Worths are scaled by a common factor (the largest worth) before use so nothing
 //! overflows; the rare event whose worths all underflow at that scale is recomputed locally.
 
+mod small;
+
 use super::data::Event;
 use super::linalg::Mat;
 
@@ -87,6 +89,9 @@ pub(crate) struct Evaluator {
     // Per-pass precomputed scaled worths y[o][i] = exp((θ_i − shift) / k_o), i ≤ N
     // (index N is the hypothetical item, θ = 0).
     y: Vec<Vec<f64>>,
+    /// The same per item, interleaved: `y[0][i], .., y[T-1][i], θ_i` (one cache line per item
+    /// for the fast path, `small`).
+    yi: Vec<f64>,
     shift: f64,
     theta: Vec<f64>,
     log_delta: Vec<f64>,
@@ -132,6 +137,7 @@ impl Evaluator {
             order_index,
             inv_orders,
             y: vec![Vec::new(); t],
+            yi: Vec::new(),
             shift: 0.0,
             theta: Vec::new(),
             log_delta: vec![0.0; t],
@@ -190,6 +196,11 @@ impl Evaluator {
             y.extend(self.theta.iter().map(|&t| libm::exp((t - shift) * inv_k)));
             debug_assert_eq!(y.len(), n + 1);
         }
+        self.yi.clear();
+        for i in 0..=n {
+            self.yi.extend(self.y.iter().map(|y| y[i]));
+            self.yi.push(self.theta[i]);
+        }
     }
 
     /// Accumulate a batch of rankings into a fresh accumulator.
@@ -213,6 +224,9 @@ impl Evaluator {
     {
         let t = self.orders.len() - 1;
         for (members, events) in rankings {
+            if self.ranking_small(members, events, mode, acc) {
+                continue;
+            }
             let Some(first) = events.first() else {
                 continue;
             };
