@@ -295,19 +295,33 @@ impl Canonical {
         // and weight bits are identical, so an unstable sort gives the same canonical form.
         let mut key_starts: Vec<usize> = Vec::with_capacity(order.len() + 1);
         let mut keys: Vec<u32> = Vec::with_capacity(set.members.len() + set.group_starts.len());
+        // Members and choice events of each kept ranking (in `order`).
+        let mut sizes: Vec<u32> = Vec::with_capacity(order.len());
+        let mut n_events: Vec<u32> = Vec::with_capacity(order.len());
         for &r in &order {
             key_starts.push(keys.len());
+            let (mut size, mut groups, mut last) = (0, 0, 0);
             for (s, e) in groups_of(r) {
                 keys.push((e - s) as u32);
                 keys.extend_from_slice(&canon_members[s..e]);
+                size += e - s;
+                groups += 1;
+                last = e - s;
             }
+            sizes.push(size as u32);
+            // The last group is a choice only if it is a tie (more than one item).
+            n_events.push(groups - u32::from(last == 1));
         }
         key_starts.push(keys.len());
-        let key = |i: usize| &keys[key_starts[i]..key_starts[i + 1]];
+        let total: usize = sizes.iter().map(|&s| s as usize).sum();
+        if total >= u32::MAX as usize {
+            return Err(PlError::TooLarge);
+        }
+        let key = |i: u32| &keys[key_starts[i as usize]..key_starts[i as usize + 1]];
         // The first four entries packed into one integer decide most comparisons. A key
         // shorter than four is padded with 0, below any group size, which is what follows
         // the end of a shorter key in a longer one.
-        let mut sorted: Vec<(u128, usize)> = (0..order.len())
+        let mut sorted: Vec<(u128, u32)> = (0..order.len() as u32)
             .map(|i| {
                 let k = key(i);
                 let word = |j: usize| u128::from(k.get(j).copied().unwrap_or(0));
@@ -317,44 +331,57 @@ impl Canonical {
                 )
             })
             .collect();
+        let weight = |i: u32| set.weights[order[i as usize]];
         sorted.sort_unstable_by(|&(pa, a), &(pb, b)| {
-            pa.cmp(&pb).then_with(|| key(a).cmp(key(b))).then_with(|| {
-                set.weights[order[a]]
-                    .to_bits()
-                    .cmp(&set.weights[order[b]].to_bits())
-            })
+            pa.cmp(&pb)
+                .then_with(|| key(a).cmp(key(b)))
+                .then_with(|| weight(a).to_bits().cmp(&weight(b).to_bits()))
         });
-        let order: Vec<usize> = sorted.into_iter().map(|(_, i)| order[i]).collect();
-        let total: usize = order.iter().map(|&r| size(r)).sum();
-        if total >= u32::MAX as usize {
-            return Err(PlError::TooLarge);
-        }
-        let mut members = Vec::with_capacity(total);
-        let mut events = Vec::new();
+        // Where each ranking goes (its members and events), then the rankings written there
+        // in their input order: reading the keys in order and writing to scattered places is
+        // much faster than reading them in sorted order (a cache miss per ranking).
+        let mut member_start = vec![0u32; order.len()];
+        let mut event_start = vec![0u32; order.len()];
         let mut ranking_events = Vec::with_capacity(order.len() + 1);
-        for &r in &order {
-            ranking_events.push(events.len() as u32);
-            let w = set.weights[r];
-            let base = members.len();
-            let end = base + size(r);
-            let mut pos = base;
-            for (s, e) in groups_of(r) {
-                let len = e - s;
-                // The last group is a choice only if it is a tie (more than one item).
-                let is_last = pos + len == end;
-                if !is_last || len > 1 {
-                    events.push(Event {
-                        start: pos as u32,
-                        end: end as u32,
-                        chosen: len as u32,
+        let (mut mo, mut eo) = (0u32, 0u32);
+        for &(_, i) in &sorted {
+            member_start[i as usize] = mo;
+            event_start[i as usize] = eo;
+            ranking_events.push(eo);
+            mo += sizes[i as usize];
+            eo += n_events[i as usize];
+        }
+        ranking_events.push(eo);
+        let mut members = vec![0u32; total];
+        let blank = Event {
+            start: 0,
+            end: 0,
+            chosen: 0,
+            weight: 0.0,
+        };
+        let mut events = vec![blank; eo as usize];
+        for i in 0..order.len() as u32 {
+            let (base, size) = (member_start[i as usize], sizes[i as usize]);
+            let end = base + size;
+            let w = weight(i);
+            let mut e = event_start[i as usize] as usize;
+            let (mut pos, mut k) = (base, key(i));
+            while let Some((&len, rest)) = k.split_first() {
+                let (group, rest) = rest.split_at((len as usize).min(rest.len()));
+                members[pos as usize..pos as usize + group.len()].copy_from_slice(group);
+                if pos + len < end || len > 1 {
+                    events[e] = Event {
+                        start: pos,
+                        end,
+                        chosen: len,
                         weight: w,
-                    });
+                    };
+                    e += 1;
                 }
-                members.extend_from_slice(&canon_members[s..e]);
                 pos += len;
+                k = rest;
             }
         }
-        ranking_events.push(events.len() as u32);
         Ok(Canonical {
             inv: inv.into_iter().map(|c| c as usize).collect(),
             members,

@@ -62,6 +62,26 @@ impl Accum {
         }
     }
 
+    /// Make this a zero accumulation for `p` parameters in `mode`, keeping its memory when it
+    /// has the right shape (only the lower triangle of the information is ever read or
+    /// written, so only that is cleared).
+    pub fn reset(&mut self, p: usize, mode: Mode) {
+        let (g, m) = match mode {
+            Mode::Loglik => (0, 0),
+            Mode::Grad => (p, 0),
+            Mode::Full => (p, p),
+        };
+        if self.grad.len() != g || self.info.n != m {
+            *self = Accum::new(p, mode);
+            return;
+        }
+        self.loglik = 0.0;
+        self.grad.fill(0.0);
+        for i in 0..m {
+            self.info.a[i * m..=i * m + i].fill(0.0);
+        }
+    }
+
     fn new(p: usize, mode: Mode) -> Self {
         let (g, m) = match mode {
             Mode::Loglik => (0, 0),
@@ -222,37 +242,42 @@ impl Evaluator {
     where
         I: IntoIterator<Item = (&'a [u32], &'a [Event])>,
     {
-        let t = self.orders.len() - 1;
+        let mut sc = small::Scratch::new();
         for (members, events) in rankings {
-            if self.ranking_small(members, events, mode, acc) {
-                continue;
+            if !self.ranking_small(&mut sc, members, events, mode, acc) {
+                self.ranking_general(members, events, mode, acc);
             }
-            let Some(first) = events.first() else {
+        }
+    }
+
+    /// One ranking by the general path: any size, any tie order, pseudo-rankings.
+    fn ranking_general(&mut self, members: &[u32], events: &[Event], mode: Mode, acc: &mut Accum) {
+        let t = self.orders.len() - 1;
+        let Some(first) = events.first() else {
+            return;
+        };
+        let base = first.start as usize;
+        let m = members.len();
+        if mode != Mode::Loglik {
+            self.m_r = m;
+            reset(&mut self.lg, m);
+            reset(&mut self.lt, t);
+            if mode == Mode::Full {
+                reset(&mut self.lh, m * m);
+                reset(&mut self.lht, t * m);
+                reset(&mut self.ltt, t * t);
+            }
+        }
+        for e in events {
+            let (a, b) = (e.start as usize - base, e.end as usize - base);
+            let Some(sub) = members.get(a..b) else {
                 continue;
             };
-            let base = first.start as usize;
-            let m = members.len();
-            if mode != Mode::Loglik {
-                self.m_r = m;
-                reset(&mut self.lg, m);
-                reset(&mut self.lt, t);
-                if mode == Mode::Full {
-                    reset(&mut self.lh, m * m);
-                    reset(&mut self.lht, t * m);
-                    reset(&mut self.ltt, t * t);
-                }
-            }
-            for e in events {
-                let (a, b) = (e.start as usize - base, e.end as usize - base);
-                let Some(sub) = members.get(a..b) else {
-                    continue;
-                };
-                self.off = a;
-                self.event(sub, e.chosen as usize, e.weight, mode, acc);
-            }
-            if mode != Mode::Loglik {
-                self.scatter(members, mode, acc);
-            }
+            self.off = a;
+            self.event(sub, e.chosen as usize, e.weight, mode, acc);
+        }
+        if mode != Mode::Loglik {
+            self.scatter(members, mode, acc);
         }
     }
 
@@ -579,7 +604,9 @@ fn reset(v: &mut Vec<f64>, len: usize) {
 
 #[inline]
 fn add_lower(m: &mut Mat, i: usize, j: usize, v: f64) {
-    let (r, c) = if i >= j { (i, j) } else { (j, i) };
+    // max / min rather than a branch: the order of a ranking's members is data, and a
+    // mispredicted branch per information entry costs more than the addition.
+    let (r, c) = (i.max(j), i.min(j));
     let n = m.n;
     m.a[r * n + c] += v;
 }

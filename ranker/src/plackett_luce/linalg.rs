@@ -57,6 +57,41 @@ pub(crate) fn dot(x: &[f64], y: &[f64]) -> f64 {
     t
 }
 
+/// [`dot`] of each of `R` rows with one `y` (every row at least as long as `y`), the rows'
+/// products taken together so `y` is loaded once for all of them: each result is the same
+/// bits as `dot(&xs[r][..y.len()], y)` (same lanes, same order), only the memory traffic
+/// differs.
+#[inline]
+pub(crate) fn dot_rows<const R: usize>(xs: [&[f64]; R], y: &[f64]) -> [f64; R] {
+    let len = y.len();
+    let xs = xs.map(|x| &x[..len]);
+    let mut s = [[0.0f64; 4]; R];
+    let chunks = len / 4;
+    let (yc, ytail) = y.split_at(4 * chunks);
+    for (c, yk) in yc.chunks_exact(4).enumerate() {
+        let k = 4 * c;
+        for r in 0..R {
+            let xk = &xs[r][k..k + 4];
+            s[r][0] += xk[0] * yk[0];
+            s[r][1] += xk[1] * yk[1];
+            s[r][2] += xk[2] * yk[2];
+            s[r][3] += xk[3] * yk[3];
+        }
+    }
+    let mut t = [0.0f64; R];
+    for r in 0..R {
+        let mut v = (s[r][0] + s[r][1]) + (s[r][2] + s[r][3]);
+        for (x, y) in xs[r][4 * chunks..].iter().zip(ytail) {
+            v += x * y;
+        }
+        t[r] = v;
+    }
+    t
+}
+
+/// Rows processed together by [`dot_rows`] in the factorisations and products.
+const TILE: usize = 4;
+
 /// Columns per panel of the blocked Cholesky factorisation: the panel's rows of L (at most
 /// 64 x n) stay in cache while every later row is updated against them.
 const PANEL: usize = 64;
@@ -148,12 +183,31 @@ pub(crate) fn cholesky(a: &Mat, rel_tol: f64, threads: usize) -> Result<Mat, usi
             threads,
             |_| 1,
             |first, rows| {
-                for (r, row) in rows.chunks_mut(n).enumerate() {
-                    let i = first + r;
+                let mut i = first;
+                for tile in rows.chunks_mut(TILE * n) {
+                    if tile.len() < TILE * n {
+                        for row in tile.chunks_mut(n) {
+                            for j in j0..j1 {
+                                let lj = &panel[(j - j0) * n..(j - j0 + 1) * n];
+                                row[j] = entry(a, row, lj, i, j);
+                            }
+                            i += 1;
+                        }
+                        continue;
+                    }
+                    // TILE rows against each panel column at once (same entries, same bits).
+                    let (r0, rest) = tile.split_at_mut(n);
+                    let (r1, rest) = rest.split_at_mut(n);
+                    let (r2, r3) = rest.split_at_mut(n);
                     for j in j0..j1 {
                         let lj = &panel[(j - j0) * n..(j - j0 + 1) * n];
-                        row[j] = entry(a, row, lj, i, j);
+                        let d = dot_rows([&r0[..j], &r1[..j], &r2[..j], &r3[..j]], &lj[..j]);
+                        r0[j] = (a.get(i, j) - d[0]) / lj[j];
+                        r1[j] = (a.get(i + 1, j) - d[1]) / lj[j];
+                        r2[j] = (a.get(i + 2, j) - d[2]) / lj[j];
+                        r3[j] = (a.get(i + 3, j) - d[3]) / lj[j];
                     }
+                    i += TILE;
                 }
             },
         );
@@ -216,11 +270,39 @@ pub(crate) fn cholesky_inverse(l: &Mat, threads: usize) -> Mat {
         threads,
         |i| (n - i) * (n - i),
         |first, rows| {
-            for (r, row) in rows.chunks_mut(n).enumerate() {
-                let i = first + r;
-                for j in i..n {
-                    row[j] = dot(&ua[i * n + j..(i + 1) * n], &ua[j * n + j..(j + 1) * n]);
+            let entry =
+                |i: usize, j: usize| dot(&ua[i * n + j..(i + 1) * n], &ua[j * n + j..(j + 1) * n]);
+            let mut i = first;
+            for tile in rows.chunks_mut(TILE * n) {
+                if tile.len() < TILE * n {
+                    for row in tile.chunks_mut(n) {
+                        for (j, v) in row.iter_mut().enumerate().skip(i) {
+                            *v = entry(i, j);
+                        }
+                        i += 1;
+                    }
+                    continue;
                 }
+                // Rows i..i+TILE: their first columns one by one, then every later column
+                // for all of them at once against row j of u (same entries, same bits).
+                for (r, row) in tile.chunks_mut(n).enumerate() {
+                    for (j, v) in row.iter_mut().enumerate().take(i + TILE).skip(i + r) {
+                        *v = entry(i + r, j);
+                    }
+                }
+                let (r0, rest) = tile.split_at_mut(n);
+                let (r1, rest) = rest.split_at_mut(n);
+                let (r2, r3) = rest.split_at_mut(n);
+                let u = |r: usize| &ua[r * n..(r + 1) * n];
+                let (u0, u1, u2, u3) = (u(i), u(i + 1), u(i + 2), u(i + 3));
+                for j in i + TILE..n {
+                    let d = dot_rows([&u0[j..], &u1[j..], &u2[j..], &u3[j..]], &u(j)[j..]);
+                    r0[j] = d[0];
+                    r1[j] = d[1];
+                    r2[j] = d[2];
+                    r3[j] = d[3];
+                }
+                i += TILE;
             }
         },
     );
@@ -230,6 +312,22 @@ pub(crate) fn cholesky_inverse(l: &Mat, threads: usize) -> Mat {
         }
     }
     v
+}
+
+/// `out = h x`, each entry `dot(row i of h, x)`, rows taken [`TILE`] at a time.
+fn mat_vec(h: &Mat, x: &[f64], out: &mut [f64]) {
+    let n = h.n;
+    let row = |i: usize| &h.a[i * n..(i + 1) * n];
+    let mut tiles = out.chunks_exact_mut(TILE);
+    for (t, v) in tiles.by_ref().enumerate() {
+        let i = TILE * t;
+        let d = dot_rows([row(i), row(i + 1), row(i + 2), row(i + 3)], x);
+        v.copy_from_slice(&d);
+    }
+    let done = n - n % TILE;
+    for (r, v) in tiles.into_remainder().iter_mut().enumerate() {
+        *v = dot(row(done + r), x);
+    }
 }
 
 /// Jacobi-preconditioned conjugate gradients for a full symmetric positive definite `h`:
@@ -253,9 +351,7 @@ pub(crate) fn pcg_solve(h: &Mat, b: &[f64], tol: f64, max_iter: usize) -> Option
     let mut rz = dot(&r, &z);
     let mut hp = vec![0.0; n];
     for _ in 0..max_iter {
-        for (i, v) in hp.iter_mut().enumerate() {
-            *v = dot(&h.a[i * n..(i + 1) * n], &p);
-        }
+        mat_vec(h, &p, &mut hp);
         let php = dot(&p, &hp);
         if !(php.is_finite() && php > 0.0) {
             return None;
@@ -318,6 +414,74 @@ mod tests {
             let s: f64 = (0..3).map(|k| vals[i][k] * x[k]).sum();
             assert!((s - [1.0, 2.0, 3.0][i]).abs() < 1e-14);
         }
+    }
+
+    /// A symmetric positive definite matrix with entries of every magnitude.
+    fn spd(n: usize) -> Mat {
+        let mut a = Mat::zeros(n);
+        let mut x = 0.5f64;
+        for i in 0..n {
+            for j in 0..=i {
+                x = (x * 3.7 + 0.31).fract();
+                let v = (x - 0.5) * 10f64.powi((i * 7 + j) as i32 % 5 - 2);
+                a.set(i, j, v);
+                a.set(j, i, v);
+            }
+        }
+        for i in 0..n {
+            let row: f64 = (0..n).map(|j| a.get(i, j).abs()).sum();
+            a.set(i, i, row + 1.0);
+        }
+        a
+    }
+
+    #[test]
+    fn tiled_factorisations_are_the_entry_formulas_bit_for_bit() {
+        // Above the threaded size, several panels, a row count that leaves partial tiles.
+        let n = 263;
+        let a = spd(n);
+        // Reference: every entry by its defining formula with one `dot`, one at a time.
+        let mut lr = Mat::zeros(n);
+        for i in 0..n {
+            for j in 0..i {
+                let v = (a.get(i, j) - dot(&lr.a[i * n..i * n + j], &lr.a[j * n..j * n + j]))
+                    / lr.get(j, j);
+                lr.set(i, j, v);
+            }
+            let s = a.get(i, i) - dot(&lr.a[i * n..i * n + i], &lr.a[i * n..i * n + i]);
+            lr.set(i, i, s.sqrt());
+        }
+        let mut u = Mat::zeros(n);
+        for j in 0..n {
+            for i in j..n {
+                let rhs = if i == j { 1.0 } else { 0.0 };
+                let s = dot(&lr.a[i * n + j..i * n + i], &u.a[j * n + j..j * n + i]);
+                u.set(j, i, (rhs - s) / lr.get(i, i));
+            }
+        }
+        let mut vr = Mat::zeros(n);
+        for i in 0..n {
+            for j in i..n {
+                let v = dot(&u.a[i * n + j..(i + 1) * n], &u.a[j * n + j..(j + 1) * n]);
+                vr.set(i, j, v);
+                vr.set(j, i, v);
+            }
+        }
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+        let hp_ref: Vec<f64> = (0..n).map(|i| dot(&a.a[i * n..(i + 1) * n], &b)).collect();
+        let bits = |m: &Mat| m.a.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        for threads in [1, 2, 3] {
+            let l = cholesky(&a, 1e-12, threads).unwrap();
+            assert_eq!(bits(&l), bits(&lr), "factor, {threads} threads");
+            let v = cholesky_inverse(&l, threads);
+            assert_eq!(bits(&v), bits(&vr), "inverse, {threads} threads");
+        }
+        let mut hp = vec![0.0; n];
+        mat_vec(&a, &b, &mut hp);
+        assert_eq!(
+            hp.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            hp_ref.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        );
     }
 
     #[test]

@@ -11,21 +11,31 @@ pub(crate) fn count_not_strongly_connected(n_items: usize, canon: &Canonical) ->
     if n_items <= 1 {
         return 0;
     }
-    // Reachability is unchanged by routing "group j beats group j+1" through one virtual node
-    // per consecutive pair of groups, which keeps the graph linear in the data size.
-    let mut edges: Vec<(u32, u32)> = Vec::new();
+    // Only "group j beats group j+1" is needed (reachability is transitive). When both
+    // groups are ties, it is routed through one virtual node, which keeps the graph linear in
+    // the data size; when either is a single item, direct edges are no more numerous (and the
+    // common all-singletons ranking adds no virtual node, so the search stays on the items).
+    let mut edges: Vec<(u32, u32)> = Vec::with_capacity(canon.members.len());
     let mut next_virtual = n_items as u32;
     for r in 0..canon.n_rankings() {
         let mut previous: Option<&[u32]> = None;
         for group in canon.groups(r) {
             if let Some(before) = previous {
-                let v = next_virtual;
-                next_virtual += 1;
-                for &i in before {
-                    edges.push((i, v));
-                }
-                for &j in group {
-                    edges.push((v, j));
+                if before.len() == 1 || group.len() == 1 {
+                    for &i in before {
+                        for &j in group {
+                            edges.push((i, j));
+                        }
+                    }
+                } else {
+                    let v = next_virtual;
+                    next_virtual += 1;
+                    for &i in before {
+                        edges.push((i, v));
+                    }
+                    for &j in group {
+                        edges.push((v, j));
+                    }
                 }
             }
             previous = Some(group);
@@ -96,4 +106,89 @@ pub(crate) fn co_occurrence_connected(n_items: usize, canon: &Canonical) -> bool
         }
     }
     (0..n_items as u32).all(|i| find(&mut parent, i) == find(&mut parent, 0))
+}
+
+#[cfg(test)]
+#[allow(
+    clippy::unwrap_used,
+    clippy::indexing_slicing,
+    clippy::needless_range_loop
+)]
+mod tests {
+    use super::super::data::{Canonical, Rankings};
+    use rand::{Rng, SeedableRng};
+
+    /// Items outside item 0's strongly connected component, from the full "every item of a
+    /// group beats every item of each later group" relation, closed by brute force.
+    fn brute_force(n: usize, canon: &Canonical) -> usize {
+        let mut reach = vec![vec![false; n]; n];
+        for (i, row) in reach.iter_mut().enumerate() {
+            row[i] = true;
+        }
+        for r in 0..canon.n_rankings() {
+            let groups: Vec<&[u32]> = canon.groups(r).collect();
+            for (a, ga) in groups.iter().enumerate() {
+                for gb in &groups[a + 1..] {
+                    for &i in *ga {
+                        for &j in *gb {
+                            reach[i as usize][j as usize] = true;
+                        }
+                    }
+                }
+            }
+        }
+        for k in 0..n {
+            for i in 0..n {
+                if reach[i][k] {
+                    for j in 0..n {
+                        if reach[k][j] {
+                            reach[i][j] = true;
+                        }
+                    }
+                }
+            }
+        }
+        (0..n).filter(|&i| !(reach[0][i] && reach[i][0])).count()
+    }
+
+    #[test]
+    fn strong_connectivity_matches_the_full_relation() {
+        let n = 10;
+        let mut counts = std::collections::BTreeSet::new();
+        for seed in 0..400 {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let mut set = Rankings::new((0..n).map(|i| format!("i{i}")).collect()).unwrap();
+            for _ in 0..rng.gen_range(1..12) {
+                let size = rng.gen_range(2..=6);
+                let mut items: Vec<usize> = Vec::new();
+                while items.len() < size {
+                    let i = rng.gen_range(0..n);
+                    if !items.contains(&i) {
+                        items.push(i);
+                    }
+                }
+                // Singletons and ties in every combination (tie next to tie, tie next to a
+                // single item), which take different routes through the graph.
+                let mut groups: Vec<Vec<usize>> = Vec::new();
+                let mut rest = &items[..];
+                while !rest.is_empty() {
+                    let k = rng.gen_range(1..=3).min(rest.len());
+                    let (g, r) = rest.split_at(k);
+                    groups.push(g.to_vec());
+                    rest = r;
+                }
+                set.push(&groups, 1.0).unwrap();
+            }
+            let canon = Canonical::build(&set).unwrap();
+            let want = brute_force(n, &canon);
+            assert_eq!(
+                super::count_not_strongly_connected(n, &canon),
+                want,
+                "seed {seed}"
+            );
+            counts.insert(want);
+        }
+        // Both connected and disconnected networks were checked.
+        assert!(counts.contains(&0) && counts.len() > 3, "{counts:?}");
+    }
 }

@@ -44,7 +44,10 @@ pub(crate) fn quasi_variances(v: &Mat) -> Option<QuasiFit> {
         let l = cholesky(&h, 0.0, 1).ok()?;
         cholesky_solve(&l, &g)
     };
-    let dev = |q: &[f64]| -> Option<f64> {
+    // Deviance at q, keeping each pair's residual y - log(q_i + q_j): the Gauss-Newton step
+    // from an accepted point reads them instead of taking the same logarithms again.
+    let dev = |q: &[f64], res: &mut Vec<f64>| -> Option<f64> {
+        res.clear();
         let mut s = 0.0;
         for &(i, j, y, _) in &pairs {
             let eta = q[i] + q[j];
@@ -52,18 +55,20 @@ pub(crate) fn quasi_variances(v: &Mat) -> Option<QuasiFit> {
                 return None;
             }
             let r = y - libm::log(eta);
+            res.push(r);
             s += r * r;
         }
         Some(s)
     };
-    let mut d = dev(&q)?;
+    let mut res = Vec::with_capacity(pairs.len());
+    let mut cand_res = Vec::with_capacity(pairs.len());
+    let mut d = dev(&q, &mut res)?;
     for _ in 0..200 {
         // Gauss-Newton: residual r = y − log(eta), d log(eta)/d q_i = 1/eta.
         let mut h = Mat::zeros(n);
         let mut g = vec![0.0; n];
-        for &(i, j, y, _) in &pairs {
+        for (&(i, j, _, _), &r) in pairs.iter().zip(&res) {
             let eta = q[i] + q[j];
-            let r = y - libm::log(eta);
             let w = 1.0 / (eta * eta);
             add_pair(&mut h, &mut g, i, j, w, r / eta);
         }
@@ -73,7 +78,7 @@ pub(crate) fn quasi_variances(v: &Mat) -> Option<QuasiFit> {
         let mut accepted = None;
         while t > 1e-10 {
             let cand: Vec<f64> = q.iter().zip(&step).map(|(a, b)| a + t * b).collect();
-            if let Some(dc) = dev(&cand)
+            if let Some(dc) = dev(&cand, &mut cand_res)
                 && dc <= d
             {
                 accepted = Some((cand, dc));
@@ -82,6 +87,7 @@ pub(crate) fn quasi_variances(v: &Mat) -> Option<QuasiFit> {
             t *= 0.5;
         }
         let Some((cand, dc)) = accepted else { break };
+        std::mem::swap(&mut res, &mut cand_res);
         let change = cand.iter().zip(&q).fold(0.0f64, |a, (x, y)| {
             a.max((x - y).abs() / y.abs().max(1e-300))
         });

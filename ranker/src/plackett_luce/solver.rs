@@ -57,6 +57,8 @@ pub(crate) struct Problem<'a> {
     pseudo_events: Vec<Event>,
     /// The data's rankings cut into pieces (ranges of ranking indices) fixed by the data alone.
     chunks: Vec<std::ops::Range<usize>>,
+    /// One accumulator per piece, reused by every pass.
+    parts: Vec<Accum>,
     threads: usize,
 }
 
@@ -94,6 +96,7 @@ impl<'a> Problem<'a> {
             pseudo_members,
             pseudo_events,
             chunks,
+            parts: Vec::new(),
             threads: resolve_threads(threads, large),
         }
     }
@@ -107,31 +110,45 @@ impl<'a> Problem<'a> {
         if let [only] = self.chunks.as_slice() {
             return self.eval.pass(rankings(only.clone()), mode);
         }
+        let p = self.eval.n_params();
+        let mut total = Accum::empty(p, mode);
+        // The pieces' accumulators are kept from pass to pass (a full pass's are dense
+        // information matrices: allocating and faulting them in anew each time costs more
+        // than clearing them).
+        self.parts
+            .resize_with(self.chunks.len(), || Accum::empty(0, Mode::Loglik));
         if self.threads <= 1 {
-            let mut total = Accum::empty(self.eval.n_params(), mode);
-            for range in &self.chunks {
-                let part = self.eval.pass(rankings(range.clone()), mode);
-                total.add(&part);
+            for (range, part) in self.chunks.iter().zip(&mut self.parts) {
+                part.reset(p, mode);
+                self.eval.add_rankings(rankings(range.clone()), mode, part);
+                total.add(part);
             }
             return total;
         }
-        let mut total = Accum::empty(self.eval.n_params(), mode);
-        for round in self.chunks.chunks(self.threads) {
-            let parts: Vec<Accum> = std::thread::scope(|s| {
+        let eval = &self.eval;
+        for (round, parts) in self
+            .chunks
+            .chunks(self.threads)
+            .zip(self.parts.chunks_mut(self.threads))
+        {
+            std::thread::scope(|s| {
                 let handles: Vec<_> = round
                     .iter()
-                    .map(|range| {
-                        let mut eval = self.eval.clone();
+                    .zip(parts.iter_mut())
+                    .map(|(range, part)| {
+                        let mut eval = eval.clone();
                         let range = range.clone();
-                        s.spawn(move || eval.pass(rankings(range), mode))
+                        s.spawn(move || {
+                            part.reset(p, mode);
+                            eval.add_rankings(rankings(range), mode, part);
+                        })
                     })
                     .collect();
-                handles
-                    .into_iter()
-                    .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-                    .collect()
+                for h in handles {
+                    h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+                }
             });
-            for part in &parts {
+            for part in parts.iter() {
                 total.add(part);
             }
         }
