@@ -89,6 +89,38 @@ pub(crate) fn dot_rows<const R: usize>(xs: [&[f64]; R], y: &[f64]) -> [f64; R] {
     t
 }
 
+/// `dot(&y[j0 + 4s..i], &xs[s][j0 + 4s..i])` for s = 0..4 (row s's dot starts 4 s later),
+/// same bits as four [`dot`] calls: the four dots' 4-lane chunks line up, so a chunk of `y`
+/// is loaded once for every dot that covers it, and the tails (all the same length) come last.
+#[inline]
+fn dot_staggered(xs: &[&mut [f64]; 4], y: &[f64], j0: usize, i: usize) -> [f64; 4] {
+    let len3 = i - (j0 + 12);
+    let chunks3 = len3 / 4;
+    // Chunks relative to j0: row s covers s..s + chunks3 + (3 - s), all end at chunks3 + 3.
+    let end = chunks3 + 3;
+    let mut acc = [[0.0f64; 4]; 4];
+    for c in 0..end {
+        let k = j0 + 4 * c;
+        let yk = &y[k..k + 4];
+        for (s, a) in acc.iter_mut().enumerate().take((c + 1).min(4)) {
+            let xk = &xs[s][k..k + 4];
+            a[0] += xk[0] * yk[0];
+            a[1] += xk[1] * yk[1];
+            a[2] += xk[2] * yk[2];
+            a[3] += xk[3] * yk[3];
+        }
+    }
+    let tail = j0 + 4 * end;
+    std::array::from_fn(|s| {
+        let a = &acc[s];
+        let mut t = (a[0] + a[1]) + (a[2] + a[3]);
+        for k in tail..i {
+            t += xs[s][k] * y[k];
+        }
+        t
+    })
+}
+
 /// Rows processed together by [`dot_rows`] in the factorisations and products.
 const TILE: usize = 4;
 
@@ -250,13 +282,47 @@ pub(crate) fn cholesky_inverse(l: &Mat, threads: usize) -> Mat {
         threads,
         |j| (n - j) * (n - j),
         |first, rows| {
-            for (r, x) in rows.chunks_mut(n).enumerate() {
-                let j = first + r;
-                for i in j..n {
-                    let rhs = if i == j { 1.0 } else { 0.0 };
-                    let s = dot(&l.a[i * n + j..i * n + i], &x[j..i]);
-                    x[i] = (rhs - s) / l.a[i * n + i];
+            let one = |j: usize, x: &mut [f64], i: usize| {
+                let rhs = if i == j { 1.0 } else { 0.0 };
+                let s = dot(&l.a[i * n + j..i * n + i], &x[j..i]);
+                x[i] = (rhs - s) / l.a[i * n + i];
+            };
+            let mut j = first;
+            for block in rows.chunks_mut(TILE * TILE * n) {
+                if block.len() < TILE * TILE * n {
+                    for x in block.chunks_mut(n) {
+                        for i in j..n {
+                            one(j, x, i);
+                        }
+                        j += 1;
+                    }
+                    continue;
                 }
+                // Rows j + t, j + t + 4, j + t + 8, j + t + 12 together: their dots start 4
+                // apart, so their 4-lane chunks line up and each chunk of L's row is loaded
+                // once for all of them (each row's sum keeps its own order).
+                let mut x: Vec<&mut [f64]> = block.chunks_mut(n).collect();
+                for t in 0..TILE {
+                    let js: [usize; TILE] = std::array::from_fn(|s| j + t + TILE * s);
+                    let mut xs: [&mut [f64]; TILE] =
+                        std::array::from_fn(|s| std::mem::take(&mut x[t + TILE * s]));
+                    for i in js[0]..js[TILE - 1] {
+                        for (s, xr) in xs.iter_mut().enumerate() {
+                            if i >= js[s] {
+                                one(js[s], xr, i);
+                            }
+                        }
+                    }
+                    for i in js[TILE - 1]..n {
+                        let li = &l.a[i * n..(i + 1) * n];
+                        let d = dot_staggered(&xs, li, js[0], i);
+                        for (s, xr) in xs.iter_mut().enumerate() {
+                            let rhs = if i == js[s] { 1.0 } else { 0.0 };
+                            xr[i] = (rhs - d[s]) / li[i];
+                        }
+                    }
+                }
+                j += TILE * TILE;
             }
         },
     );

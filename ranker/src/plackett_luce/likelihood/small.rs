@@ -36,6 +36,8 @@ pub(super) struct Scratch {
     lt: [f64; 2],
     lht: [f64; 2 * MAX_M],
     ltt: [f64; 4],
+    /// Each event's log-likelihood term, added to the total in event order by the scatter.
+    ll: [f64; MAX_M],
 }
 
 impl Scratch {
@@ -53,6 +55,7 @@ impl Scratch {
             lt: [0.0; 2],
             lht: [0.0; 2 * MAX_M],
             ltt: [0.0; 4],
+            ll: [0.0; MAX_M],
         })
     }
 }
@@ -61,8 +64,6 @@ impl Evaluator {
     /// Accumulate one ranking (its members and choice events, as in
     /// [`Evaluator::add_rankings`]) into `acc` and return true, or return false having done
     /// nothing when it is not of the kind this path takes (the general path then evaluates it).
-    // Positions index several parallel per-member arrays at once.
-    #[allow(clippy::needless_range_loop)]
     pub(super) fn ranking_small(
         &self,
         sc: &mut Scratch,
@@ -70,6 +71,129 @@ impl Evaluator {
         events: &[Event],
         mode: Mode,
         acc: &mut Accum,
+    ) -> bool {
+        if !self.compute_small(sc, members, events, mode) {
+            return false;
+        }
+        let (m, nt, ne) = (members.len(), self.orders.len() - 1, events.len());
+        let local = Local {
+            lg: &sc.lg[..m],
+            lh: &sc.lh[..m * m],
+            lt: &sc.lt[..nt],
+            lht: &sc.lht[..nt * m],
+            ltt: &sc.ltt[..nt * nt],
+            ll: &sc.ll[..ne],
+        };
+        self.scatter_small(&local, members, mode, acc);
+        true
+    }
+
+    /// Accumulate rankings `0..count` (`ranking(r)` gives each, as in
+    /// [`Evaluator::add_rankings`]) with the per-ranking work spread over `threads`: each
+    /// thread computes the contributions of a contiguous part of the rankings into a buffer,
+    /// then all of them are added to the total in ranking order. The total is the same bits as
+    /// `add_rankings` over the same rankings, for any `threads`: only where each ranking's
+    /// (independent) contributions are computed changes, not what is added in which order.
+    pub(crate) fn pass_split<'a, F>(
+        &mut self,
+        count: usize,
+        ranking: F,
+        mode: Mode,
+        threads: usize,
+    ) -> Accum
+    where
+        F: Fn(usize) -> (&'a [u32], &'a [Event]) + Sync,
+    {
+        let mut acc = Accum::empty(self.n_params(), mode);
+        let threads = threads.clamp(1, count.max(1));
+        let parts: Vec<std::ops::Range<usize>> = (0..threads)
+            .map(|t| t * count / threads..(t + 1) * count / threads)
+            .collect();
+        let this = &*self;
+        let record = |range: std::ops::Range<usize>| {
+            let mut sc = Scratch::new();
+            let mut buf: Vec<f64> = Vec::new();
+            let mut fast: Vec<bool> = Vec::with_capacity(range.len());
+            let nt = this.orders.len() - 1;
+            for r in range {
+                let (members, events) = ranking(r);
+                let ok = this.compute_small(&mut sc, members, events, mode);
+                fast.push(ok);
+                if ok {
+                    let m = members.len();
+                    buf.extend_from_slice(&sc.lg[..m]);
+                    buf.extend_from_slice(&sc.lt[..nt]);
+                    buf.extend_from_slice(&sc.ll[..events.len()]);
+                    if mode == Mode::Full {
+                        buf.extend_from_slice(&sc.lh[..m * m]);
+                        buf.extend_from_slice(&sc.lht[..nt * m]);
+                        buf.extend_from_slice(&sc.ltt[..nt * nt]);
+                    }
+                }
+            }
+            (buf, fast)
+        };
+        let records: Vec<(Vec<f64>, Vec<bool>)> = std::thread::scope(|s| {
+            let handles: Vec<_> = parts[1..]
+                .iter()
+                .map(|range| {
+                    let range = range.clone();
+                    s.spawn(move || record(range))
+                })
+                .collect();
+            let mut out = vec![record(parts[0].clone())];
+            out.extend(
+                handles
+                    .into_iter()
+                    .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))),
+            );
+            out
+        });
+        let nt = self.orders.len() - 1;
+        for (range, (buf, fast)) in parts.into_iter().zip(&records) {
+            let mut rest = &buf[..];
+            for (r, &ok) in range.zip(fast) {
+                let (members, events) = ranking(r);
+                if !ok {
+                    self.ranking_general(members, events, mode, &mut acc);
+                    continue;
+                }
+                let m = members.len();
+                let mut take = |len: usize| {
+                    let (head, tail) = rest.split_at(len.min(rest.len()));
+                    rest = tail;
+                    head
+                };
+                let (lg, lt, ll) = (take(m), take(nt), take(events.len()));
+                let (lh, lht, ltt) = if mode == Mode::Full {
+                    (take(m * m), take(nt * m), take(nt * nt))
+                } else {
+                    (&[][..], &[][..], &[][..])
+                };
+                let local = Local {
+                    lg,
+                    lh,
+                    lt,
+                    lht,
+                    ltt,
+                    ll,
+                };
+                self.scatter_small(&local, members, mode, &mut acc);
+            }
+        }
+        acc
+    }
+
+    /// A ranking's contributions into `sc` (its local sums by position, and each event's
+    /// log-likelihood term), or false having done nothing when this path does not take it.
+    // Positions index several parallel per-member arrays at once.
+    #[allow(clippy::needless_range_loop)]
+    pub(super) fn compute_small(
+        &self,
+        sc: &mut Scratch,
+        members: &[u32],
+        events: &[Event],
+        mode: Mode,
     ) -> bool {
         let m_r = members.len();
         let t_all = self.orders.len();
@@ -150,7 +274,7 @@ impl Evaluator {
         }
         let has2 = self.order_index.get(2).is_some_and(|&o| o != usize::MAX);
         let has3 = self.order_index.get(3).is_some_and(|&o| o != usize::MAX);
-        for e in events {
+        for (k, e) in events.iter().enumerate() {
             let off = e.start as usize - base;
             // Order 2 fits every choice set (at least 2 members); order 3 needs 3.
             let k3 = has3 && m_r - off >= 3;
@@ -160,43 +284,65 @@ impl Evaluator {
                 c: e.chosen as usize,
                 w: e.weight,
             };
-            let ll = &mut acc.loglik;
-            match (full, has2, k3) {
-                (true, false, false) => self.event_small::<false, false, true>(sc, ev, ll),
-                (true, true, false) => self.event_small::<true, false, true>(sc, ev, ll),
-                (true, false, true) => self.event_small::<false, true, true>(sc, ev, ll),
-                (true, true, true) => self.event_small::<true, true, true>(sc, ev, ll),
-                (false, false, false) => self.event_small::<false, false, false>(sc, ev, ll),
-                (false, true, false) => self.event_small::<true, false, false>(sc, ev, ll),
-                (false, false, true) => self.event_small::<false, true, false>(sc, ev, ll),
-                (false, true, true) => self.event_small::<true, true, false>(sc, ev, ll),
-            }
+            sc.ll[k] = match (full, has2, k3) {
+                (true, false, false) => self.event_small::<false, false, true>(sc, ev),
+                (true, true, false) => self.event_small::<true, false, true>(sc, ev),
+                (true, false, true) => self.event_small::<false, true, true>(sc, ev),
+                (true, true, true) => self.event_small::<true, true, true>(sc, ev),
+                (false, false, false) => self.event_small::<false, false, false>(sc, ev),
+                (false, true, false) => self.event_small::<true, false, false>(sc, ev),
+                (false, false, true) => self.event_small::<false, true, false>(sc, ev),
+                (false, true, true) => self.event_small::<true, true, false>(sc, ev),
+            };
         }
-        // Scatter: every entry of `acc` gets at most one addition per ranking (its members
-        // are distinct), so the order of these writes does not matter.
+        true
+    }
+
+    /// Add a ranking's contributions to `acc`: the events' log-likelihood terms in event
+    /// order, then the local sums. Every entry of `acc` gets at most one addition per ranking
+    /// (its members are distinct), so the order of those writes does not matter.
+    pub(super) fn scatter_small(
+        &self,
+        local: &Local,
+        members: &[u32],
+        mode: Mode,
+        acc: &mut Accum,
+    ) {
+        let (n, nt, m_r) = (self.n_items, self.orders.len() - 1, members.len());
+        let full = mode == Mode::Full;
+        let Local {
+            lg,
+            lh,
+            lt,
+            lht,
+            ltt,
+            ll,
+        } = *local;
+        for &v in ll {
+            acc.loglik += v;
+        }
         for (a, &ia) in members.iter().enumerate() {
             let pa = ia as usize;
-            acc.grad[pa] += sc.lg[a];
+            acc.grad[pa] += lg[a];
             if full {
                 for (b, &ib) in members.iter().enumerate().skip(a) {
-                    add_lower(&mut acc.info, pa, ib as usize, sc.lh[a * m_r + b]);
+                    add_lower(&mut acc.info, pa, ib as usize, lh[a * m_r + b]);
                 }
             }
         }
         for o in 0..nt {
             let po = n + o;
-            acc.grad[po] += sc.lt[o];
+            acc.grad[po] += lt[o];
             if !full {
                 continue;
             }
             for (a, &ia) in members.iter().enumerate() {
-                add_lower(&mut acc.info, po, ia as usize, sc.lht[o * m_r + a]);
+                add_lower(&mut acc.info, po, ia as usize, lht[o * m_r + a]);
             }
             for o2 in 0..=o {
-                add_lower(&mut acc.info, po, n + o2, sc.ltt[o * nt + o2]);
+                add_lower(&mut acc.info, po, n + o2, ltt[o * nt + o2]);
             }
         }
-        true
     }
 
     /// One choice event: members `off..m_r` of the ranking in `sc`, the first `c` chosen,
@@ -209,8 +355,7 @@ impl Evaluator {
         &self,
         sc: &mut Scratch,
         ev: Ev,
-        loglik: &mut f64,
-    ) {
+    ) -> f64 {
         let Ev { m_r, off, c, w } = ev;
         let t = 1 + usize::from(K2) + usize::from(K3);
         let s3 = if K2 { 2 } else { 1 };
@@ -283,7 +428,7 @@ impl Evaluator {
             }
             sc.g[p] = gp;
         }
-        *loglik += w * (ld_c + sum_c / c as f64 - self.shift - libm::log(d));
+        let loglik = w * (ld_c + sum_c / c as f64 - self.shift - libm::log(d));
         let f2 = if K2 {
             self.delta[1] * inv_d * 0.25
         } else {
@@ -340,7 +485,21 @@ impl Evaluator {
                 sc.ltt[(o - 1) * nt + (o2 - 1)] += w * (diag - pr[o] * pr[o2]);
             }
         }
+        loglik
     }
+}
+
+/// One ranking's contributions by position (as `Scratch` holds them, or as recorded by a
+/// split pass): item gradient, item information (m x m, upper triangle read), tie gradient,
+/// tie-item and tie-tie information, and each event's log-likelihood term.
+#[derive(Clone, Copy)]
+pub(super) struct Local<'a> {
+    pub lg: &'a [f64],
+    pub lh: &'a [f64],
+    pub lt: &'a [f64],
+    pub lht: &'a [f64],
+    pub ltt: &'a [f64],
+    pub ll: &'a [f64],
 }
 
 /// The position of one choice event in its ranking.
@@ -450,6 +609,26 @@ mod tests {
                 fast_rankings > 400 && general_rankings > 0,
                 "{fast_rankings} / {general_rankings}"
             );
+        }
+    }
+
+    #[test]
+    fn a_split_pass_gives_a_plain_passs_bits_for_any_thread_count() {
+        let n = 24;
+        let orders = vec![1, 2, 3];
+        // Includes rankings above MAX_M, which the split pass leaves to the general path.
+        let set = rankings(11, n, &orders);
+        let canon = Canonical::build(&set).unwrap();
+        let mut eval = Evaluator::new(n, orders);
+        let theta: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin() * 2.0).collect();
+        eval.set_point(&theta, &[0.3, -0.4]);
+        for mode in [Mode::Grad, Mode::Full] {
+            let plain = eval.pass((0..canon.n_rankings()).map(|r| canon.ranking(r)), mode);
+            for threads in [1, 2, 3, 7] {
+                let split =
+                    eval.pass_split(canon.n_rankings(), |r| canon.ranking(r), mode, threads);
+                assert_eq!(bits(&split), bits(&plain), "{mode:?}, {threads} threads");
+            }
         }
     }
 
