@@ -125,46 +125,54 @@ impl<'a> Problem<'a> {
             return self.eval.pass(rankings(only.clone()), mode);
         }
         let p = self.eval.n_params();
+        // The first piece is summed straight into the (zero) total, which is the same bits as
+        // summing it apart and adding it to zero; the others' accumulators are kept from pass
+        // to pass (a full pass's are dense information matrices: allocating and faulting them
+        // in anew each time costs more than clearing them).
         let mut total = Accum::empty(p, mode);
-        // The pieces' accumulators are kept from pass to pass (a full pass's are dense
-        // information matrices: allocating and faulting them in anew each time costs more
-        // than clearing them).
         self.parts
-            .resize_with(self.chunks.len(), || Accum::empty(0, Mode::Loglik));
-        if self.threads <= 1 {
-            for (range, part) in self.chunks.iter().zip(&mut self.parts) {
-                part.reset(p, mode);
-                self.eval.add_rankings(rankings(range.clone()), mode, part);
-                total.add(part);
-            }
-            return total;
+            .resize_with(self.chunks.len() - 1, || Accum::empty(0, Mode::Loglik));
+        for part in &mut self.parts {
+            part.reset(p, mode);
         }
-        let eval = &self.eval;
-        for (round, parts) in self
-            .chunks
-            .chunks(self.threads)
-            .zip(self.parts.chunks_mut(self.threads))
-        {
-            std::thread::scope(|s| {
-                let handles: Vec<_> = round
-                    .iter()
-                    .zip(parts.iter_mut())
-                    .map(|(range, part)| {
-                        let mut eval = eval.clone();
-                        let range = range.clone();
-                        s.spawn(move || {
-                            part.reset(p, mode);
-                            eval.add_rankings(rankings(range), mode, part);
-                        })
-                    })
-                    .collect();
-                for h in handles {
-                    h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
-                }
-            });
-            for part in parts.iter() {
-                total.add(part);
+        let mut targets: Vec<&mut Accum> = std::iter::once(&mut total)
+            .chain(self.parts.iter_mut())
+            .collect();
+        if self.threads <= 1 {
+            for (range, target) in self.chunks.iter().zip(targets.iter_mut()) {
+                self.eval
+                    .add_rankings(rankings(range.clone()), mode, target);
             }
+        } else {
+            let eval = &self.eval;
+            for (round, round_targets) in self
+                .chunks
+                .chunks(self.threads)
+                .zip(targets.chunks_mut(self.threads))
+            {
+                std::thread::scope(|s| {
+                    let mut jobs = round.iter().zip(round_targets.iter_mut());
+                    let first = jobs.next();
+                    let handles: Vec<_> = jobs
+                        .map(|(range, target)| {
+                            let mut eval = eval.clone();
+                            let range = range.clone();
+                            s.spawn(move || eval.add_rankings(rankings(range), mode, target))
+                        })
+                        .collect();
+                    if let Some((range, target)) = first {
+                        eval.clone()
+                            .add_rankings(rankings(range.clone()), mode, target);
+                    }
+                    for h in handles {
+                        h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+                    }
+                });
+            }
+        }
+        drop(targets);
+        for part in &self.parts {
+            total.add(part);
         }
         total
     }
