@@ -140,6 +140,8 @@ pub(crate) struct Evaluator {
     ltt: Vec<f64>,
     m_r: usize,
     off: usize,
+    /// A split pass's per-thread records (`small`), kept between passes.
+    split_records: Vec<(Vec<f64>, Vec<bool>)>,
 }
 
 impl Evaluator {
@@ -182,6 +184,7 @@ impl Evaluator {
             ltt: Vec::new(),
             m_r: 0,
             off: 0,
+            split_records: Vec::new(),
         }
     }
 

@@ -109,11 +109,15 @@ impl Evaluator {
         let parts: Vec<std::ops::Range<usize>> = (0..threads)
             .map(|t| t * count / threads..(t + 1) * count / threads)
             .collect();
+        // Each part's records: its rankings' contributions and whether the fast path took
+        // each one. Kept in the evaluator from pass to pass (no buffer faulted in anew).
+        let mut records = std::mem::take(&mut self.split_records);
+        records.resize_with(threads, Default::default);
         let this = &*self;
-        let record = |range: std::ops::Range<usize>| {
+        let record = |range: std::ops::Range<usize>, (buf, fast): &mut (Vec<f64>, Vec<bool>)| {
             let mut sc = Scratch::new();
-            let mut buf: Vec<f64> = Vec::new();
-            let mut fast: Vec<bool> = Vec::with_capacity(range.len());
+            buf.clear();
+            fast.clear();
             let nt = this.orders.len() - 1;
             for r in range {
                 let (members, events) = ranking(r);
@@ -131,23 +135,19 @@ impl Evaluator {
                     }
                 }
             }
-            (buf, fast)
         };
-        let records: Vec<(Vec<f64>, Vec<bool>)> = std::thread::scope(|s| {
-            let handles: Vec<_> = parts[1..]
-                .iter()
-                .map(|range| {
-                    let range = range.clone();
-                    s.spawn(move || record(range))
-                })
+        std::thread::scope(|s| {
+            let mut jobs = parts.iter().cloned().zip(records.iter_mut());
+            let first = jobs.next();
+            let handles: Vec<_> = jobs
+                .map(|(range, rec)| s.spawn(move || record(range, rec)))
                 .collect();
-            let mut out = vec![record(parts[0].clone())];
-            out.extend(
-                handles
-                    .into_iter()
-                    .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e))),
-            );
-            out
+            if let Some((range, rec)) = first {
+                record(range, rec);
+            }
+            for h in handles {
+                h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+            }
         });
         let nt = self.orders.len() - 1;
         for (range, (buf, fast)) in parts.into_iter().zip(&records) {
@@ -181,6 +181,7 @@ impl Evaluator {
                 self.scatter_small(&local, members, mode, &mut acc);
             }
         }
+        self.split_records = records;
         acc
     }
 
