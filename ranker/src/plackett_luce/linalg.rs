@@ -25,12 +25,18 @@ impl Mat {
     pub fn set(&mut self, i: usize, j: usize, v: f64) {
         self.a[i * self.n + j] = v;
     }
-    /// Copy the lower triangle onto the upper one.
+    /// Copy the lower triangle onto the upper one, by square blocks (a column of the upper
+    /// triangle is written a block at a time instead of one cache line per entry).
     pub fn symmetrize_from_lower(&mut self) {
+        const B: usize = 32;
         let n = self.n;
-        for i in 0..n {
-            for j in 0..i {
-                self.a[j * n + i] = self.a[i * n + j];
+        for i0 in (0..n).step_by(B) {
+            for j0 in (0..=i0).step_by(B) {
+                for i in i0..(i0 + B).min(n) {
+                    for j in j0..(j0 + B).min(i) {
+                        self.a[j * n + i] = self.a[i * n + j];
+                    }
+                }
             }
         }
     }
@@ -542,6 +548,14 @@ mod tests {
             let v = cholesky_inverse(&l, threads);
             assert_eq!(bits(&v), bits(&vr), "inverse, {threads} threads");
         }
+        let mut lower = a.clone();
+        for i in 0..n {
+            for j in i + 1..n {
+                lower.set(i, j, f64::NAN);
+            }
+        }
+        lower.symmetrize_from_lower();
+        assert_eq!(bits(&lower), bits(&a), "symmetrized");
         let mut hp = vec![0.0; n];
         mat_vec(&a, &b, &mut hp);
         assert_eq!(
