@@ -206,7 +206,7 @@ impl Evaluator {
         {
             return false;
         }
-        let (Some(first), Some(last)) = (events.first(), events.last()) else {
+        let Some(first) = events.first() else {
             return false;
         };
         let base = first.start as usize;
@@ -231,9 +231,14 @@ impl Evaluator {
             sc.th[p] = row[t_all];
         }
         // The general path rescales an event whose worths all underflow; the smallest choice
-        // set (the last event's) has the smallest largest worth.
+        // set (the last event's in a canonical ranking) has the smallest largest worth.
+        let last_start = events
+            .iter()
+            .map(|e| e.start as usize)
+            .max()
+            .unwrap_or(base);
         let mut ymax = 0.0f64;
-        for p in last.start as usize - base..m_r {
+        for p in last_start - base..m_r {
             if sc.xs[0][p] > ymax {
                 ymax = sc.xs[0][p];
             }
