@@ -140,8 +140,6 @@ pub(crate) struct Evaluator {
     ltt: Vec<f64>,
     m_r: usize,
     off: usize,
-    /// A split pass's per-thread records (`small`), kept between passes.
-    split_records: Vec<(Vec<f64>, Vec<bool>)>,
 }
 
 impl Evaluator {
@@ -184,7 +182,6 @@ impl Evaluator {
             ltt: Vec::new(),
             m_r: 0,
             off: 0,
-            split_records: Vec::new(),
         }
     }
 

@@ -88,12 +88,7 @@ impl<'a> Problem<'a> {
             });
         }
         let chunks = chunks(canon);
-        // Threads pay for themselves from one piece's worth of data on (a pass over a single
-        // piece then spreads its rankings' work over them, `Evaluator::pass_split`), or for
-        // the factorisations of many parameters.
-        let large = canon.members.len() >= CHUNK_MIN_MEMBERS
-            || chunks.len() > 1
-            || eval.n_params() >= PARALLEL_MIN_PARAMS;
+        let large = chunks.len() > 1 || eval.n_params() >= PARALLEL_MIN_PARAMS;
         Problem {
             canon,
             eval,
@@ -113,15 +108,6 @@ impl<'a> Problem<'a> {
         let canon = self.canon;
         let rankings = |range: std::ops::Range<usize>| range.map(move |r| canon.ranking(r));
         if let [only] = self.chunks.as_slice() {
-            if self.threads > 1 && mode != Mode::Loglik {
-                let only = only.clone();
-                return self.eval.pass_split(
-                    only.len(),
-                    |r| canon.ranking(only.start + r),
-                    mode,
-                    self.threads,
-                );
-            }
             return self.eval.pass(rankings(only.clone()), mode);
         }
         let p = self.eval.n_params();

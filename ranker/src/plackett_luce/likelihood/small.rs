@@ -88,103 +88,6 @@ impl Evaluator {
         true
     }
 
-    /// Accumulate rankings `0..count` (`ranking(r)` gives each, as in
-    /// [`Evaluator::add_rankings`]) with the per-ranking work spread over `threads`: each
-    /// thread computes the contributions of a contiguous part of the rankings into a buffer,
-    /// then all of them are added to the total in ranking order. The total is the same bits as
-    /// `add_rankings` over the same rankings, for any `threads`: only where each ranking's
-    /// (independent) contributions are computed changes, not what is added in which order.
-    pub(crate) fn pass_split<'a, F>(
-        &mut self,
-        count: usize,
-        ranking: F,
-        mode: Mode,
-        threads: usize,
-    ) -> Accum
-    where
-        F: Fn(usize) -> (&'a [u32], &'a [Event]) + Sync,
-    {
-        let mut acc = Accum::empty(self.n_params(), mode);
-        let threads = threads.clamp(1, count.max(1));
-        let parts: Vec<std::ops::Range<usize>> = (0..threads)
-            .map(|t| t * count / threads..(t + 1) * count / threads)
-            .collect();
-        // Each part's records: its rankings' contributions and whether the fast path took
-        // each one. Kept in the evaluator from pass to pass (no buffer faulted in anew).
-        let mut records = std::mem::take(&mut self.split_records);
-        records.resize_with(threads, Default::default);
-        let this = &*self;
-        let record = |range: std::ops::Range<usize>, (buf, fast): &mut (Vec<f64>, Vec<bool>)| {
-            let mut sc = Scratch::new();
-            buf.clear();
-            fast.clear();
-            let nt = this.orders.len() - 1;
-            for r in range {
-                let (members, events) = ranking(r);
-                let ok = this.compute_small(&mut sc, members, events, mode);
-                fast.push(ok);
-                if ok {
-                    let m = members.len();
-                    buf.extend_from_slice(&sc.lg[..m]);
-                    buf.extend_from_slice(&sc.lt[..nt]);
-                    buf.extend_from_slice(&sc.ll[..events.len()]);
-                    if mode == Mode::Full {
-                        buf.extend_from_slice(&sc.lh[..m * m]);
-                        buf.extend_from_slice(&sc.lht[..nt * m]);
-                        buf.extend_from_slice(&sc.ltt[..nt * nt]);
-                    }
-                }
-            }
-        };
-        std::thread::scope(|s| {
-            let mut jobs = parts.iter().cloned().zip(records.iter_mut());
-            let first = jobs.next();
-            let handles: Vec<_> = jobs
-                .map(|(range, rec)| s.spawn(move || record(range, rec)))
-                .collect();
-            if let Some((range, rec)) = first {
-                record(range, rec);
-            }
-            for h in handles {
-                h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
-            }
-        });
-        let nt = self.orders.len() - 1;
-        for (range, (buf, fast)) in parts.into_iter().zip(&records) {
-            let mut rest = &buf[..];
-            for (r, &ok) in range.zip(fast) {
-                let (members, events) = ranking(r);
-                if !ok {
-                    self.ranking_general(members, events, mode, &mut acc);
-                    continue;
-                }
-                let m = members.len();
-                let mut take = |len: usize| {
-                    let (head, tail) = rest.split_at(len.min(rest.len()));
-                    rest = tail;
-                    head
-                };
-                let (lg, lt, ll) = (take(m), take(nt), take(events.len()));
-                let (lh, lht, ltt) = if mode == Mode::Full {
-                    (take(m * m), take(nt * m), take(nt * nt))
-                } else {
-                    (&[][..], &[][..], &[][..])
-                };
-                let local = Local {
-                    lg,
-                    lh,
-                    lt,
-                    lht,
-                    ltt,
-                    ll,
-                };
-                self.scatter_small(&local, members, mode, &mut acc);
-            }
-        }
-        self.split_records = records;
-        acc
-    }
-
     /// A ranking's contributions into `sc` (its local sums by position, and each event's
     /// log-likelihood term), or false having done nothing when this path does not take it.
     // Positions index several parallel per-member arrays at once.
@@ -495,8 +398,7 @@ impl Evaluator {
     }
 }
 
-/// One ranking's contributions by position (as `Scratch` holds them, or as recorded by a
-/// split pass): item gradient, item information (m x m, upper triangle read), tie gradient,
+/// One ranking's contributions by position (as `Scratch` holds them): item gradient, item information (m x m, upper triangle read), tie gradient,
 /// tie-item and tie-tie information, and each event's log-likelihood term.
 #[derive(Clone, Copy)]
 pub(super) struct Local<'a> {
@@ -615,26 +517,6 @@ mod tests {
                 fast_rankings > 400 && general_rankings > 0,
                 "{fast_rankings} / {general_rankings}"
             );
-        }
-    }
-
-    #[test]
-    fn a_split_pass_gives_a_plain_passs_bits_for_any_thread_count() {
-        let n = 24;
-        let orders = vec![1, 2, 3];
-        // Includes rankings above MAX_M, which the split pass leaves to the general path.
-        let set = rankings(11, n, &orders);
-        let canon = Canonical::build(&set).unwrap();
-        let mut eval = Evaluator::new(n, orders);
-        let theta: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin() * 2.0).collect();
-        eval.set_point(&theta, &[0.3, -0.4]);
-        for mode in [Mode::Grad, Mode::Full] {
-            let plain = eval.pass((0..canon.n_rankings()).map(|r| canon.ranking(r)), mode);
-            for threads in [1, 2, 3, 7] {
-                let split =
-                    eval.pass_split(canon.n_rankings(), |r| canon.ranking(r), mode, threads);
-                assert_eq!(bits(&split), bits(&plain), "{mode:?}, {threads} threads");
-            }
         }
     }
 
