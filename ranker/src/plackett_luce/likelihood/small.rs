@@ -104,6 +104,7 @@ impl Evaluator {
         let n = self.n_items;
         if mode == Mode::Loglik
             || m_r > MAX_M
+            || events.len() > MAX_M
             || t_all > 3
             || self.orders.last().is_none_or(|&k| k > 3)
         {
@@ -113,11 +114,15 @@ impl Evaluator {
             return false;
         };
         let base = first.start as usize;
-        // Every event chooses from a suffix of the ranking: it starts inside the ranking and
-        // ends at its end, and its chosen group fits.
+        // Every event chooses from a suffix of the ranking of at least two members: it starts
+        // inside the ranking and ends at its end, and its chosen group fits.
         if !events.iter().all(|e| {
             let (a, b) = (e.start as usize, e.end as usize);
-            a >= base && b == base + m_r && a < b && e.chosen >= 1 && e.chosen as usize <= b - a
+            a >= base
+                && b == base + m_r
+                && a + 2 <= b
+                && e.chosen >= 1
+                && e.chosen as usize <= b - a
         }) {
             return false;
         }
