@@ -12,6 +12,8 @@
 //! of rankings. Worths are scaled by a common factor (the largest worth) before use so nothing
 //! overflows; the rare event whose worths all underflow at that scale is recomputed locally.
 
+mod small;
+
 use super::data::Event;
 use super::linalg::Mat;
 
@@ -60,6 +62,26 @@ impl Accum {
         }
     }
 
+    /// Make this a zero accumulation for `p` parameters in `mode`, keeping its memory when it
+    /// has the right shape (only the lower triangle of the information is ever read or
+    /// written, so only that is cleared).
+    pub fn reset(&mut self, p: usize, mode: Mode) {
+        let (g, m) = match mode {
+            Mode::Loglik => (0, 0),
+            Mode::Grad => (p, 0),
+            Mode::Full => (p, p),
+        };
+        if self.grad.len() != g || self.info.n != m {
+            *self = Accum::new(p, mode);
+            return;
+        }
+        self.loglik = 0.0;
+        self.grad.fill(0.0);
+        for i in 0..m {
+            self.info.a[i * m..=i * m + i].fill(0.0);
+        }
+    }
+
     fn new(p: usize, mode: Mode) -> Self {
         let (g, m) = match mode {
             Mode::Loglik => (0, 0),
@@ -87,6 +109,9 @@ pub(crate) struct Evaluator {
     // Per-pass precomputed scaled worths y[o][i] = exp((θ_i − shift) / k_o), i ≤ N
     // (index N is the hypothetical item, θ = 0).
     y: Vec<Vec<f64>>,
+    /// The same per item, interleaved: `y[0][i], .., y[T-1][i], θ_i` (one cache line per item
+    /// for the fast path, `small`).
+    yi: Vec<f64>,
     shift: f64,
     theta: Vec<f64>,
     log_delta: Vec<f64>,
@@ -132,6 +157,7 @@ impl Evaluator {
             order_index,
             inv_orders,
             y: vec![Vec::new(); t],
+            yi: Vec::new(),
             shift: 0.0,
             theta: Vec::new(),
             log_delta: vec![0.0; t],
@@ -190,6 +216,11 @@ impl Evaluator {
             y.extend(self.theta.iter().map(|&t| libm::exp((t - shift) * inv_k)));
             debug_assert_eq!(y.len(), n + 1);
         }
+        self.yi.clear();
+        for i in 0..=n {
+            self.yi.extend(self.y.iter().map(|y| y[i]));
+            self.yi.push(self.theta[i]);
+        }
     }
 
     /// Accumulate a batch of rankings into a fresh accumulator.
@@ -211,34 +242,42 @@ impl Evaluator {
     where
         I: IntoIterator<Item = (&'a [u32], &'a [Event])>,
     {
-        let t = self.orders.len() - 1;
+        let mut sc = small::Scratch::new();
         for (members, events) in rankings {
-            let Some(first) = events.first() else {
+            if !self.ranking_small(&mut sc, members, events, mode, acc) {
+                self.ranking_general(members, events, mode, acc);
+            }
+        }
+    }
+
+    /// One ranking by the general path: any size, any tie order, pseudo-rankings.
+    fn ranking_general(&mut self, members: &[u32], events: &[Event], mode: Mode, acc: &mut Accum) {
+        let t = self.orders.len() - 1;
+        let Some(first) = events.first() else {
+            return;
+        };
+        let base = first.start as usize;
+        let m = members.len();
+        if mode != Mode::Loglik {
+            self.m_r = m;
+            reset(&mut self.lg, m);
+            reset(&mut self.lt, t);
+            if mode == Mode::Full {
+                reset(&mut self.lh, m * m);
+                reset(&mut self.lht, t * m);
+                reset(&mut self.ltt, t * t);
+            }
+        }
+        for e in events {
+            let (a, b) = (e.start as usize - base, e.end as usize - base);
+            let Some(sub) = members.get(a..b) else {
                 continue;
             };
-            let base = first.start as usize;
-            let m = members.len();
-            if mode != Mode::Loglik {
-                self.m_r = m;
-                reset(&mut self.lg, m);
-                reset(&mut self.lt, t);
-                if mode == Mode::Full {
-                    reset(&mut self.lh, m * m);
-                    reset(&mut self.lht, t * m);
-                    reset(&mut self.ltt, t * t);
-                }
-            }
-            for e in events {
-                let (a, b) = (e.start as usize - base, e.end as usize - base);
-                let Some(sub) = members.get(a..b) else {
-                    continue;
-                };
-                self.off = a;
-                self.event(sub, e.chosen as usize, e.weight, mode, acc);
-            }
-            if mode != Mode::Loglik {
-                self.scatter(members, mode, acc);
-            }
+            self.off = a;
+            self.event(sub, e.chosen as usize, e.weight, mode, acc);
+        }
+        if mode != Mode::Loglik {
+            self.scatter(members, mode, acc);
         }
     }
 
@@ -565,7 +604,9 @@ fn reset(v: &mut Vec<f64>, len: usize) {
 
 #[inline]
 fn add_lower(m: &mut Mat, i: usize, j: usize, v: f64) {
-    let (r, c) = if i >= j { (i, j) } else { (j, i) };
+    // max / min rather than a branch: the order of a ranking's members is data, and a
+    // mispredicted branch per information entry costs more than the addition.
+    let (r, c) = (i.max(j), i.min(j));
     let n = m.n;
     m.a[r * n + c] += v;
 }

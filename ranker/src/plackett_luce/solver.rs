@@ -57,6 +57,8 @@ pub(crate) struct Problem<'a> {
     pseudo_events: Vec<Event>,
     /// The data's rankings cut into pieces (ranges of ranking indices) fixed by the data alone.
     chunks: Vec<std::ops::Range<usize>>,
+    /// One accumulator per piece, reused by every pass.
+    parts: Vec<Accum>,
     threads: usize,
 }
 
@@ -94,6 +96,7 @@ impl<'a> Problem<'a> {
             pseudo_members,
             pseudo_events,
             chunks,
+            parts: Vec::new(),
             threads: resolve_threads(threads, large),
         }
     }
@@ -107,33 +110,55 @@ impl<'a> Problem<'a> {
         if let [only] = self.chunks.as_slice() {
             return self.eval.pass(rankings(only.clone()), mode);
         }
-        if self.threads <= 1 {
-            let mut total = Accum::empty(self.eval.n_params(), mode);
-            for range in &self.chunks {
-                let part = self.eval.pass(rankings(range.clone()), mode);
-                total.add(&part);
-            }
-            return total;
+        let p = self.eval.n_params();
+        // The first piece is summed straight into the (zero) total, which is the same bits as
+        // summing it apart and adding it to zero; the others' accumulators are kept from pass
+        // to pass (a full pass's are dense information matrices: allocating and faulting them
+        // in anew each time costs more than clearing them).
+        let mut total = Accum::empty(p, mode);
+        self.parts
+            .resize_with(self.chunks.len() - 1, || Accum::empty(0, Mode::Loglik));
+        for part in &mut self.parts {
+            part.reset(p, mode);
         }
-        let mut total = Accum::empty(self.eval.n_params(), mode);
-        for round in self.chunks.chunks(self.threads) {
-            let parts: Vec<Accum> = std::thread::scope(|s| {
-                let handles: Vec<_> = round
-                    .iter()
-                    .map(|range| {
-                        let mut eval = self.eval.clone();
-                        let range = range.clone();
-                        s.spawn(move || eval.pass(rankings(range), mode))
-                    })
-                    .collect();
-                handles
-                    .into_iter()
-                    .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-                    .collect()
-            });
-            for part in &parts {
-                total.add(part);
+        let mut targets: Vec<&mut Accum> = std::iter::once(&mut total)
+            .chain(self.parts.iter_mut())
+            .collect();
+        if self.threads <= 1 {
+            for (range, target) in self.chunks.iter().zip(targets.iter_mut()) {
+                self.eval
+                    .add_rankings(rankings(range.clone()), mode, target);
             }
+        } else {
+            let eval = &self.eval;
+            for (round, round_targets) in self
+                .chunks
+                .chunks(self.threads)
+                .zip(targets.chunks_mut(self.threads))
+            {
+                std::thread::scope(|s| {
+                    let mut jobs = round.iter().zip(round_targets.iter_mut());
+                    let first = jobs.next();
+                    let handles: Vec<_> = jobs
+                        .map(|(range, target)| {
+                            let mut eval = eval.clone();
+                            let range = range.clone();
+                            s.spawn(move || eval.add_rankings(rankings(range), mode, target))
+                        })
+                        .collect();
+                    if let Some((range, target)) = first {
+                        eval.clone()
+                            .add_rankings(rankings(range.clone()), mode, target);
+                    }
+                    for h in handles {
+                        h.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+                    }
+                });
+            }
+        }
+        drop(targets);
+        for part in &self.parts {
+            total.add(part);
         }
         total
     }
