@@ -161,6 +161,21 @@ impl FeedValidator {
 
     /// The key that must have signed the record at `seq`, as far as this feed knows.
     /// `None` at seq 0 of a lab feed (the key comes from the record itself).
+    /// The last record that counts: the head, or the record before the first one signed
+    /// with a key revoked at or before it. What follows that record is evidence, kept by a
+    /// node that stored it before the revocation arrived but no part of the log: not in
+    /// heads, the board's cut or its counts (SPEC.md § Feed rules), so a node that refused
+    /// it shows the same log. `None` when not even record 0 counts.
+    pub fn counted_head(&self) -> Option<(u64, RecordId)> {
+        let from = self.keys.revocations().iter().map(|(_, s)| *s).min();
+        let first_revoked = from.and_then(|s| (s..self.next_seq()).find(|&q| self.revoked_at(q)));
+        match first_revoked {
+            None => self.head(),
+            Some(0) => None,
+            Some(f) => self.id_at(f - 1).map(|id| (f - 1, id)),
+        }
+    }
+
     pub fn key_for(&self, seq: u64) -> Option<PublicKey> {
         self.keys.key_for(seq)
     }

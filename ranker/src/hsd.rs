@@ -188,6 +188,30 @@ pub fn pooled(groups: &[Group]) -> Result<Pooled, HsdError> {
     })
 }
 
+/// What both analyses start from: the checked input's pooled groups, the studentized range
+/// for (k groups, residual df) of `version`, and the critical value `q_{1-alpha}`.
+fn prepare(
+    groups: &[Group],
+    alpha: f64,
+    version: RankingVersion,
+) -> Result<(Pooled, crate::studentized_range::StudentizedRange, f64), HsdError> {
+    check_alpha(alpha)?;
+    if groups.len() < 2 {
+        return Err(HsdError::TooFewGroups(groups.len()));
+    }
+    let k = u32::try_from(groups.len()).map_err(|_| HsdError::TooManyGroups(groups.len()))?;
+    let pooled = pooled(groups)?;
+    let dist = version.studentized_range(k, pooled.df_residual as f64)?;
+    let q_crit = dist.quantile(1.0 - alpha)?;
+    Ok((pooled, dist, q_crit))
+}
+
+/// The Tukey-Kramer standard error of the difference of groups `i` and `j`.
+fn pair_se(pooled: &Pooled, i: usize, j: usize) -> f64 {
+    let (ni, nj) = (pooled.groups[i].n as f64, pooled.groups[j].n as f64);
+    libm::sqrt(0.5 * pooled.mse * (1.0 / ni + 1.0 / nj))
+}
+
 /// Tukey-Kramer HSD of `groups` (at least two, unequal sizes allowed) at level `alpha`.
 pub fn tukey_hsd(groups: &[Group], alpha: f64) -> Result<Hsd, HsdError> {
     tukey_hsd_with(groups, alpha, RankingVersion::LATEST)
@@ -200,21 +224,13 @@ pub fn tukey_hsd_with(
     alpha: f64,
     version: RankingVersion,
 ) -> Result<Hsd, HsdError> {
-    check_alpha(alpha)?;
-    if groups.len() < 2 {
-        return Err(HsdError::TooFewGroups(groups.len()));
-    }
-    let k = u32::try_from(groups.len()).map_err(|_| HsdError::TooManyGroups(groups.len()))?;
-    let pooled = pooled(groups)?;
-    let df = pooled.df_residual as f64;
-    let dist = version.studentized_range(k, df)?;
-    let q_crit = dist.quantile(1.0 - alpha)?;
+    let (pooled, dist, q_crit) = prepare(groups, alpha, version)?;
     let g = &pooled.groups;
     let mut pairs = Vec::with_capacity(g.len() * (g.len() - 1) / 2);
     for i in 0..g.len() {
         for j in i + 1..g.len() {
             let diff = g[j].mean - g[i].mean;
-            let se = libm::sqrt(0.5 * pooled.mse * (1.0 / g[i].n as f64 + 1.0 / g[j].n as f64));
+            let se = pair_se(&pooled, i, j);
             let (q, p_adj) = if se > 0.0 {
                 let q = diff.abs() / se;
                 (q, dist.sf(q)?)
@@ -291,21 +307,14 @@ pub fn significance_with(
     alpha: f64,
     version: RankingVersion,
 ) -> Result<Significance, HsdError> {
-    check_alpha(alpha)?;
-    if groups.len() < 2 {
-        return Err(HsdError::TooFewGroups(groups.len()));
-    }
-    let k = u32::try_from(groups.len()).map_err(|_| HsdError::TooManyGroups(groups.len()))?;
-    let pooled = pooled(groups)?;
-    let dist = version.studentized_range(k, pooled.df_residual as f64)?;
-    let q_crit = dist.quantile(1.0 - alpha)?;
+    let (pooled, dist, q_crit) = prepare(groups, alpha, version)?;
     let (above, below) = (q_crit * (1.0 + CLEAR_MARGIN), q_crit * (1.0 - CLEAR_MARGIN));
     let g = &pooled.groups;
     let mut differs = Vec::with_capacity(g.len() * (g.len() - 1) / 2);
     for i in 0..g.len() {
         for j in i + 1..g.len() {
             let diff = g[j].mean - g[i].mean;
-            let se = libm::sqrt(0.5 * pooled.mse * (1.0 / g[i].n as f64 + 1.0 / g[j].n as f64));
+            let se = pair_se(&pooled, i, j);
             let differ = if se > 0.0 {
                 let q = diff.abs() / se;
                 if q.is_finite() && q > above {

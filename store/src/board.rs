@@ -70,6 +70,9 @@ pub fn derive_from(ledger: &Ledger, records: Vec<SignedRecord>) -> DerivedBoard 
 /// The ranker's input for `records` as `ledger` sees them. The cut is computed from the
 /// records themselves, so it always matches what is ranked.
 pub fn board_input(ledger: &Ledger, records: Vec<SignedRecord>) -> BoardInput {
+    // Evidence (records after a revoked key's effective point) is neither ranked nor in the
+    // cut: a node that refused it derives the same board.
+    let records = ledger.counted(records);
     let mut heads: BTreeMap<LabId, (u64, RecordId)> = BTreeMap::new();
     let g = ledger.genesis_record();
     heads.insert(g.header().lab, (0, g.id()));
@@ -83,7 +86,7 @@ pub fn board_input(ledger: &Ledger, records: Vec<SignedRecord>) -> BoardInput {
     BoardInput {
         federation: ledger.federation(),
         genesis: ledger.genesis().clone(),
-        records: ledger.counted(records),
+        records,
         equivocators: ledger.equivocators(),
         cut: heads
             .into_iter()

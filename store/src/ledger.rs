@@ -315,10 +315,12 @@ impl Ledger {
     }
 
     /// `{lab: (seq, id)}` of every known feed with at least one record.
+    /// (Heads of what counts: a feed whose tail was signed with a key revoked from within
+    /// it ends at its last counted record, `FeedValidator::counted_head`.)
     pub fn heads(&self) -> BTreeMap<LabId, (u64, RecordId)> {
         self.feeds
             .iter()
-            .filter_map(|(l, f)| f.head().map(|h| (*l, h)))
+            .filter_map(|(l, f)| f.counted_head().map(|h| (*l, h)))
             .collect()
     }
 
@@ -829,15 +831,16 @@ impl Ledger {
         }
     }
 
-    /// The records that count for the board: every stored record except those signed with
-    /// a key revoked at or before them.
+    /// The records that count for the board: each feed up to its counted head (the records
+    /// from the first one signed with a revoked key on are evidence, not log).
     pub fn counted(&self, records: Vec<SignedRecord>) -> Vec<SignedRecord> {
         records
             .into_iter()
             .filter(|r| {
-                self.feeds
-                    .get(&r.header().lab)
-                    .is_none_or(|f| !f.revoked_at(r.header().seq))
+                self.feeds.get(&r.header().lab).is_none_or(|f| {
+                    f.counted_head()
+                        .is_some_and(|(head, _)| r.header().seq <= head)
+                })
             })
             .collect()
     }

@@ -265,13 +265,31 @@ async fn serve_proofs(shared: Arc<Shared>, q: QueryRx, mut stop: watch::Receiver
 
 /// Asks every peer for the proofs it holds and takes those new here (each verified).
 async fn pull_proofs(shared: &Arc<Shared>) -> NodeResult<()> {
+    for (node, bytes) in ask_peers(shared, shared.keys.all_proofs(), MAX_PROOFS_REPLY).await? {
+        let raw = sync::decode_chunk(&bytes);
+        if !raw.is_empty() {
+            super::accept_proofs(shared, raw, &format!("peer {}", node.short())).await?;
+        }
+    }
+    Ok(())
+}
+
+/// Asks every peer one per-node query (`node/*/...`) and returns each other node's answer,
+/// at most `MAX_HEADS_ANSWERS` of them, none over `max_bytes` (checked before the payload
+/// is copied out of zenoh's buffers). Nothing in an answer is trusted yet.
+async fn ask_peers(
+    shared: &Arc<Shared>,
+    selector: String,
+    max_bytes: usize,
+) -> NodeResult<Vec<(LabId, Vec<u8>)>> {
     let replies = shared
         .session
-        .get(shared.keys.all_proofs())
+        .get(selector)
         .consolidation(ConsolidationMode::None)
         .timeout(QUERY_TIMEOUT)
         .await
         .map_err(zerr)?;
+    let mut answers = Vec::new();
     let mut read = 0;
     while let Ok(reply) = replies.recv_async().await {
         read += 1;
@@ -283,15 +301,12 @@ async fn pull_proofs(shared: &Arc<Shared>) -> NodeResult<()> {
             continue;
         };
         let payload = sample.payload();
-        if node == shared.me || payload.len() > MAX_PROOFS_REPLY {
+        if node == shared.me || payload.len() > max_bytes {
             continue;
         }
-        let raw = sync::decode_chunk(&payload.to_bytes());
-        if !raw.is_empty() {
-            super::accept_proofs(shared, raw, &format!("peer {}", node.short())).await?;
-        }
+        answers.push((node, payload.to_bytes().into_owned()));
     }
-    Ok(())
+    Ok(answers)
 }
 
 type QueryRx = zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>;
@@ -431,10 +446,13 @@ async fn sync_loop(shared: Arc<Shared>, interval: Duration, mut stop: watch::Rec
             break;
         }
         shared.rejections.flush_if_due();
-        if let Err(e) = pull_proofs(&shared).await {
+        // Side by side: a peer that holds the proofs query until it times out must not
+        // delay catching up on records.
+        let (proofs, records) = tokio::join!(pull_proofs(&shared), pull_round(&shared));
+        if let Err(e) = proofs {
             tracing::debug!(error = %e, "proof round incomplete");
         }
-        match pull_round(&shared).await {
+        match records {
             Ok(0) => {}
             Ok(n) => tracing::info!(records = n, "pull round: caught up from peers"),
             Err(e) => tracing::debug!(error = %e, "pull round incomplete"),
@@ -500,32 +518,11 @@ pub fn plan(
 /// head it claimed is demoted for a while and the next candidate is tried. Returns the
 /// number of records appended.
 pub async fn pull_round(shared: &Arc<Shared>) -> NodeResult<usize> {
-    let replies = shared
-        .session
-        .get(shared.keys.all_heads())
-        .consolidation(ConsolidationMode::None)
-        .timeout(QUERY_TIMEOUT)
-        .await
-        .map_err(zerr)?;
-    let mut answers: Vec<(LabId, Heads)> = Vec::new();
-    let mut read = 0;
-    while let Ok(reply) = replies.recv_async().await {
-        read += 1;
-        if read > MAX_HEADS_ANSWERS {
-            break;
-        }
-        let Ok(sample) = reply.result() else { continue };
-        let Some(node) = shared.keys.node_of(sample.key_expr().as_str()) else {
-            continue;
-        };
-        let payload = sample.payload();
-        if node == shared.me || payload.len() > MAX_HEADS_BYTES {
-            continue;
-        }
-        if let Some(heads) = sync::decode_heads(&payload.to_bytes()) {
-            answers.push((node, heads));
-        }
-    }
+    let answers: Vec<(LabId, Heads)> = ask_peers(shared, shared.keys.all_heads(), MAX_HEADS_BYTES)
+        .await?
+        .into_iter()
+        .filter_map(|(node, bytes)| Some((node, sync::decode_heads(&bytes)?)))
+        .collect();
     let now = Instant::now();
     let plan = {
         let st = shared.state.lock().map_err(|_| NodeError::Poisoned)?;

@@ -31,6 +31,18 @@ async fn push_bytes(session: &zenoh::Session, key: &str, bytes: Vec<u8>) {
         .unwrap();
 }
 
+/// Whether `n` holds `lab` frozen for an equivocation at `seq`.
+fn frozen_at(n: &rb2_node::daemon::NodeHandle, lab: rb2_protocol::ids::LabId, seq: u64) -> bool {
+    n.shared
+        .state
+        .lock()
+        .unwrap()
+        .ledger
+        .equivocators()
+        .iter()
+        .any(|(l, s)| *l == lab && *s == seq)
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_misbehaving_peer_cannot_inject_and_gets_frozen() {
     let tmp = tempfile::tempdir().unwrap();
@@ -135,18 +147,10 @@ async fn a_misbehaving_peer_cannot_inject_and_gets_frozen() {
     tokio::time::sleep(Duration::from_millis(200)).await;
     push(&session, &keys, &b).await;
     let mallory_lab = mallory.lab();
-    let frozen = |n: &rb2_node::daemon::NodeHandle| {
-        n.shared
-            .state
-            .lock()
-            .unwrap()
-            .ledger
-            .equivocators()
-            .iter()
-            .any(|(l, s)| *l == mallory_lab && *s == 3)
-    };
     assert!(
-        eventually(Duration::from_secs(20), || frozen(&n1) && frozen(&n2)).await,
+        eventually(Duration::from_secs(20), || frozen_at(&n1, mallory_lab, 3)
+            && frozen_at(&n2, mallory_lab, 3))
+        .await,
         "equivocation proof did not reach every node"
     );
     // After the freeze nothing more from mallory is accepted.
@@ -236,16 +240,7 @@ async fn proofs_reach_a_node_that_missed_both_forks_from_a_frozen_lab() {
         .unwrap();
     assert_ne!(fork.id(), a1.id());
     push(&session, &keys, &fork).await;
-    let frozen = |n: &rb2_node::daemon::NodeHandle, lab| {
-        n.shared
-            .state
-            .lock()
-            .unwrap()
-            .ledger
-            .equivocators()
-            .iter()
-            .any(|(l, s)| *l == lab && *s == 1)
-    };
+    let frozen = |n: &rb2_node::daemon::NodeHandle, lab| frozen_at(n, lab, 1);
     assert!(
         eventually(Duration::from_secs(20), || frozen(&n1, lab_a)).await,
         "lab A's node saw its own lab fork"
