@@ -83,6 +83,14 @@ pub struct GlobalEntry {
     /// Bootstrap percentile interval of the rank (None without bootstrap replicates).
     pub rank_lower: Option<u32>,
     pub rank_upper: Option<u32>,
+    /// Position by worth: 1 + the number of methods with a larger estimated worth. Unlike
+    /// `rank` it says nothing about significance; its bootstrap interval below says how
+    /// firmly the data place the method (a wide one where `rank` reads "1 [1, 1]" is a
+    /// method the data cannot separate from its neighbours yet).
+    pub position: u32,
+    /// Bootstrap percentile interval of the position (None without bootstrap replicates).
+    pub position_lower: Option<u32>,
+    pub position_upper: Option<u32>,
     /// Replicates in which the method was present and the fit succeeded.
     pub bootstrap_n: usize,
 }
@@ -330,6 +338,7 @@ pub fn global_rankings_with<R: Rng + ?Sized>(
             f,
             ranks,
             vec![Vec::<u32>::new(); scope.methods.len()],
+            vec![Vec::<u32>::new(); scope.methods.len()],
             0usize,
         ));
     }
@@ -352,13 +361,16 @@ pub fn global_rankings_with<R: Rng + ?Sized>(
                         .map(|f| (f, members))
                 });
             let Some((f, members)) = replicate else {
-                res.3 += 1;
+                res.4 += 1;
                 continue;
             };
-            // Ranks among the methods present in this replicate.
+            // Ranks and positions among the methods present in this replicate.
             let ranks = significance_ranks(&f, opts.alpha);
             for (k, r) in ranks.iter().enumerate() {
                 res.2[members[k]].push(*r);
+            }
+            for (k, p) in worth_positions(&f).iter().enumerate() {
+                res.3[members[k]].push(*p);
             }
         }
     }
@@ -366,7 +378,9 @@ pub fn global_rankings_with<R: Rng + ?Sized>(
     let mut rankings: Vec<GlobalRanking> = scopes
         .iter()
         .zip(results)
-        .map(|(scope, (f, ranks, boot, failed))| build(scope, &f, &ranks, boot, failed, opts))
+        .map(|(scope, (f, ranks, boot, boot_pos, failed))| {
+            build(scope, &f, &ranks, [boot, boot_pos], failed, opts)
+        })
         .collect();
     let overall = rankings.pop().ok_or(GlobalError::NoLocalRankings)?;
     Ok(GlobalReport {
@@ -376,14 +390,29 @@ pub fn global_rankings_with<R: Rng + ?Sized>(
     })
 }
 
+/// Position by worth of each item of a fit: 1 + the number with a strictly larger worth.
+pub fn worth_positions(f: &PlFit) -> Vec<u32> {
+    let worths: Vec<f64> = f.worth.0.iter().map(|(_, w)| *w).collect();
+    worths
+        .iter()
+        .map(|w| {
+            let above = worths.iter().filter(|v| *v > w).count();
+            u32::try_from(above).map_or(u32::MAX, |a| a.saturating_add(1))
+        })
+        .collect()
+}
+
+/// `boot`: each method's bootstrap ranks and positions.
 fn build(
     scope: &Scope,
     f: &PlFit,
     ranks: &[u32],
-    mut boot: Vec<Vec<u32>>,
+    boot: [Vec<Vec<u32>>; 2],
     failed: usize,
     opts: &GlobalOptions,
 ) -> GlobalRanking {
+    let [mut boot, mut boot_pos] = boot;
+    let positions = worth_positions(f);
     let n_local: Vec<usize> = scope
         .methods
         .iter()
@@ -403,6 +432,8 @@ fn build(
             let samples = &mut boot[i];
             samples.sort_unstable();
             let (lo, hi) = percentile_interval(samples, opts.alpha);
+            boot_pos[i].sort_unstable();
+            let (plo, phi) = percentile_interval(&boot_pos[i], opts.alpha);
             GlobalEntry {
                 method: m.clone(),
                 rank: ranks[i],
@@ -414,6 +445,9 @@ fn build(
                 n_local_rankings: n_local[i],
                 rank_lower: lo,
                 rank_upper: hi,
+                position: positions[i],
+                position_lower: plo,
+                position_upper: phi,
                 bootstrap_n: samples.len(),
             }
         })

@@ -18,6 +18,8 @@
 //!   as it likes: with 400 of them in one campaign that second fit took every peer 65 s.
 //!   And the board's cut lists the equivocations the board applied, its digest covering
 //!   them: two nodes holding the same feeds but not the same proofs show different cuts.
+//!   And each ranked method's row carries its position by worth with a bootstrap interval,
+//!   beside the significance rank.
 //!
 //! New federations get [`RankingVersion::LATEST`].
 
@@ -72,6 +74,12 @@ impl RankingVersion {
             RankingVersion::V1 => crate::v1::plackett_luce::fit(set, opts),
             RankingVersion::V2 | RankingVersion::V3 => crate::plackett_luce::fit(set, opts),
         }
+    }
+
+    /// Whether the board's ranking rows carry each method's position by worth and its
+    /// bootstrap interval: version 3 on.
+    pub const fn shows_positions(self) -> bool {
+        matches!(self, RankingVersion::V3)
     }
 
     /// Whether the board's cut lists the equivocations it applied (and its digest covers

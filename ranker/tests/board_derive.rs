@@ -284,3 +284,63 @@ fn a_resubmitted_run_counts_once_and_a_run_repeating_an_instance_not_at_all() {
     );
     assert_eq!(board.counts.eval_runs, 3);
 }
+
+/// Honest intervals (issue #16 item 4): two baselines that labs order differently, one lab
+/// against two. Neither beats the other significantly, and the rank shows that; the position
+/// by worth and its bootstrap interval show how unsettled their order is.
+#[test]
+fn the_board_shows_each_methods_position_by_worth_with_its_bootstrap_interval() {
+    let mut fed = Fed::with_genesis(|g| g.ranking_version = 3);
+    let mut a = fed.lab(10, "org-a");
+    let mut b = fed.lab(11, "org-b");
+    let mut c = fed.lab(12, "org-c");
+    let base = baseline_means(fed.genesis());
+    for (i, lab) in [&mut a, &mut b, &mut c].into_iter().enumerate() {
+        for (k, (d, _)) in base.iter().enumerate() {
+            // BC-Open and NDP at 0.6 / 0.4, swapped in lab b; the rest well below.
+            let mean = match (k, i) {
+                (0, 1) | (1, 0) | (1, 2) => 400_000,
+                (0, _) | (1, _) => 600_000,
+                _ => 100_000 + 30_000 * k as u32,
+            };
+            fed.run(lab, d, Task::Pouring, 60, mean);
+        }
+    }
+    let board = fed.board();
+    let r = board
+        .task(Task::Pouring)
+        .unwrap()
+        .board
+        .ranking
+        .clone()
+        .unwrap();
+    for e in &r.entries {
+        let (p, lo, hi) = (
+            e.position.unwrap(),
+            e.position_lower.unwrap(),
+            e.position_upper.unwrap(),
+        );
+        assert!(lo <= hi && p as usize <= r.entries.len(), "{e:?}");
+        // The position follows the worth.
+        let above = r.entries.iter().filter(|o| o.worth > e.worth).count() as u32;
+        assert_eq!(p, above + 1, "{}", e.label);
+    }
+    let row = |name: &str| {
+        r.entries
+            .iter()
+            .find(|e| e.label.starts_with(name))
+            .unwrap()
+    };
+    let (open, ndp) = (row("BC-Open"), row("NDP"));
+    assert_eq!(
+        open.position,
+        Some(1),
+        "two labs of three put BC-Open first"
+    );
+    assert_eq!(ndp.position, Some(2));
+    assert_eq!(
+        (open.position_lower, open.position_upper),
+        (Some(1), Some(2)),
+        "resampling labs, BC-Open is sometimes second"
+    );
+}

@@ -153,15 +153,27 @@ fn version_3_ranks_with_version_2s_bits_and_suggests_from_the_ranked_fit() {
     let (v2, v3) = (board(&fed, 2), board(&fed, 3));
     assert_eq!(v3.algorithm_version, 3);
     // Same arithmetic: apart from the version and the suggested lists, the same bytes.
+    // (And version 3's rows carry positions by worth, which version 2's do not.)
     let without_suggestions = |b: &Board| {
         let mut b = b.clone();
         b.algorithm_version = 0;
-        b.overall.suggested.clear();
-        for t in &mut b.tasks {
-            t.board.suggested.clear();
+        let scopes =
+            std::iter::once(&mut b.overall).chain(b.tasks.iter_mut().map(|t| &mut t.board));
+        for scope in scopes {
+            scope.suggested.clear();
+            for row in scope.ranking.iter_mut().flat_map(|r| r.entries.iter_mut()) {
+                row.position = None;
+                row.position_lower = None;
+                row.position_upper = None;
+            }
         }
         b.canonical_bytes()
     };
+    let v2_rows = v2.overall.ranking.as_ref().unwrap();
+    assert!(
+        v2_rows.entries.iter().all(|r| r.position.is_none()),
+        "version 2 rows keep their shape"
+    );
     assert_eq!(without_suggestions(&v2), without_suggestions(&v3));
     assert_ne!(
         v2.overall.suggested, v3.overall.suggested,

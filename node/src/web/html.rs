@@ -73,13 +73,22 @@ fn rank_svg(e: &RankingRow, n: usize) -> Markup {
     }
 }
 
+/// "2 [1, 4]": the position by worth and its bootstrap interval ("–" on boards before
+/// ranking version 3, which do not carry it).
+fn position(e: &RankingRow) -> String {
+    match e.position {
+        Some(p) => format!("{p} {}", interval(e.position_lower, e.position_upper)),
+        None => "–".to_string(),
+    }
+}
+
 fn ranking_table(r: &RankingTable) -> Markup {
     let n = r.entries.len();
     html! {
         table {
             thead { tr {
                 th.n { "Rank" } th { "Method" } th { "State" } th { "Rank interval (bootstrap)" }
-                th {} th.n { "Worth" } th.n { "Log-worth ± SE" } th.n { "Quasi-SE" }
+                th {} th.n { "Position by worth (bootstrap)" } th.n { "Worth" } th.n { "Log-worth ± SE" } th.n { "Quasi-SE" }
                 th.n { "Local rankings" }
             } }
             tbody {
@@ -95,6 +104,7 @@ fn ranking_table(r: &RankingTable) -> Markup {
                         td { (pill(e.state)) }
                         td { (interval(e.rank_lower, e.rank_upper)) }
                         td { (rank_svg(e, n)) }
+                        td.n { (position(e)) }
                         td.n { (num(e.worth, 3)) }
                         td.n { (num(e.log_worth, 3)) " ± " (num(e.log_worth_se, 3)) }
                         td.n { (num(e.quasi_se, 3)) }
@@ -108,7 +118,11 @@ fn ranking_table(r: &RankingTable) -> Markup {
             (r.npseudo) " · " (r.bootstrap_replicates) " bootstrap replicates ("
             (r.bootstrap_failed) " failed)"
             @if !r.standard_errors { " · information singular: no standard errors" }
-            ". Rank = 1 + the number of methods significantly better (Holm-adjusted Wald tests)."
+            ". Rank = 1 + the number of methods significantly better (Holm-adjusted Wald tests). "
+            "Position = 1 + the number of methods with a larger estimated worth; its bootstrap "
+            "interval (labs resampled) shows how firmly the data place the method. A wide one "
+            "next to a rank of 1 [1, 1] means the data cannot yet tell it from its neighbours: "
+            "more labs or trials are needed, not that it is certainly first."
         }
     }
 }

@@ -77,6 +77,10 @@ fn ranking(r: &RankingTable) -> String {
                 e.label.clone(),
                 state(e.state).to_string(),
                 interval(e.rank_lower, e.rank_upper),
+                match e.position {
+                    Some(p) => format!("{p} {}", interval(e.position_lower, e.position_upper)),
+                    None => "–".to_string(),
+                },
                 num(e.worth, 3),
                 format!("{} ± {}", num(e.log_worth, 3), num(e.log_worth_se, 3)),
                 num(e.quasi_se, 3),
@@ -90,14 +94,19 @@ fn ranking(r: &RankingTable) -> String {
             "method",
             "state",
             "rank CI",
+            "position",
             "worth",
             "log-worth ± SE",
             "quasi SE",
             "local",
         ],
-        &[true, false, false, false, true, true, true, true],
+        &[true, false, false, false, true, true, true, true, true],
         &rows,
         "  ",
+    );
+    out.push_str(
+        "  rank = 1 + methods significantly better; position = 1 + methods with a larger worth,\n  \
+         its bootstrap interval how firmly the data place it (wide: more labs or trials needed)\n",
     );
     out.push_str(&format!(
         "  {} local rankings from {} labs; npseudo {}; bootstrap {} replicates ({} failed){}\n",

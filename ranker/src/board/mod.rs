@@ -640,6 +640,7 @@ impl<'a> Context<'a> {
             .iter()
             .filter_map(|e| e.method.parse::<MethodId>().ok().map(|m| (m, e)))
             .collect();
+        let positions = self.version.shows_positions();
         let entries = promote(&rows)
             .into_iter()
             .filter_map(|(i, rank, held)| {
@@ -665,6 +666,9 @@ impl<'a> Context<'a> {
                     statistical_rank: e.rank,
                     rank_lower: e.rank_lower,
                     rank_upper: e.rank_upper,
+                    position: positions.then_some(e.position),
+                    position_lower: e.position_lower.filter(|_| positions),
+                    position_upper: e.position_upper.filter(|_| positions),
                     bootstrap_n: e.bootstrap_n,
                     log_worth: finite(e.log_worth),
                     log_worth_se: e.log_worth_se.and_then(finite),

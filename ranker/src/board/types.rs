@@ -222,6 +222,15 @@ pub struct RankingRow {
     /// Lab-cluster bootstrap percentile interval of the statistical rank.
     pub rank_lower: Option<u32>,
     pub rank_upper: Option<u32>,
+    /// Position by worth (1 + methods with a larger worth) and its bootstrap interval: how
+    /// firmly the data place the method, where the rank says what is significant (ranking
+    /// version 3 on; absent before, so older boards keep their bytes).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position: Option<u32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_lower: Option<u32>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_upper: Option<u32>,
     pub bootstrap_n: usize,
     /// Centred log-worth and its standard errors.
     pub log_worth: Option<f64>,

@@ -69,12 +69,23 @@ pub enum Command {
     /// Hand signed records (e.g. a root's revocation) to the lab's node for checking and gossip.
     Publish(lab::publish::PublishArgs),
     /// Ask several peers for the leaderboard and check that they agree.
+    ///
+    /// Each ranked method shows two things. Its rank: 1 + the number of methods significantly
+    /// better (Holm-adjusted Wald tests on the Plackett-Luce worths), with a bootstrap
+    /// interval. And its position by worth: 1 + the number of methods with a larger estimated
+    /// worth, with a bootstrap interval over labs (resampled with replacement). The rank says
+    /// what is significant; the position interval says how firmly the data place the method.
+    /// A wide position interval next to "rank 1 [1, 1]" means the data cannot yet tell the
+    /// method from its neighbours: more labs or trials are needed, not that it is first.
     Leaderboard(node::leaderboard::LeaderboardArgs),
     /// Export the lab's signed log (for offline reproduction or seeding a node).
     Export(node::export::ExportArgs),
     /// Seed a lab's store from an export file.
     Import(node::export::ImportArgs),
     /// Verify an export and rebuild its board offline; prints the digest.
+    ///
+    /// The board is printed as `rb2 leaderboard` prints it (see its --help for what the rank
+    /// and the position by worth, with their bootstrap intervals, each say).
     Reproduce(node::export::ReproduceArgs),
     /// Store maintenance.
     #[command(subcommand)]
