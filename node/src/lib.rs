@@ -13,6 +13,7 @@ pub mod error;
 pub mod http;
 pub mod query;
 pub mod refresh;
+pub mod sync_client;
 pub mod web;
 
 pub use error::{NodeError, NodeResult};

@@ -10,6 +10,7 @@ pub mod rejections;
 mod sync;
 
 pub use sync::{Claim, plan};
+pub(crate) use sync::{pull_proofs, pull_round};
 
 pub use keyexpr::KeyExprs;
 

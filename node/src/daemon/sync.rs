@@ -264,7 +264,7 @@ async fn serve_proofs(shared: Arc<Shared>, q: QueryRx, mut stop: watch::Receiver
 }
 
 /// Asks every peer for the proofs it holds and takes those new here (each verified).
-async fn pull_proofs(shared: &Arc<Shared>) -> NodeResult<()> {
+pub(crate) async fn pull_proofs(shared: &Arc<Shared>) -> NodeResult<()> {
     for (node, bytes) in ask_peers(shared, shared.keys.all_proofs(), MAX_PROOFS_REPLY).await? {
         let raw = sync::decode_chunk(&bytes);
         if !raw.is_empty() {

@@ -82,6 +82,9 @@ pub enum Command {
     Export(node::export::ExportArgs),
     /// Seed a lab's store from an export file.
     Import(node::export::ImportArgs),
+    /// Pull a federation's whole signed log from any reachable peers (no lab key needed),
+    /// verify it as a node would, and write an export for `rb2 reproduce`; incremental.
+    Sync(node::sync_client::SyncArgs),
     /// Verify an export and rebuild its board offline; prints the digest.
     ///
     /// The board is printed as `rb2 leaderboard` prints it (see its --help for what the rank
@@ -129,6 +132,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Export(args) => node::export::export(args, json),
         Command::Import(args) => node::export::import(args, json),
         Command::Reproduce(args) => node::export::reproduce_cmd(args, json),
+        Command::Sync(args) => node::sync_client::run(args, json),
         Command::Store(cmd) => node::store::run(cmd, json),
         Command::Stats(cmd) => stats::run(cmd),
         Command::Rank(cmd) => rank::run(cmd, json),

@@ -25,6 +25,7 @@ mod signing_surface;
 mod startup;
 mod store_lock;
 mod strangers;
+mod sync_client;
 
 /// `rb2 node` for `lab` as an operator starts it (the default log filter, stderr piped so a
 /// test can read the log), once its HTTP port answers.

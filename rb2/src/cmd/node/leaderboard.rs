@@ -1,6 +1,8 @@
 //! `rb2 leaderboard --dir LABDIR [--peers N|all] [--json]`: ask several peers for their
 //! boards over Zenoh, print the board, and say whether their digests agree — and if not,
-//! which peers differ and at which cut.
+//! which peers differ and at which cut. Without a lab directory, `--genesis FILE --connect
+//! ENDPOINT…` first syncs the log (as `rb2 sync` does) to learn the federation's keys, against
+//! which each peer's signed reply is checked.
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -13,8 +15,18 @@ use rb2_store::lab::{LabDir, read_record};
 #[derive(Debug, Args)]
 pub struct LeaderboardArgs {
     /// The lab directory whose node (and its peers) to ask.
-    #[arg(long)]
-    pub dir: PathBuf,
+    #[arg(long, conflicts_with_all = ["genesis", "connect"])]
+    pub dir: Option<PathBuf>,
+    /// Without a lab directory: the federation's genesis record ...
+    #[arg(long, requires = "connect")]
+    pub genesis: Option<PathBuf>,
+    /// ... and a peer's Zenoh endpoint to ask through (repeatable).
+    #[arg(long = "connect", value_name = "ENDPOINT", requires = "genesis")]
+    pub connect: Vec<String>,
+    /// Where the synced log is kept between runs without a lab directory (default: a
+    /// directory per federation under the system's temporary directory).
+    #[arg(long, requires = "genesis")]
+    pub state: Option<PathBuf>,
     /// How many peers to ask: a number (at least 1) or `all`.
     #[arg(long, default_value = "all", value_parser = parse_peers)]
     pub peers: PeerCount,
@@ -54,26 +66,55 @@ pub struct PeerBoard {
 pub fn run(mut args: LeaderboardArgs, json: bool) -> anyhow::Result<()> {
     args.json |= json;
     let want = args.peers.0;
-    let dir = LabDir(args.dir.clone());
-    let mut cfg = dir.load_config()?;
-    let me = PublicKey::from(&rb2_store::keyfile::read(&dir.key())?).lab_id();
-    let genesis = read_record(&dir.genesis())?;
-    // A client session that reaches the federation through this lab's own node.
-    cfg.zenoh.mode = "client".into();
-    cfg.zenoh.connect = cfg.zenoh.listen.clone();
-    cfg.zenoh.listen.clear();
-    // The federation's keys as this lab's own node knows them (over its admin surface,
-    // behind the lab directory's token): each peer's signed reply is checked against them.
-    let Some(api) = crate::client::NodeApi::find(&dir)? else {
-        bail!(
-            "the node of {} is not running (rb2 leaderboard asks the federation through it)",
-            args.dir.display()
-        );
-    };
-    let keys = lab_keys(&api.get("/api/keys")?)?;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?;
+    let (cfg, genesis, me, keys) = match (&args.dir, &args.genesis) {
+        (Some(d), _) => {
+            let dir = LabDir(d.clone());
+            let mut cfg = dir.load_config()?;
+            let me = PublicKey::from(&rb2_store::keyfile::read(&dir.key())?).lab_id();
+            let genesis = read_record(&dir.genesis())?;
+            // A client session that reaches the federation through this lab's own node.
+            cfg.zenoh.mode = "client".into();
+            cfg.zenoh.connect = cfg.zenoh.listen.clone();
+            cfg.zenoh.listen.clear();
+            // The federation's keys as this lab's own node knows them (over its admin
+            // surface, behind the lab directory's token).
+            let Some(api) = crate::client::NodeApi::find(&dir)? else {
+                bail!(
+                    "the node of {} is not running (rb2 leaderboard asks the federation through it)",
+                    d.display()
+                );
+            };
+            (cfg, genesis, Some(me), lab_keys(&api.get("/api/keys")?)?)
+        }
+        (None, Some(g)) => {
+            let genesis = read_record(g)?;
+            let state = args.state.clone().unwrap_or_else(|| {
+                std::env::temp_dir()
+                    .join(format!("rb2-leaderboard-{}", genesis.federation().short()))
+            });
+            std::fs::create_dir_all(&state)?;
+            // The keys come from a log this run verified itself.
+            let (_, _, ledger) = rt.block_on(rb2_node::sync_client::sync(
+                &state.join("store.redb"),
+                &genesis,
+                &args.connect,
+                Duration::from_secs(60),
+            ))?;
+            let keys = rb2_node::query::lab_keys(&ledger);
+            (
+                rb2_node::sync_client::client_config(&args.connect),
+                genesis,
+                None,
+                keys,
+            )
+        }
+        (None, None) => {
+            bail!("rb2 leaderboard needs --dir LABDIR, or --genesis FILE with --connect ENDPOINT")
+        }
+    };
     let answered = rt.block_on(rb2_node::query::boards(
         &cfg,
         &genesis.federation(),
@@ -96,13 +137,14 @@ pub fn run(mut args: LeaderboardArgs, json: bool) -> anyhow::Result<()> {
         })
         .collect();
     if answers.is_empty() {
-        bail!(
-            "no node answered: is the node of {} running?",
-            args.dir.display()
-        );
+        match &args.dir {
+            Some(d) => bail!("no node answered: is the node of {} running?", d.display()),
+            None => bail!("no node answered through {}", args.connect.join(", ")),
+        }
     }
     // This lab's node first, then the others by id; keep the requested number.
-    answers.sort_by_key(|(n, _)| (*n != me.to_hex(), n.clone()));
+    let me = me.map(|m| m.to_hex());
+    answers.sort_by_key(|(n, _)| (Some(n) != me.as_ref(), n.clone()));
     if let Some(n) = want {
         answers.truncate(n.max(1));
     }

@@ -6,6 +6,7 @@ pub mod export;
 pub mod leaderboard;
 pub mod network;
 pub mod store;
+pub mod sync_client;
 
 use std::path::PathBuf;
 

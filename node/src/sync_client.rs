@@ -1,0 +1,136 @@
+//! The sync client (`rb2 sync`): what a researcher who is not a lab uses to get a federation's
+//! whole log. It holds no lab key and serves nothing: a Zenoh client session pulls every feed
+//! and every proof from whichever peers answer, through the node's own pull rounds (each
+//! peer's heads claim checked against what it serves, liars demoted), into a redb store of
+//! its own where the ledger verifies every record as a node would. The store stays beside
+//! the output, so a second run fetches only what is new, and a run stopped with Ctrl-C loses
+//! nothing it acknowledged.
+//!
+//! Why the daemon's `Shared` with a throwaway key: the pull rounds are the one piece that
+//! knows how to catch up from untrusted peers, and they run on that state. The throwaway
+//! key is never admitted and signs nothing (no admin surface, no queryables are declared).
+
+use std::path::Path;
+use std::sync::{Arc, Mutex, RwLock};
+use std::time::{Duration, Instant};
+
+use rb2_protocol::keys::PublicKey;
+use rb2_protocol::record::SignedRecord;
+use rb2_store::board::DerivedBoard;
+use rb2_store::budget::ByteBudget;
+use rb2_store::db::Store;
+use rb2_store::lab::{Config, State, ZenohSection};
+use rb2_store::ledger::Ledger;
+use tokio::sync::Notify;
+
+use crate::daemon::{KeyExprs, Shared, zenoh_config};
+use crate::error::{NodeError, NodeResult};
+
+/// What one `rb2 sync` run did.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SyncReport {
+    /// Records held after the run (every feed).
+    pub records: u64,
+    /// Records this run added.
+    pub new: u64,
+    /// Pull rounds run.
+    pub rounds: usize,
+    /// Whether the last rounds found nothing more (false: stopped at the time limit).
+    pub caught_up: bool,
+}
+
+/// A Zenoh client's configuration reaching the federation through `connect` (no listener,
+/// no scouting): for `rb2 sync` and `rb2 leaderboard` without a lab directory.
+pub fn client_config(connect: &[String]) -> Config {
+    Config {
+        lab_name: "rb2 client".into(),
+        zenoh: ZenohSection {
+            mode: "client".into(),
+            listen: Vec::new(),
+            connect: connect.to_vec(),
+            multicast_scouting: false,
+        },
+        http: Default::default(),
+        sync: Default::default(),
+        admin: Default::default(),
+        campaigns: Default::default(),
+    }
+}
+
+/// Bytes of not-yet-verified records the client holds at once.
+const UNVERIFIED_BUDGET: usize = 256 << 20;
+
+/// Opens (or resumes) the client's store at `store_path` for the federation of `genesis`
+/// and pulls from the peers at `connect` until two rounds in a row bring nothing new (or
+/// `limit` passes). Returns the report and the store, for the export.
+pub async fn sync(
+    store_path: &Path,
+    genesis: &SignedRecord,
+    connect: &[String],
+    limit: Duration,
+) -> NodeResult<(SyncReport, Store, Ledger)> {
+    let store = tokio::task::block_in_place(|| Store::open(store_path))?;
+    tokio::task::block_in_place(|| store.init_genesis(genesis))?;
+    let mut ledger = tokio::task::block_in_place(|| Ledger::load(&store, genesis))
+        .map_err(rb2_store::error::LabError::from)?;
+    ledger.set_budget(ByteBudget::new(UNVERIFIED_BUDGET / 2));
+    let before = store.len()?;
+    let cfg = client_config(connect);
+    let session = zenoh::open(zenoh_config(&cfg)?)
+        .await
+        .map_err(|e| NodeError::Zenoh(format!("opening the session: {e}")))?;
+    let key = rb2_store::keyfile::generate();
+    let me = PublicKey::from(&key).lab_id();
+    let shared = Arc::new(Shared {
+        store,
+        budget: ByteBudget::new(UNVERIFIED_BUDGET / 2),
+        state: Mutex::new(State::new(ledger, key, me)),
+        board: RwLock::new(Arc::new(DerivedBoard::empty())),
+        board_cache: Mutex::new(Default::default()),
+        board_dirty: Notify::new(),
+        sync_now: Notify::new(),
+        demoted: Mutex::new(Default::default()),
+        keys: KeyExprs::new(&genesis.federation()),
+        me,
+        session,
+        campaigns: Default::default(),
+        rejections: Default::default(),
+    });
+    // The session reaches its peers' declarations shortly after it connects.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let end = Instant::now() + limit;
+    let (mut rounds, mut quiet) = (0, 0);
+    while quiet < 2 && Instant::now() < end {
+        rounds += 1;
+        let (proofs, records) = tokio::join!(
+            crate::daemon::pull_proofs(&shared),
+            crate::daemon::pull_round(&shared)
+        );
+        if let Err(e) = proofs {
+            tracing::debug!(error = %e, "proof round incomplete");
+        }
+        let got = match records {
+            Ok(n) => n,
+            Err(e) => {
+                tracing::debug!(error = %e, "pull round incomplete");
+                0
+            }
+        };
+        tracing::info!(round = rounds, records = got, "sync round");
+        quiet = if got == 0 { quiet + 1 } else { 0 };
+        if got == 0 {
+            tokio::time::sleep(Duration::from_millis(300)).await;
+        }
+    }
+    let _ = shared.session.close().await;
+    let shared = Arc::try_unwrap(shared).map_err(|_| NodeError::Poisoned)?;
+    let records = shared.store.len()?;
+    let state = shared.state.into_inner().map_err(|_| NodeError::Poisoned)?;
+    let report = SyncReport {
+        records,
+        new: records.saturating_sub(before),
+        rounds,
+        caught_up: quiet >= 2,
+    };
+    Ok((report, shared.store, state.ledger))
+}

@@ -1,0 +1,76 @@
+//! `rb2 sync --genesis FILE --connect ENDPOINT… --out LOG`: the whole signed log of a
+//! federation, for anyone (no lab key, no lab directory), verified as a node verifies it and
+//! written as an export that `rb2 reproduce` reads. What it has verified stays in a store
+//! beside the output (`--state`, default `LOG.sync`): a second run fetches only what is new,
+//! and a run stopped with Ctrl-C resumes where it was. The pulling is `rb2_node::sync_client`.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::Args;
+
+#[derive(Debug, Args)]
+pub struct SyncArgs {
+    /// The federation's genesis record: every record pulled is checked against it.
+    #[arg(long)]
+    pub genesis: PathBuf,
+    /// A peer's Zenoh endpoint to pull from, e.g. `tcp/node.lab.example.org:7447`
+    /// (repeatable; any one honest peer is enough).
+    #[arg(long = "connect", value_name = "ENDPOINT", required = true)]
+    pub connect: Vec<String>,
+    /// The export file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Where the verified log is kept between runs (default: OUT.sync).
+    #[arg(long)]
+    pub state: Option<PathBuf>,
+    /// Seconds to keep pulling at most.
+    #[arg(long, default_value_t = 120)]
+    pub timeout: u64,
+}
+
+pub fn run(args: SyncArgs, json: bool) -> anyhow::Result<()> {
+    crate::logging::init();
+    let genesis = rb2_store::lab::read_record(&args.genesis)?;
+    let state = args.state.clone().unwrap_or_else(|| {
+        let mut s = args.out.clone().into_os_string();
+        s.push(".sync");
+        PathBuf::from(s)
+    });
+    std::fs::create_dir_all(&state).with_context(|| format!("creating {}", state.display()))?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    let (report, store, ledger) = rt.block_on(rb2_node::sync_client::sync(
+        &state.join("store.redb"),
+        &genesis,
+        &args.connect,
+        Duration::from_secs(args.timeout),
+    ))?;
+    let export = rb2_store::export::snapshot(&store, &ledger)?;
+    rb2_store::fsutil::write_atomic(&args.out, &export.to_bytes())?;
+    let summary = serde_json::json!({
+        "out": args.out,
+        "records": report.records,
+        "new": report.new,
+        "rounds": report.rounds,
+        "caught_up": report.caught_up,
+        "digest": export.digest,
+    });
+    if json {
+        crate::cmd::print_json(&summary)?;
+    } else {
+        outln!(
+            "{} records ({} new) in {}; board digest {}",
+            report.records,
+            report.new,
+            args.out.display(),
+            export.digest
+        );
+        if !report.caught_up {
+            outln!("stopped at the time limit before the peers had nothing more: run it again");
+        }
+    }
+    Ok(())
+}
