@@ -16,6 +16,7 @@ pub mod db;
 pub mod error;
 pub mod export;
 pub mod fsutil;
+pub mod influence;
 pub mod keyfile;
 pub mod lab;
 pub mod ledger;

@@ -82,6 +82,9 @@ pub enum Command {
     Export(node::export::ExportArgs),
     /// Seed a lab's store from an export file.
     Import(node::export::ImportArgs),
+    /// Which labs and campaigns an export's board hangs on: the board refitted with each lab,
+    /// and each campaign, left out, and the scopes whose top or ranks change.
+    Influence(node::influence::InfluenceArgs),
     /// Pull a federation's whole signed log from any reachable peers (no lab key needed),
     /// verify it as a node would, and write an export for `rb2 reproduce`; incremental.
     Sync(node::sync_client::SyncArgs),
@@ -133,6 +136,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Import(args) => node::export::import(args, json),
         Command::Reproduce(args) => node::export::reproduce_cmd(args, json),
         Command::Sync(args) => node::sync_client::run(args, json),
+        Command::Influence(args) => node::influence::run(args, json),
         Command::Store(cmd) => node::store::run(cmd, json),
         Command::Stats(cmd) => stats::run(cmd),
         Command::Rank(cmd) => rank::run(cmd, json),

@@ -16,6 +16,7 @@ mod flood;
 mod forged_board;
 mod http_limits;
 mod import;
+mod influence;
 mod log_flood;
 mod names;
 mod registration_cap;

@@ -3,6 +3,7 @@
 #[cfg(feature = "sim")]
 pub mod campaigns;
 pub mod export;
+pub mod influence;
 pub mod leaderboard;
 pub mod network;
 pub mod store;
