@@ -4,7 +4,8 @@
 //! peer's heads claim checked against what it serves, liars demoted), into a redb store of
 //! its own where the ledger verifies every record as a node would. The store stays beside
 //! the output, so a second run fetches only what is new, and a run stopped with Ctrl-C loses
-//! nothing it acknowledged.
+//! nothing it acknowledged. `mirror` keeps the same client running and serves the node's
+//! read-only HTTP surface from it: how a federation publishes its board on the web.
 //!
 //! Why the daemon's `Shared` with a throwaway key: the pull rounds are the one piece that
 //! knows how to catch up from untrusted peers, and they run on that state. The throwaway
@@ -60,21 +61,18 @@ pub fn client_config(connect: &[String]) -> Config {
 /// Bytes of not-yet-verified records the client holds at once.
 const UNVERIFIED_BUDGET: usize = 256 << 20;
 
-/// Opens (or resumes) the client's store at `store_path` for the federation of `genesis`
-/// and pulls from the peers at `connect` until two rounds in a row bring nothing new (or
-/// `limit` passes). Returns the report and the store, for the export.
-pub async fn sync(
+/// Opens (or resumes) the client's store at `store_path` for the federation of `genesis`,
+/// and a Zenoh client session reaching the peers at `connect`.
+async fn open(
     store_path: &Path,
     genesis: &SignedRecord,
     connect: &[String],
-    limit: Duration,
-) -> NodeResult<(SyncReport, Store, Ledger)> {
+) -> NodeResult<Arc<Shared>> {
     let store = tokio::task::block_in_place(|| Store::open(store_path))?;
     tokio::task::block_in_place(|| store.init_genesis(genesis))?;
     let mut ledger = tokio::task::block_in_place(|| Ledger::load(&store, genesis))
         .map_err(rb2_store::error::LabError::from)?;
     ledger.set_budget(ByteBudget::new(UNVERIFIED_BUDGET / 2));
-    let before = store.len()?;
     let cfg = client_config(connect);
     let session = zenoh::open(zenoh_config(&cfg)?)
         .await
@@ -85,7 +83,7 @@ pub async fn sync(
         store,
         budget: ByteBudget::new(UNVERIFIED_BUDGET / 2),
         state: Mutex::new(State::new(ledger, key, me)),
-        board: RwLock::new(Arc::new(DerivedBoard::empty())),
+        board: RwLock::new(Arc::new(DerivedBoard::deriving())),
         board_cache: Mutex::new(Default::default()),
         board_dirty: Notify::new(),
         sync_now: Notify::new(),
@@ -98,24 +96,43 @@ pub async fn sync(
     });
     // The session reaches its peers' declarations shortly after it connects.
     tokio::time::sleep(Duration::from_millis(500)).await;
+    Ok(shared)
+}
+
+/// One round: proofs and records side by side. Returns the records appended.
+async fn round(shared: &Arc<Shared>) -> usize {
+    let (proofs, records) = tokio::join!(
+        crate::daemon::pull_proofs(shared),
+        crate::daemon::pull_round(shared)
+    );
+    if let Err(e) = proofs {
+        tracing::debug!(error = %e, "proof round incomplete");
+    }
+    match records {
+        Ok(n) => n,
+        Err(e) => {
+            tracing::debug!(error = %e, "pull round incomplete");
+            0
+        }
+    }
+}
+
+/// Pulls from the peers at `connect` into the store at `store_path` until two rounds in a
+/// row bring nothing new (or `limit` passes). Returns the report and the store, for the
+/// export.
+pub async fn sync(
+    store_path: &Path,
+    genesis: &SignedRecord,
+    connect: &[String],
+    limit: Duration,
+) -> NodeResult<(SyncReport, Store, Ledger)> {
+    let shared = open(store_path, genesis, connect).await?;
+    let before = shared.store.len()?;
     let end = Instant::now() + limit;
     let (mut rounds, mut quiet) = (0, 0);
     while quiet < 2 && Instant::now() < end {
         rounds += 1;
-        let (proofs, records) = tokio::join!(
-            crate::daemon::pull_proofs(&shared),
-            crate::daemon::pull_round(&shared)
-        );
-        if let Err(e) = proofs {
-            tracing::debug!(error = %e, "proof round incomplete");
-        }
-        let got = match records {
-            Ok(n) => n,
-            Err(e) => {
-                tracing::debug!(error = %e, "pull round incomplete");
-                0
-            }
-        };
+        let got = round(&shared).await;
         tracing::info!(round = rounds, records = got, "sync round");
         quiet = if got == 0 { quiet + 1 } else { 0 };
         if got == 0 {
@@ -133,4 +150,38 @@ pub async fn sync(
         caught_up: quiet >= 2,
     };
     Ok((report, shared.store, state.ledger))
+}
+
+/// A public mirror (`rb2 mirror`): the sync client kept running, re-deriving the board after
+/// every round that brought something, and serving the node's read-only HTTP surface (the
+/// page, `/api/board`, `/api/heads`, `/api/export`) on `listener`, until `stop`.
+pub async fn mirror(
+    store_path: &Path,
+    genesis: &SignedRecord,
+    connect: &[String],
+    listener: tokio::net::TcpListener,
+    interval: Duration,
+    limits: crate::http::Limits,
+    mut stop: tokio::sync::watch::Receiver<bool>,
+) -> NodeResult<()> {
+    let shared = open(store_path, genesis, connect).await?;
+    let http = tokio::spawn(crate::http::serve(
+        shared.clone(),
+        listener,
+        stop.clone(),
+        limits,
+    ));
+    crate::refresh::refresh(&shared).await;
+    loop {
+        round(&shared).await;
+        // Ingest marks the board dirty whenever a record or a proof changed something.
+        tokio::select! {
+            _ = shared.board_dirty.notified() => crate::refresh::refresh(&shared).await,
+            _ = tokio::time::sleep(interval) => {}
+            _ = stop.changed() => break,
+        }
+    }
+    let _ = http.await;
+    let _ = shared.session.close().await;
+    Ok(())
 }

@@ -82,6 +82,9 @@ pub enum Command {
     Export(node::export::ExportArgs),
     /// Seed a lab's store from an export file.
     Import(node::export::ImportArgs),
+    /// A public mirror: sync every feed with no lab key, re-derive the board, and serve the
+    /// read-only web page and API (how a federation publishes its board).
+    Mirror(node::sync_client::MirrorArgs),
     /// Which labs and campaigns an export's board hangs on: the board refitted with each lab,
     /// and each campaign, left out, and the scopes whose top or ranks change.
     Influence(node::influence::InfluenceArgs),
@@ -137,6 +140,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Reproduce(args) => node::export::reproduce_cmd(args, json),
         Command::Sync(args) => node::sync_client::run(args, json),
         Command::Influence(args) => node::influence::run(args, json),
+        Command::Mirror(args) => node::sync_client::mirror(args),
         Command::Store(cmd) => node::store::run(cmd, json),
         Command::Stats(cmd) => stats::run(cmd),
         Command::Rank(cmd) => rank::run(cmd, json),

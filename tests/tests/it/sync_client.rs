@@ -103,3 +103,97 @@ async fn a_keyless_sync_reproduces_the_board_and_then_fetches_only_what_is_new()
     n1.shutdown().await;
     n2.shutdown().await;
 }
+
+/// One plain HTTP/1.0 GET: (status, body).
+fn get(addr: &str, path: &str) -> (u16, String) {
+    use std::io::{Read, Write};
+    let Ok(mut s) = std::net::TcpStream::connect(addr) else {
+        return (0, String::new());
+    };
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    write!(s, "GET {path} HTTP/1.0\r\nHost: {addr}\r\n\r\n").unwrap();
+    let mut out = String::new();
+    let _ = s.read_to_string(&mut out);
+    let status = out
+        .split(' ')
+        .nth(1)
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(0);
+    let body = out.split_once("\r\n\r\n").map_or("", |(_, b)| b).to_owned();
+    (status, body)
+}
+
+/// `rb2 mirror` (issue #14 item 3): a keyless mirror serves the board the nodes show, and
+/// follows a new record.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_public_mirror_serves_the_nodes_board_and_follows_it() {
+    use std::io::BufRead;
+    let tmp = tempfile::tempdir().unwrap();
+    let labs = federation(tmp.path(), 2, 300);
+    let (n1, n2) = (start(&labs[0]).await, start(&labs[1]).await);
+    let r = results(Task::Pouring, "BC-Open", 0.6, 1, "c1");
+    n1.author(submission(&n1, &r)).await.unwrap();
+    let endpoint = labs[0].load_config().unwrap().zenoh.listen[0].clone();
+    let mut child = std::process::Command::new(BIN)
+        .args([
+            "mirror",
+            "--genesis",
+            labs[0].genesis().to_str().unwrap(),
+            "--connect",
+            &endpoint,
+            "--http",
+            "127.0.0.1:0",
+            "--state",
+            tmp.path().join("mirror").to_str().unwrap(),
+            "--interval-ms",
+            "200",
+        ])
+        .env("RUST_LOG", "warn")
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut line)
+        .unwrap();
+    let addr = line
+        .trim()
+        .rsplit("http://")
+        .next()
+        .unwrap()
+        .trim_end_matches('/')
+        .to_owned();
+    let board_digest = || {
+        let (status, body) = get(&addr, "/api/board");
+        (status == 200)
+            .then(|| serde_json::from_str::<serde_json::Value>(&body).ok())
+            .flatten()
+            .and_then(|v| v["digest"].as_str().map(str::to_owned))
+            .unwrap_or_default()
+    };
+    let follows = |n: &rb2_node::daemon::NodeHandle| {
+        let d = digest(n);
+        !d.is_empty() && board_digest() == d
+    };
+    assert!(
+        eventually(Duration::from_secs(30), || follows(&n1)).await,
+        "the mirror's board is the nodes' ({})",
+        digest(&n1)
+    );
+    let (status, page) = get(&addr, "/");
+    assert_eq!(status, 200);
+    assert!(page.contains("RB2 leaderboard"), "{page}");
+    // A new run on lab 2: the mirror follows.
+    let r = results(Task::Pouring, "NDP", 0.3, 2, "c1");
+    n2.author(submission(&n2, &r)).await.unwrap();
+    assert!(
+        eventually(Duration::from_secs(30), || record_count(&n1) == 4
+            && follows(&n1))
+        .await,
+        "the mirror follows a new record"
+    );
+    child.kill().unwrap();
+    child.wait().unwrap();
+    n1.shutdown().await;
+    n2.shutdown().await;
+}

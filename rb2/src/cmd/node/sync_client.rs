@@ -74,3 +74,60 @@ pub fn run(args: SyncArgs, json: bool) -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+#[derive(Debug, Args)]
+pub struct MirrorArgs {
+    /// The federation's genesis record: every record pulled is checked against it.
+    #[arg(long)]
+    pub genesis: PathBuf,
+    /// A peer's Zenoh endpoint to pull from (repeatable).
+    #[arg(long = "connect", value_name = "ENDPOINT", required = true)]
+    pub connect: Vec<String>,
+    /// Where the public, read-only HTTP surface listens (the page, /api/board, /api/heads,
+    /// /api/export), e.g. `0.0.0.0:8080`.
+    #[arg(long)]
+    pub http: String,
+    /// Where the verified log is kept (a store of its own; resumed on restart).
+    #[arg(long)]
+    pub state: PathBuf,
+    /// Milliseconds between pull rounds.
+    #[arg(long, default_value_t = 2000)]
+    pub interval_ms: u64,
+}
+
+/// `rb2 mirror`: a keyless node that syncs every feed, re-derives the board and serves the
+/// read-only web page and API (`rb2_node::sync_client::mirror`), until Ctrl-C.
+pub fn mirror(args: MirrorArgs) -> anyhow::Result<()> {
+    crate::logging::init();
+    let genesis = rb2_store::lab::read_record(&args.genesis)?;
+    std::fs::create_dir_all(&args.state)
+        .with_context(|| format!("creating {}", args.state.display()))?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    let ran = rt.block_on(async {
+        let listener = tokio::net::TcpListener::bind(&args.http)
+            .await
+            .with_context(|| format!("listening on {}", args.http))?;
+        outln!("rb2 mirror serving http://{}/", listener.local_addr()?);
+        let (stop, stop_rx) = tokio::sync::watch::channel(false);
+        tokio::spawn(async move {
+            let _ = tokio::signal::ctrl_c().await;
+            let _ = stop.send(true);
+        });
+        let limits = rb2_node::http::Limits::from_config(&Default::default());
+        rb2_node::sync_client::mirror(
+            &args.state.join("store.redb"),
+            &genesis,
+            &args.connect,
+            listener,
+            Duration::from_millis(args.interval_ms.max(100)),
+            limits,
+            stop_rx,
+        )
+        .await?;
+        anyhow::Ok(())
+    });
+    rt.shutdown_timeout(Duration::from_secs(2));
+    ran
+}
