@@ -22,23 +22,6 @@ fn a_normal_node_start_logs_no_warning_and_no_colour() {
     );
 }
 
-/// One plain HTTP/1.0 GET: (status, body).
-fn get(addr: &str, path: &str) -> (u16, String) {
-    use std::io::{Read, Write};
-    let mut s = std::net::TcpStream::connect(addr).unwrap();
-    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
-    write!(s, "GET {path} HTTP/1.0\r\nHost: {addr}\r\n\r\n").unwrap();
-    let mut out = String::new();
-    s.read_to_string(&mut out).unwrap();
-    let status = out
-        .split(' ')
-        .nth(1)
-        .and_then(|c| c.parse().ok())
-        .unwrap_or(0);
-    let body = out.split_once("\r\n\r\n").map_or("", |(_, b)| b).to_owned();
-    (status, body)
-}
-
 /// A log whose board takes minutes to derive (ranking version 2 fits every method of a
 /// 400-method campaign for its suggested baselines, tied 400 deep): the node must open Zenoh
 /// and HTTP at once, answer heads and say the board is coming, not sit silent until it is
@@ -64,15 +47,15 @@ fn a_node_serves_while_its_first_board_is_derived() {
 
     let addr = labs[0].load_config().unwrap().http.listen.unwrap();
     let child = crate::node_with_log(&labs[0]);
-    let (heads, body) = get(&addr, "/api/heads");
+    let (heads, body) = rb2_tests::http_get(&addr, "/api/heads");
     assert_eq!(heads, 200, "{body}");
     let heads: serde_json::Value = serde_json::from_str(&body).unwrap();
     assert!(
         heads.as_object().unwrap().values().any(|h| h[0] == 800),
         "the lab's 800 records are served: {heads}"
     );
-    let (board, body) = get(&addr, "/api/board");
-    let (page, html) = get(&addr, "/");
+    let (board, body) = rb2_tests::http_get(&addr, "/api/board");
+    let (page, html) = rb2_tests::http_get(&addr, "/");
     let log = crate::kill_and_read_log(child);
     assert_eq!(board, 503, "{body}\n{log}");
     assert!(body.contains("deriving its first board"), "{body}");

@@ -104,25 +104,6 @@ async fn a_keyless_sync_reproduces_the_board_and_then_fetches_only_what_is_new()
     n2.shutdown().await;
 }
 
-/// One plain HTTP/1.0 GET: (status, body).
-fn get(addr: &str, path: &str) -> (u16, String) {
-    use std::io::{Read, Write};
-    let Ok(mut s) = std::net::TcpStream::connect(addr) else {
-        return (0, String::new());
-    };
-    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
-    write!(s, "GET {path} HTTP/1.0\r\nHost: {addr}\r\n\r\n").unwrap();
-    let mut out = String::new();
-    let _ = s.read_to_string(&mut out);
-    let status = out
-        .split(' ')
-        .nth(1)
-        .and_then(|c| c.parse().ok())
-        .unwrap_or(0);
-    let body = out.split_once("\r\n\r\n").map_or("", |(_, b)| b).to_owned();
-    (status, body)
-}
-
 /// `rb2 mirror` (issue #14 item 3): a keyless mirror serves the board the nodes show, and
 /// follows a new record.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
@@ -164,7 +145,7 @@ async fn a_public_mirror_serves_the_nodes_board_and_follows_it() {
         .trim_end_matches('/')
         .to_owned();
     let board_digest = || {
-        let (status, body) = get(&addr, "/api/board");
+        let (status, body) = rb2_tests::http_get(&addr, "/api/board");
         (status == 200)
             .then(|| serde_json::from_str::<serde_json::Value>(&body).ok())
             .flatten()
@@ -180,7 +161,7 @@ async fn a_public_mirror_serves_the_nodes_board_and_follows_it() {
         "the mirror's board is the nodes' ({})",
         digest(&n1)
     );
-    let (status, page) = get(&addr, "/");
+    let (status, page) = rb2_tests::http_get(&addr, "/");
     assert_eq!(status, 200);
     assert!(page.contains("RB2 leaderboard"), "{page}");
     // A new run on lab 2: the mirror follows.
