@@ -834,13 +834,18 @@ impl Ledger {
     /// The records that count for the board: each feed up to its counted head (the records
     /// from the first one signed with a revoked key on are evidence, not log).
     pub fn counted(&self, records: Vec<SignedRecord>) -> Vec<SignedRecord> {
+        // Each feed's counted head once, not once per record.
+        let heads: BTreeMap<LabId, Option<u64>> = self
+            .feeds
+            .iter()
+            .map(|(lab, f)| (*lab, f.counted_head().map(|(seq, _)| seq)))
+            .collect();
         records
             .into_iter()
             .filter(|r| {
-                self.feeds.get(&r.header().lab).is_none_or(|f| {
-                    f.counted_head()
-                        .is_some_and(|(head, _)| r.header().seq <= head)
-                })
+                heads
+                    .get(&r.header().lab)
+                    .is_none_or(|head| head.is_some_and(|h| r.header().seq <= h))
             })
             .collect()
     }
@@ -1042,5 +1047,57 @@ mod tests {
         );
         assert_eq!(ledger.equivocators(), vec![(a.lab(), r1.header().seq)]);
         assert_eq!(s.proofs().unwrap().len(), 1);
+    }
+
+    #[test]
+    fn forwarded_proofs_are_taken_only_when_they_verify_and_are_new() {
+        use rb2_protocol::body::Canonical;
+        let fed = SampleFederation::new();
+        let (a, cert) = fed.lab(10, "org-a");
+        let dir = tempfile::tempdir().unwrap();
+        let s = store(&dir, &fed);
+        let mut ledger = Ledger::new(&fed.genesis_record).unwrap();
+        ledger.ingest(&s, vec![cert.bytes().to_vec()]).unwrap();
+        let key = PublicKey::from(&key_from_seed(10));
+        let fork = |name: &str, seq: u64| {
+            a.sign_at(seq, cert.id(), Body::MethodRegister(method(name)), T0 + 1)
+                .unwrap()
+                .bytes()
+                .to_vec()
+        };
+        let proof =
+            |seq: u64| EquivocationProof::new(key, fork("x", seq), fork("y", seq)).to_bytes();
+        let mut trailing = proof(1);
+        trailing.push(0);
+        let mut flipped = proof(1);
+        let n = flipped.len();
+        flipped[n - 10] ^= 1;
+        // Garbage, a truncation, trailing bytes, a broken signature, another key's "proof".
+        let other = EquivocationProof::new(
+            PublicKey::from(&key_from_seed(77)),
+            fork("x", 1),
+            fork("y", 1),
+        )
+        .to_bytes();
+        let bad = vec![
+            vec![0xff; 100],
+            proof(1)[..40].to_vec(),
+            trailing,
+            flipped,
+            other,
+        ];
+        assert!(ledger.accept_proofs(&s, bad).unwrap().is_empty());
+        assert!(ledger.equivocators().is_empty());
+        // A real one is taken once; a later one at a higher seq adds nothing, a lower one does.
+        assert_eq!(ledger.accept_proofs(&s, vec![proof(2)]).unwrap().len(), 1);
+        assert_eq!(ledger.accept_proofs(&s, vec![proof(2)]).unwrap().len(), 0);
+        assert_eq!(ledger.accept_proofs(&s, vec![proof(3)]).unwrap().len(), 0);
+        assert_eq!(ledger.accept_proofs(&s, vec![proof(1)]).unwrap().len(), 1);
+        assert_eq!(ledger.equivocators(), vec![(a.lab(), 1)]);
+        assert_eq!(
+            s.proofs().unwrap().len(),
+            1,
+            "one proof per lab, the lowest"
+        );
     }
 }

@@ -101,14 +101,18 @@ pub async fn spawn(
         sub,
     )));
 
-    // Live proofs: few and small in number, each verified before anything else is done.
-    let (ptx, prx) = mpsc::channel::<Vec<u8>>(PROOF_QUEUE);
+    // Live proofs: few and small in number, each verified before anything else is done;
+    // queued ones hold their bytes in the budget for unverified input, like live records.
+    let (ptx, prx) = mpsc::channel::<(Vec<u8>, Held)>(PROOF_QUEUE);
+    let proof_budget = shared.budget.clone();
     let proof_sub = s
         .declare_subscriber(shared.keys.proof())
         .callback(move |sample| {
             let payload = sample.payload();
-            if payload.len() <= MAX_PROOF_BYTES {
-                let _ = ptx.try_send(payload.to_bytes().into_owned());
+            if payload.len() <= MAX_PROOF_BYTES
+                && let Some(held) = proof_budget.take(payload.len())
+            {
+                let _ = ptx.try_send((payload.to_bytes().into_owned(), held));
             }
         })
         .await
@@ -226,12 +230,12 @@ const MAX_PROOFS_REPLY: usize = 64 << 20;
 
 async fn proof_loop(
     shared: Arc<Shared>,
-    mut rx: mpsc::Receiver<Vec<u8>>,
+    mut rx: mpsc::Receiver<(Vec<u8>, Held)>,
     mut stop: watch::Receiver<bool>,
     _sub: zenoh::pubsub::Subscriber<()>,
 ) {
     loop {
-        let bytes = tokio::select! {
+        let (bytes, _held) = tokio::select! {
             r = rx.recv() => match r { Some(r) => r, None => break },
             _ = stop.changed() => break,
         };
@@ -265,23 +269,34 @@ async fn serve_proofs(shared: Arc<Shared>, q: QueryRx, mut stop: watch::Receiver
 
 /// Asks every peer for the proofs it holds and takes those new here (each verified).
 pub(crate) async fn pull_proofs(shared: &Arc<Shared>) -> NodeResult<()> {
-    for (node, bytes) in ask_peers(shared, shared.keys.all_proofs(), MAX_PROOFS_REPLY).await? {
-        let raw = sync::decode_chunk(&bytes);
-        if !raw.is_empty() {
-            super::accept_proofs(shared, raw, &format!("peer {}", node.short())).await?;
-        }
+    // Held proofs wait for verification in the budget for unverified input.
+    let answers = ask_peers(
+        shared,
+        shared.keys.all_proofs(),
+        MAX_PROOFS_REPLY,
+        |bytes| {
+            let held = shared.budget.take(bytes.len())?;
+            let raw = sync::decode_chunk(bytes);
+            (!raw.is_empty()).then_some((raw, held))
+        },
+    )
+    .await?;
+    for (node, (raw, _held)) in answers {
+        super::accept_proofs(shared, raw, &format!("peer {}", node.short())).await?;
     }
     Ok(())
 }
 
-/// Asks every peer one per-node query (`node/*/...`) and returns each other node's answer,
-/// at most `MAX_HEADS_ANSWERS` of them, none over `max_bytes` (checked before the payload
-/// is copied out of zenoh's buffers). Nothing in an answer is trusted yet.
-async fn ask_peers(
+/// Asks every peer one per-node query (`node/*/...`) and returns each other node's answer
+/// as `decode` reads it (answers it refuses are dropped): at most `MAX_HEADS_ANSWERS`, none
+/// over `max_bytes` (checked before the payload is copied out of zenoh's buffers), each
+/// decoded as it arrives. Nothing in an answer is trusted yet.
+async fn ask_peers<T>(
     shared: &Arc<Shared>,
     selector: String,
     max_bytes: usize,
-) -> NodeResult<Vec<(LabId, Vec<u8>)>> {
+    decode: impl Fn(&[u8]) -> Option<T>,
+) -> NodeResult<Vec<(LabId, T)>> {
     let replies = shared
         .session
         .get(selector)
@@ -304,7 +319,9 @@ async fn ask_peers(
         if node == shared.me || payload.len() > max_bytes {
             continue;
         }
-        answers.push((node, payload.to_bytes().into_owned()));
+        if let Some(answer) = decode(&payload.to_bytes()) {
+            answers.push((node, answer));
+        }
     }
     Ok(answers)
 }
@@ -518,11 +535,13 @@ pub fn plan(
 /// head it claimed is demoted for a while and the next candidate is tried. Returns the
 /// number of records appended.
 pub async fn pull_round(shared: &Arc<Shared>) -> NodeResult<usize> {
-    let answers: Vec<(LabId, Heads)> = ask_peers(shared, shared.keys.all_heads(), MAX_HEADS_BYTES)
-        .await?
-        .into_iter()
-        .filter_map(|(node, bytes)| Some((node, sync::decode_heads(&bytes)?)))
-        .collect();
+    let answers: Vec<(LabId, Heads)> = ask_peers(
+        shared,
+        shared.keys.all_heads(),
+        MAX_HEADS_BYTES,
+        sync::decode_heads,
+    )
+    .await?;
     let now = Instant::now();
     let plan = {
         let st = shared.state.lock().map_err(|_| NodeError::Poisoned)?;
