@@ -74,6 +74,37 @@ fn heads_match_their_golden_vector() {
     assert_eq!(sync::decode_heads(want.trim().as_bytes()), Some(heads));
 }
 
+/// Lab 10's golden EvalRun (seq 2) and a fork of it: the same slot, a later time.
+#[test]
+fn equivocation_proof_matches_its_golden_vector() {
+    use rb2_protocol::body::{Body, Canonical, EquivocationProof};
+    let fed = SampleFederation::new();
+    let (lab, [_, reg, eval]) = golden_lab_records(&fed);
+    let Body::EvalRun(run) = eval.body().clone() else {
+        panic!("the golden seq 2 is an EvalRun")
+    };
+    let fork = lab
+        .sign_at(2, reg.id(), Body::EvalRun(run), T0 + 3001)
+        .unwrap();
+    let proof = EquivocationProof::new(
+        lab.public_key(),
+        eval.bytes().to_vec(),
+        fork.bytes().to_vec(),
+    );
+    let mut w = rb2_protocol::codec::Writer::new();
+    proof.encode(&mut w);
+    let want = check(
+        "equivocation_proof.hex",
+        &(hex::encode(w.into_bytes()) + "\n"),
+    );
+    let bytes = hex::decode(want.trim()).unwrap();
+    let mut r = rb2_protocol::codec::Reader::new(&bytes);
+    let decoded = EquivocationProof::decode(&mut r).unwrap();
+    r.finish("the end of the proof").unwrap();
+    let eq = decoded.verify(&fed.genesis_record.federation()).unwrap();
+    assert_eq!((eq.lab, eq.seq), (eval.header().lab, 2));
+}
+
 #[test]
 fn board_document_matches_its_golden_vector() {
     let board = br#"{"tasks":[],"cut":{"heads":[]}}"#;

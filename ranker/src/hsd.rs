@@ -11,7 +11,9 @@
 //! of squares in name order, so the result does not depend on the order of trials or groups
 //! (bit for bit).
 
-use serde::Serialize;
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::studentized_range::StudentizedRangeError;
@@ -30,6 +32,34 @@ impl Group {
             name: name.into(),
             values,
         }
+    }
+}
+
+/// The JSON input of `rb2 stats tukey-hsd` (the conformance fixtures' field names): `groups`
+/// (names, in pair order), `data` ({group: [values]}) and optionally `alpha`; other fields are
+/// ignored.
+#[derive(Debug, Clone, Deserialize)]
+pub struct HsdInput {
+    pub groups: Vec<String>,
+    pub data: BTreeMap<String, Vec<f64>>,
+    pub alpha: Option<f64>,
+}
+
+impl HsdInput {
+    /// The groups in `groups` order, each with its values from `data`.
+    pub fn groups(&self) -> Result<Vec<Group>, HsdError> {
+        self.groups
+            .iter()
+            .map(|name| match self.data.get(name) {
+                Some(values) => Ok(Group::new(name.clone(), values.clone())),
+                None => Err(HsdError::UnlistedGroup(name.clone())),
+            })
+            .collect()
+    }
+
+    /// `alpha`, or the RB2 default.
+    pub fn alpha(&self) -> f64 {
+        self.alpha.unwrap_or(crate::local::DEFAULT_ALPHA)
     }
 }
 
@@ -56,6 +86,8 @@ pub enum HsdError {
     NonFiniteStatistic,
     #[error("alpha must lie strictly between 0 and 1, got {0}")]
     InvalidAlpha(f64),
+    #[error("group {0:?} is listed in `groups` but has no entry in `data`")]
+    UnlistedGroup(String),
     #[error(transparent)]
     Distribution(#[from] StudentizedRangeError),
 }

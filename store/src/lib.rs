@@ -22,6 +22,7 @@ pub mod lab;
 pub mod ledger;
 pub mod submit;
 pub mod trials;
+pub mod trials_csv;
 
 pub use db::{Store, StoreError};
 pub use error::LabError;

@@ -31,7 +31,7 @@ struct LocalFile<'a> {
 
 /// All local rankings of a trials CSV text, in (lab, task, campaign) order.
 pub fn rank_csv(text: &str, alpha: f64) -> anyhow::Result<Vec<LocalRanking>> {
-    let trials = super::trials_csv::parse(text)?;
+    let trials = rb2_store::trials_csv::parse(text)?;
     trials
         .iter()
         .map(|((lab, task, campaign), methods)| {

@@ -4,7 +4,6 @@ use clap::Subcommand;
 
 pub mod global;
 pub mod local;
-mod trials_csv;
 
 #[derive(Debug, Subcommand)]
 pub enum RankCommand {

@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::Args;
-use rb2_ranker::hsd::{Group, tukey_hsd};
-use rb2_ranker::local::{DEFAULT_ALPHA, hsd_ranks_and_letters};
+use rb2_ranker::hsd::{HsdInput, tukey_hsd};
+use rb2_ranker::local::hsd_ranks_and_letters;
 use rb2_ranker::studentized_range::StudentizedRange;
 use serde::Deserialize;
 use serde_json::{Map, Value, json};
@@ -34,24 +34,10 @@ fn read_json<T: for<'de> Deserialize<'de>>(path: &Path, want: &str) -> anyhow::R
     serde_json::from_str(&text).with_context(|| format!("parsing {} (want {want})", path.display()))
 }
 
-#[derive(Debug, Deserialize)]
-struct HsdInput {
-    groups: Vec<String>,
-    data: BTreeMap<String, Vec<f64>>,
-    alpha: Option<f64>,
-}
-
 pub fn run_tukey_hsd(args: TukeyHsdArgs) -> anyhow::Result<()> {
     let input: HsdInput = read_json(&args.input, "groups, data, alpha")?;
-    let groups = input
-        .groups
-        .iter()
-        .map(|name| match input.data.get(name) {
-            Some(values) => Ok(Group::new(name.clone(), values.clone())),
-            None => bail!("group {name:?} is listed in `groups` but has no entry in `data`"),
-        })
-        .collect::<anyhow::Result<Vec<Group>>>()?;
-    let alpha = input.alpha.unwrap_or(DEFAULT_ALPHA);
+    let groups = input.groups()?;
+    let alpha = input.alpha();
     let hsd = tukey_hsd(&groups, alpha)?;
     let (ranks, letters) = hsd_ranks_and_letters(&hsd)?;
     let names: Vec<&str> = hsd.pooled.groups.iter().map(|g| g.name.as_str()).collect();

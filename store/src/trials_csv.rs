@@ -1,10 +1,12 @@
-//! The trials CSV of `rb2 rank local`: a header naming at least `lab,task,method,split,metric`
-//! (optionally `campaign`; any other columns are ignored), one trial per line, RFC 4180
-//! quoting. Every error names the line and the column, so a researcher can fix the file.
+//! The trials CSV that `rb2 rank local` reads: a header naming at least
+//! `lab,task,method,split,metric` (optionally `campaign`; any other columns are ignored, so
+//! the table `rb2 export trials --format csv` writes reads as it is), one trial per line,
+//! RFC 4180 quoting. The file is the researcher's: every error names the line and the
+//! column, so they can fix it.
+
+#![deny(clippy::indexing_slicing, clippy::string_slice)]
 
 use std::collections::BTreeMap;
-
-use anyhow::{Context, bail};
 
 /// Campaign of rows without a `campaign` column or with an empty one.
 pub const DEFAULT_CAMPAIGN: &str = "default";
@@ -12,6 +14,42 @@ pub const DEFAULT_CAMPAIGN: &str = "default";
 /// The test-split metrics, grouped by (lab, task, campaign) and then by method (sorted maps,
 /// so the output order never depends on the row order).
 pub type Trials = BTreeMap<(String, String, String), BTreeMap<String, Vec<f64>>>;
+
+/// What is wrong with a trials CSV, with the line (1-based, the header is line 1) and column.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum TrialsCsvError {
+    #[error("the file is empty (want a header line lab,task,method,split,metric)")]
+    Empty,
+    #[error("line 1, column {column} ({name:?}): duplicate column name")]
+    DuplicateColumn { column: usize, name: String },
+    #[error(
+        "line 1: the header has no `{want}` column (need lab,task,method,split,metric; found {found})"
+    )]
+    MissingColumn { want: &'static str, found: String },
+    #[error("line {line}: expected {expected} fields (as in the header), found {found}{hint}")]
+    FieldCount {
+        line: u64,
+        expected: usize,
+        found: usize,
+        hint: &'static str,
+    },
+    #[error("line {line}, column {column} ({name}): empty")]
+    EmptyField {
+        line: u64,
+        column: usize,
+        name: &'static str,
+    },
+    #[error("line {line}, column {column} (metric): {raw:?} is not a finite number")]
+    Metric {
+        line: u64,
+        column: usize,
+        raw: String,
+    },
+    #[error("{0}")]
+    Csv(String),
+    #[error("no rows with split = test")]
+    NoTestRows,
+}
 
 struct Columns {
     lab: usize,
@@ -23,23 +61,24 @@ struct Columns {
     count: usize,
 }
 
-fn header(record: &csv::StringRecord) -> anyhow::Result<Columns> {
+fn header(record: &csv::StringRecord) -> Result<Columns, TrialsCsvError> {
     let names: Vec<String> = record
         .iter()
         .map(|s| s.trim().to_ascii_lowercase())
         .collect();
     for (i, n) in names.iter().enumerate() {
-        if !n.is_empty() && names[..i].contains(n) {
-            bail!("line 1, column {} ({n:?}): duplicate column name", i + 1);
+        if !n.is_empty() && names.iter().take(i).any(|m| m == n) {
+            return Err(TrialsCsvError::DuplicateColumn {
+                column: i + 1,
+                name: n.clone(),
+            });
         }
     }
     let find = |want: &str| names.iter().position(|n| n == want);
-    let need = |want: &str| {
-        find(want).with_context(|| {
-            format!(
-                "line 1: the header has no `{want}` column (need lab,task,method,split,metric; found {})",
-                names.join(",")
-            )
+    let need = |want: &'static str| {
+        find(want).ok_or_else(|| TrialsCsvError::MissingColumn {
+            want,
+            found: names.join(","),
         })
     };
     Ok(Columns {
@@ -55,7 +94,7 @@ fn header(record: &csv::StringRecord) -> anyhow::Result<Columns> {
 
 /// Parse the CSV text (RFC 4180, through the `csv` crate: a quoted field may hold commas,
 /// quotes and newlines); only rows whose `split` is `test` (any case) are kept.
-pub fn parse(text: &str) -> anyhow::Result<Trials> {
+pub fn parse(text: &str) -> Result<Trials, TrialsCsvError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(false)
@@ -63,13 +102,13 @@ pub fn parse(text: &str) -> anyhow::Result<Trials> {
         .from_reader(text.as_bytes());
     let mut rows = reader.records();
     let cols = match rows.next() {
-        Some(r) => header(&r.context("line 1")?)?,
-        None => bail!("the file is empty (want a header line lab,task,method,split,metric)"),
+        Some(r) => header(&r.map_err(|e| TrialsCsvError::Csv(csv_error(&e)))?)?,
+        None => return Err(TrialsCsvError::Empty),
     };
     let mut trials = Trials::new();
     for row in rows {
-        let row = row.map_err(|e| anyhow::anyhow!("{}", csv_error(&e)))?;
-        let line_no = row.position().map_or(0, csv::Position::line);
+        let row = row.map_err(|e| TrialsCsvError::Csv(csv_error(&e)))?;
+        let line = row.position().map_or(0, csv::Position::line);
         if row.iter().all(|f| f.trim().is_empty()) {
             continue;
         }
@@ -79,17 +118,22 @@ pub fn parse(text: &str) -> anyhow::Result<Trials> {
             } else {
                 ""
             };
-            bail!(
-                "line {line_no}: expected {} fields (as in the header), found {}{hint}",
-                cols.count,
-                row.len()
-            );
+            return Err(TrialsCsvError::FieldCount {
+                line,
+                expected: cols.count,
+                found: row.len(),
+                hint,
+            });
         }
         let field = |i: usize| row.get(i).unwrap_or("").trim();
-        let get = |i: usize, name: &str| -> anyhow::Result<String> {
+        let get = |i: usize, name: &'static str| {
             let v = field(i);
             if v.is_empty() {
-                bail!("line {line_no}, column {} ({name}): empty", i + 1);
+                return Err(TrialsCsvError::EmptyField {
+                    line,
+                    column: i + 1,
+                    name,
+                });
             }
             Ok(v.to_string())
         };
@@ -97,15 +141,14 @@ pub fn parse(text: &str) -> anyhow::Result<Trials> {
             continue;
         }
         let raw = field(cols.metric);
-        let metric: f64 = raw
-            .parse()
+        let metric = raw
+            .parse::<f64>()
             .ok()
-            .filter(|m: &f64| m.is_finite())
-            .with_context(|| {
-                format!(
-                    "line {line_no}, column {} (metric): {raw:?} is not a finite number",
-                    cols.metric + 1
-                )
+            .filter(|m| m.is_finite())
+            .ok_or_else(|| TrialsCsvError::Metric {
+                line,
+                column: cols.metric + 1,
+                raw: raw.to_string(),
             })?;
         let campaign = cols
             .campaign
@@ -121,7 +164,7 @@ pub fn parse(text: &str) -> anyhow::Result<Trials> {
             .push(metric);
     }
     if trials.is_empty() {
-        bail!("no rows with split = test");
+        return Err(TrialsCsvError::NoTestRows);
     }
     Ok(trials)
 }
@@ -135,6 +178,7 @@ fn csv_error(e: &csv::Error) -> String {
 }
 
 #[cfg(test)]
+#[allow(clippy::indexing_slicing)]
 mod tests {
     use super::*;
 
