@@ -46,6 +46,7 @@ pub async fn serve(
         .route("/api/export", get(export))
         .route("/api/campaigns", get(campaigns).post(start_campaign))
         .route("/api/keys", get(keys))
+        .route("/api/status", get(status))
         .with_state(admin);
     let served = crate::http::serve_limited(
         listener,
@@ -176,6 +177,16 @@ async fn keys(State(admin): State<Arc<Admin>>, headers: HeaderMap) -> ApiResult 
         .map(|(lab, key)| (lab.to_hex(), hex::encode(key.as_bytes()).into()))
         .collect();
     Ok(Json(serde_json::Value::Object(keys)))
+}
+
+/// `GET /api/status`: peers, feeds with their lag, the board and the last rejections
+/// (`ops::Status`), what `rb2 status` prints.
+async fn status(State(admin): State<Arc<Admin>>, headers: HeaderMap) -> ApiResult {
+    guard(&admin.file, &headers, None)?;
+    let s = crate::ops::status(&admin.shared)
+        .await
+        .map_err(|e| (StatusCode::SERVICE_UNAVAILABLE, e.to_string()))?;
+    Ok(Json(serde_json::to_value(s).map_err(internal)?))
 }
 
 /// `GET /api/campaigns`: the progress of every campaign handed to this node.

@@ -43,6 +43,8 @@ pub async fn serve(
     let source: Arc<dyn crate::web::BoardSource> = Arc::new(NodeBoards(shared.clone()));
     let api = axum::Router::new()
         .route("/api/heads", get(heads))
+        .route("/healthz", get(healthz))
+        .route("/metrics", get(metrics))
         .route("/api/export", get(export))
         .with_state(shared);
     let app = crate::web::router(source).merge(api);
@@ -200,6 +202,39 @@ async fn heads(State(shared): State<Arc<Shared>>) -> ApiResult {
 }
 
 /// The node's whole log as an export file (what `rb2 export` writes).
+/// `GET /healthz`: 200 `{"status":"ok","board":"ready"|"deriving","records":N}` while the
+/// store and the state can be read; 503 with the reason otherwise.
+async fn healthz(State(shared): State<Arc<Shared>>) -> axum::response::Response {
+    match crate::ops::status(&shared).await {
+        Ok(s) => Json(serde_json::json!({
+            "status": "ok",
+            "board": if s.board.ready { "ready" } else { "deriving" },
+            "records": s.records,
+        }))
+        .into_response(),
+        Err(e) => (
+            StatusCode::SERVICE_UNAVAILABLE,
+            Json(serde_json::json!({"status": "unhealthy", "why": e.to_string()})),
+        )
+            .into_response(),
+    }
+}
+
+/// `GET /metrics`: the node's figures for Prometheus (`ops::prometheus`).
+async fn metrics(State(shared): State<Arc<Shared>>) -> axum::response::Response {
+    match crate::ops::status(&shared).await {
+        Ok(s) => (
+            [(
+                axum::http::header::CONTENT_TYPE,
+                crate::ops::METRICS_CONTENT_TYPE,
+            )],
+            crate::ops::prometheus(&s),
+        )
+            .into_response(),
+        Err(e) => (StatusCode::SERVICE_UNAVAILABLE, e.to_string()).into_response(),
+    }
+}
+
 async fn export(State(shared): State<Arc<Shared>>) -> Result<Vec<u8>, (StatusCode, String)> {
     export_bytes(&shared).await
 }

@@ -11,6 +11,7 @@ pub mod campaigns;
 pub mod daemon;
 pub mod error;
 pub mod http;
+pub mod ops;
 pub mod query;
 pub mod refresh;
 pub mod sync_client;

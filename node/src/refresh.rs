@@ -14,6 +14,7 @@ use crate::daemon::Shared;
 /// Re-derives the node's board now.
 pub async fn refresh(shared: &Arc<Shared>) {
     let s = shared.clone();
+    let started = std::time::Instant::now();
     let derived = tokio::task::spawn_blocking(move || {
         // Records first, then the lock only to read the ledger's view of them; the
         // derivation itself runs without blocking ingest.
@@ -33,6 +34,7 @@ pub async fn refresh(shared: &Arc<Shared>) {
         && let Ok(mut b) = shared.board.write()
     {
         *b = Arc::new(d);
+        shared.ops.derived(started.elapsed());
     }
 }
 

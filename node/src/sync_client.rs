@@ -93,6 +93,7 @@ async fn open(
         session,
         campaigns: Default::default(),
         rejections: Default::default(),
+        ops: Default::default(),
     });
     // The session reaches its peers' declarations shortly after it connects.
     tokio::time::sleep(Duration::from_millis(500)).await;

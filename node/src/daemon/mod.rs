@@ -51,8 +51,10 @@ pub struct Shared {
     pub session: zenoh::Session,
     /// Campaigns handed to this node, and the runner that runs them (the binary's).
     pub campaigns: crate::campaigns::Campaigns,
-    /// Rate limiter of the "record rejected" warnings.
+    /// Rate limiter of the "record rejected" warnings, and their counts.
     pub rejections: rejections::RejectionLog,
+    /// Derivation times and the last peer view, for `/metrics` and `rb2 status`.
+    pub ops: crate::ops::Ops,
 }
 
 /// A running node.
@@ -187,6 +189,7 @@ impl NodeHandle {
             session,
             campaigns: Default::default(),
             rejections: Default::default(),
+            ops: Default::default(),
         });
         let (stop, stop_rx) = watch::channel(false);
         let mut tasks = sync::spawn(

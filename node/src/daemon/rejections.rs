@@ -2,9 +2,10 @@
 //! naming where it came from (the live push and its lab/seq key, a peer's range, the admin
 //! API), then only a count per reason, written when the window closes. A peer flooding a
 //! node with garbage must not flood the operator's log, and the operator still learns how
-//! much was refused and why.
+//! much was refused and why. Beside the log it keeps what `/metrics` and `rb2 status` show:
+//! a count per reason since start, and the last few rejections in full.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
@@ -14,6 +15,29 @@ use rb2_store::ledger::Rejection;
 pub const WINDOW: Duration = Duration::from_secs(5);
 /// Rejections logged one by one per window; the rest are counted.
 pub const LOGGED_PER_WINDOW: u32 = 5;
+/// The last rejections kept in full for `rb2 status`.
+pub const RECENT: usize = 20;
+/// A kept reason's sentence is cut to this many characters (it may quote a peer's bytes).
+const REASON_CHARS: usize = 300;
+
+/// One rejection as `rb2 status` shows it.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct RecentRejection {
+    /// Wall clock, milliseconds since the Unix epoch.
+    pub time_ms: u64,
+    pub origin: String,
+    pub lab: Option<String>,
+    pub seq: Option<u64>,
+    pub kind: String,
+    pub reason: String,
+}
+
+#[derive(Default)]
+struct Seen {
+    /// Reason kind → rejections since the node started.
+    totals: BTreeMap<&'static str, u64>,
+    recent: VecDeque<RecentRejection>,
+}
 
 struct Window {
     started: Instant,
@@ -25,6 +49,7 @@ struct Window {
 /// The node's rate limiter for rejection logs.
 pub struct RejectionLog {
     window: Mutex<Window>,
+    seen: Mutex<Seen>,
 }
 
 impl Default for RejectionLog {
@@ -35,6 +60,7 @@ impl Default for RejectionLog {
                 logged: 0,
                 suppressed: BTreeMap::new(),
             }),
+            seen: Mutex::default(),
         }
     }
 }
@@ -42,6 +68,20 @@ impl Default for RejectionLog {
 impl RejectionLog {
     /// Logs (or counts) one refused record that came from `origin`.
     pub fn note(&self, origin: &str, r: &Rejection) {
+        if let Ok(mut seen) = self.seen.lock() {
+            *seen.totals.entry(r.reason.kind()).or_default() += 1;
+            if seen.recent.len() == RECENT {
+                seen.recent.pop_front();
+            }
+            seen.recent.push_back(RecentRejection {
+                time_ms: rb2_store::clock::now_ms(),
+                origin: origin.chars().take(REASON_CHARS).collect(),
+                lab: r.lab.map(|l| l.to_hex()),
+                seq: r.seq,
+                kind: r.reason.kind().to_string(),
+                reason: r.reason.to_string().chars().take(REASON_CHARS).collect(),
+            });
+        }
         let Ok(mut w) = self.window.lock() else {
             return;
         };
@@ -58,6 +98,22 @@ impl RejectionLog {
         } else {
             *w.suppressed.entry(r.reason.kind()).or_default() += 1;
         }
+    }
+
+    /// Rejections per reason since the node started.
+    pub fn totals(&self) -> BTreeMap<&'static str, u64> {
+        self.seen
+            .lock()
+            .map(|s| s.totals.clone())
+            .unwrap_or_default()
+    }
+
+    /// The last [`RECENT`] rejections, oldest first.
+    pub fn recent(&self) -> Vec<RecentRejection> {
+        self.seen
+            .lock()
+            .map(|s| s.recent.iter().cloned().collect())
+            .unwrap_or_default()
     }
 
     /// Writes the closed window's counts, if it has closed (the sync loop calls this on

@@ -547,6 +547,9 @@ pub async fn pull_round(shared: &Arc<Shared>) -> NodeResult<usize> {
         let st = shared.state.lock().map_err(|_| NodeError::Poisoned)?;
         let mut demoted = shared.demoted.lock().map_err(|_| NodeError::Poisoned)?;
         demoted.retain(|_, until| *until > now);
+        shared
+            .ops
+            .peers_answered(&answers, |n| st.ledger.feed(n).is_some());
         plan(
             &answers,
             |n| st.ledger.feed(n).is_some(),

@@ -96,6 +96,9 @@ pub enum Command {
     /// The board is printed as `rb2 leaderboard` prints it (see its --help for what the rank
     /// and the position by worth, with their bootstrap intervals, each say).
     Reproduce(node::export::ReproduceArgs),
+    /// What the lab's running node sees: peers, each feed's head and lag, the board, the
+    /// unverified input it holds and the last rejections (the node's `GET /api/status`).
+    Status(node::status::StatusArgs),
     /// Store maintenance.
     #[command(subcommand)]
     Store(node::store::StoreCommand),
@@ -141,6 +144,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Sync(args) => node::sync_client::run(args, json),
         Command::Influence(args) => node::influence::run(args, json),
         Command::Mirror(args) => node::sync_client::mirror(args),
+        Command::Status(args) => node::status::run(args, json),
         Command::Store(cmd) => node::store::run(cmd, json),
         Command::Stats(cmd) => stats::run(cmd),
         Command::Rank(cmd) => rank::run(cmd, json),
