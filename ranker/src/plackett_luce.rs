@@ -15,12 +15,14 @@ mod error;
 mod likelihood;
 mod linalg;
 mod network;
+mod prior;
 mod quasi;
 mod solver;
 mod stream;
 
 pub use data::{PlInput, Rankings};
 pub use error::PlError;
+pub use prior::{NormalPrior, PriorError, SYMMETRY_TOL, SigmaRows};
 pub use solver::SolverOptions;
 
 use data::Canonical;
@@ -29,7 +31,7 @@ use linalg::{Mat, cholesky, cholesky_inverse};
 use serde::de::{MapAccess, Visitor};
 use serde::ser::SerializeMap;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
-use solver::{Problem, reduced_system};
+use solver::{PriorTerm, Problem, reduced_system};
 
 /// Fit settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -171,20 +173,69 @@ pub fn fit_input(input: &PlInput, opts: &PlOptions) -> Result<PlFit, PlError> {
     fit(&set, opts)
 }
 
+/// A maximum a posteriori fit with a normal prior on the log-worths (see the `prior` module
+/// for R's definitions this follows).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PriorFit {
+    /// The fit at the posterior mode: estimates, `loglik` (the data's, prior excluded), df and
+    /// rank as for a plain fit; the covariance and every `*_se` from the data information plus
+    /// Σ⁻¹, referenced to `items[0]` as R's `vcov()` does.
+    pub fit: PlFit,
+    /// The log-worths themselves, θ = log α, whose level the prior identifies.
+    pub log_worth_raw: NamedValues,
+    /// `loglik − ½ (θ − μ)ᵀ Σ⁻¹ (θ − μ)` at the mode (R's `logposterior`).
+    pub logposterior: f64,
+}
+
+/// Fit with a multivariate normal prior on the log-worths (R PlackettLuce's `normal =
+/// list(mu, Sigma)`): the posterior mode, by the same Newton solver as [`fit`] with the
+/// prior's gradient and precision added. `opts.npseudo` must be 0.
+pub fn fit_normal_prior(
+    set: &Rankings,
+    opts: &PlOptions,
+    prior: &NormalPrior,
+) -> Result<PriorFit, PlError> {
+    if opts.npseudo != 0.0 {
+        return Err(PriorError::WithPseudo(opts.npseudo).into());
+    }
+    let (fit, extra) = fit_with(set, opts, Some(prior))?;
+    let (log_worth_raw, logposterior) = extra.ok_or(PlError::NonFinite)?;
+    Ok(PriorFit {
+        fit,
+        log_worth_raw,
+        logposterior,
+    })
+}
+
 /// Fit the Plackett-Luce model with ties.
 pub fn fit(set: &Rankings, opts: &PlOptions) -> Result<PlFit, PlError> {
+    fit_with(set, opts, None).map(|(f, _)| f)
+}
+
+/// The fit, with a prior's raw log-worths and log posterior when one is given. Without a
+/// prior every operation is the plain fit's (ranking versions 2 and 3 pin its bits).
+fn fit_with(
+    set: &Rankings,
+    opts: &PlOptions,
+    prior: Option<&NormalPrior>,
+) -> Result<(PlFit, Option<(NamedValues, f64)>), PlError> {
     if !(opts.npseudo.is_finite() && opts.npseudo >= 0.0) {
         return Err(PlError::BadNpseudo(opts.npseudo));
     }
     let n = set.n_items();
     let canon = Canonical::build(set)?;
+    // The prior in canonical item order, like everything the solver reads.
+    let term = prior
+        .map(|p| p.resolve(set.items(), &canon.inv))
+        .transpose()?;
     // With two or more items and no comparison, only the pseudo-rankings would be "fitted"
     // (negative residual df, log-likelihood 0); a single item needs no data.
     if canon.events.is_empty() && n >= 2 {
         return Err(PlError::NoData);
     }
     let orders = tie_orders(&canon);
-    if opts.npseudo == 0.0 {
+    // A prior bounds every worth (R checks connectivity only without one).
+    if opts.npseudo == 0.0 && term.is_none() {
         let bad = network::count_not_strongly_connected(n, &canon);
         if bad > 0 {
             return Err(PlError::NotStronglyConnected {
@@ -195,8 +246,11 @@ pub fn fit(set: &Rankings, opts: &PlOptions) -> Result<PlFit, PlError> {
     }
     let eval = Evaluator::new(n, orders.clone());
     let n_params = eval.n_params();
-    let sol = Problem::new(&canon, eval, opts.npseudo, opts.solver.threads)
-        .solve(&opts.solver, opts.vcov)?;
+    let mut problem = Problem::new(&canon, eval, opts.npseudo, opts.solver.threads);
+    if let Some(t) = &term {
+        problem = problem.with_prior(t.clone());
+    }
+    let sol = problem.solve(&opts.solver, opts.vcov)?;
 
     let items = set.items();
     let tie_names: Vec<String> = orders[1..].iter().map(|k| format!("tie{k}")).collect();
@@ -232,18 +286,20 @@ pub fn fit(set: &Rankings, opts: &PlOptions) -> Result<PlFit, PlError> {
     let loglik = sol.data.loglik;
     let rank = (n - 1) + (orders.len() - 1);
 
-    // Data-only covariance, canonical layout with canonical item 0 as reference.
-    let vfull = if opts.vcov {
-        data_covariance(
-            &sol,
-            &canon,
-            n,
-            n_params,
-            solver::resolve_threads(opts.solver.threads, n_params >= solver::PARALLEL_MIN_PARAMS),
-        )
-    } else {
-        None
+    // Data-only covariance, canonical layout with canonical item 0 as reference; with a
+    // prior, the inverse of data information + Σ⁻¹ over every parameter.
+    let threads =
+        || solver::resolve_threads(opts.solver.threads, n_params >= solver::PARALLEL_MIN_PARAMS);
+    let vfull = match (&term, opts.vcov) {
+        (_, false) => None,
+        (None, true) => data_covariance(&sol, &canon, n, n_params, threads()),
+        (Some(t), true) => prior_covariance(&sol, t, n_params, threads()),
     };
+    let extra = term.as_ref().map(|t| {
+        let raw = named(&|c| theta[c]);
+        let logp = loglik + t.accum(theta, n_params, likelihood::Mode::Loglik).loglik;
+        (raw, logp)
+    });
     let mut out_se = None;
     let mut centred_se = None;
     let mut worth_se = None;
@@ -334,7 +390,7 @@ pub fn fit(set: &Rankings, opts: &PlOptions) -> Result<PlFit, PlError> {
     }
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| worth_c[inv[b]].total_cmp(&worth_c[inv[a]]).then(a.cmp(&b)));
-    Ok(PlFit {
+    let out = PlFit {
         items: items.to_vec(),
         npseudo: opts.npseudo,
         tie_orders: orders.clone(),
@@ -357,7 +413,8 @@ pub fn fit(set: &Rankings, opts: &PlOptions) -> Result<PlFit, PlError> {
         vcov_ref_first,
         quasi: quasi_out,
         order_by_worth: order.into_iter().map(|u| items[u].clone()).collect(),
-    })
+    };
+    Ok((out, extra))
 }
 
 fn tie_orders(canon: &Canonical) -> Vec<usize> {
@@ -411,6 +468,21 @@ fn null_model(canon: &Canonical, orders: &[usize]) -> (f64, f64) {
         df += e.weight * (s - 1.0);
     }
     (ll, df)
+}
+
+/// Inverse of the data information plus the prior's precision, every parameter free (the
+/// prior makes it positive definite). None when numerically singular.
+fn prior_covariance(
+    sol: &solver::Solution,
+    term: &PriorTerm,
+    n_params: usize,
+    threads: usize,
+) -> Option<Mat> {
+    let all: Vec<usize> = (0..n_params).collect();
+    let at = term.accum(&sol.theta, n_params, likelihood::Mode::Full);
+    let (h, _) = reduced_system(&sol.data, Some(&at), &all);
+    let l = cholesky(&h, 1e-10, threads).ok()?;
+    Some(cholesky_inverse(&l, threads))
 }
 
 /// Inverse of the data-only information with canonical item 0 as reference, embedded in the

@@ -49,4 +49,7 @@ pub enum PlError {
     NotConverged { iterations: usize },
     #[error("non-finite log-likelihood during the fit")]
     NonFinite,
+    /// A normal prior that does not fit the rankings' items or is not a covariance.
+    #[error(transparent)]
+    Prior(#[from] super::prior::PriorError),
 }

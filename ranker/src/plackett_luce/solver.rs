@@ -9,7 +9,7 @@
 use super::data::{Canonical, Event};
 use super::error::PlError;
 use super::likelihood::{Accum, Evaluator, HYPOTHETICAL, Mode};
-use super::linalg::{Mat, cholesky, cholesky_solve, pcg_solve};
+use super::linalg::{Mat, cholesky, cholesky_solve, dot, pcg_solve};
 
 /// Solver settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -55,6 +55,8 @@ pub(crate) struct Problem<'a> {
     pub npseudo: f64,
     pseudo_members: Vec<[u32; 2]>,
     pseudo_events: Vec<Event>,
+    /// A normal prior on the log-worths (canonical order), added to the objective.
+    prior: Option<PriorTerm>,
     /// The data's rankings cut into pieces (ranges of ranking indices) fixed by the data alone.
     chunks: Vec<std::ops::Range<usize>>,
     /// One accumulator per piece, reused by every pass.
@@ -95,10 +97,26 @@ impl<'a> Problem<'a> {
             npseudo,
             pseudo_members,
             pseudo_events,
+            prior: None,
             chunks,
             parts: Vec::new(),
             threads: resolve_threads(threads, large),
         }
+    }
+
+    /// Add a normal prior on the log-worths: every log-worth becomes free (the prior fixes the
+    /// level the likelihood leaves open). Used only with `npseudo` = 0.
+    pub fn with_prior(mut self, prior: PriorTerm) -> Self {
+        self.prior = Some(prior);
+        self
+    }
+
+    /// The pseudo-rankings' or the prior's contribution at a point (never both: a prior is
+    /// only used without pseudo-rankings).
+    fn extra_pass(&mut self, theta: &[f64], mode: Mode) -> Option<Accum> {
+        let p = self.eval.n_params();
+        self.pseudo_pass(mode)
+            .or_else(|| self.prior.as_ref().map(|t| t.accum(theta, p, mode)))
     }
 
     /// One pass over the data: the pieces are evaluated `threads` at a time, each into its
@@ -193,7 +211,7 @@ impl<'a> Problem<'a> {
             }
         }
         let mut theta: Vec<f64> = (0..n).map(|i| libm::log(won[i] / lost[i])).collect();
-        if self.npseudo == 0.0 && n > 0 {
+        if self.npseudo == 0.0 && self.prior.is_none() && n > 0 {
             let t0 = theta[0];
             for v in theta.iter_mut() {
                 *v -= t0;
@@ -206,22 +224,25 @@ impl<'a> Problem<'a> {
     fn at(&mut self, theta: &[f64], ld: &[f64], mode: Mode) -> (Accum, Option<Accum>) {
         self.eval.set_point(theta, ld);
         let d = self.data_pass(mode);
-        let p = self.pseudo_pass(mode);
+        let p = self.extra_pass(theta, mode);
         (d, p)
     }
 
     fn objective_only(&mut self, theta: &[f64], ld: &[f64]) -> f64 {
         self.eval.set_point(theta, ld);
         let d = self.data_pass(Mode::Loglik).loglik;
-        let p = self.pseudo_pass(Mode::Loglik).map_or(0.0, |a| a.loglik);
+        let p = self
+            .extra_pass(theta, Mode::Loglik)
+            .map_or(0.0, |a| a.loglik);
         d + p
     }
 
     /// Free parameters in the full layout: without pseudo-rankings θ of canonical item 0 is
-    /// fixed at 0 (the likelihood is invariant to a common shift).
+    /// fixed at 0 (the likelihood is invariant to a common shift); pseudo-rankings or a prior
+    /// fix the level, and then every parameter is free.
     fn free(&self) -> Vec<usize> {
         let p = self.eval.n_params();
-        let skip_first = self.npseudo == 0.0;
+        let skip_first = self.npseudo == 0.0 && self.prior.is_none();
         (0..p).filter(|&i| !(skip_first && i == 0)).collect()
     }
 
@@ -348,6 +369,42 @@ impl<'a> Problem<'a> {
             data,
             iterations,
         })
+    }
+}
+
+/// A normal prior on the log-worths in canonical item order: `−½ (θ − μ)ᵀ K (θ − μ)` with
+/// K = Σ⁻¹ (see `prior`).
+#[derive(Debug, Clone)]
+pub(crate) struct PriorTerm {
+    pub mu: Vec<f64>,
+    /// K, full (both triangles).
+    pub precision: Mat,
+}
+
+impl PriorTerm {
+    /// The prior's log density (without its constant), gradient and information (K on the
+    /// log-worth block, zero for the tie parameters) at θ, in the full parameter layout.
+    pub fn accum(&self, theta: &[f64], p: usize, mode: Mode) -> Accum {
+        let n = self.mu.len();
+        let d: Vec<f64> = theta.iter().zip(&self.mu).map(|(t, m)| t - m).collect();
+        let kd: Vec<f64> = (0..n)
+            .map(|i| dot(&self.precision.a[i * n..(i + 1) * n], &d))
+            .collect();
+        let mut acc = Accum::empty(p, mode);
+        acc.loglik = -0.5 * dot(&d, &kd);
+        if mode != Mode::Loglik {
+            for (g, k) in acc.grad.iter_mut().zip(&kd) {
+                *g = -k;
+            }
+        }
+        if mode == Mode::Full {
+            for i in 0..n {
+                for j in 0..=i {
+                    acc.info.set(i, j, self.precision.get(i, j));
+                }
+            }
+        }
+        acc
     }
 }
 
