@@ -114,6 +114,109 @@ fn stats_plackett_luce_matches_fixture_fits() {
     }
 }
 
+/// `--normal-prior FILE` reproduces R's `normal = list(mu = rep(0, 4), Sigma = diag(9, 4))`
+/// fit of the fruit example (fixture tolerance 1e-6 on the estimates), and a bad prior is
+/// refused with a message naming what is wrong.
+#[test]
+fn stats_plackett_luce_normal_prior_matches_r() {
+    let v = load("pl_fruit_example");
+    let want = v["fits"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| !f["settings"]["normal_prior"].is_null())
+        .unwrap();
+    assert_eq!(want["settings"]["normal_prior"]["Sigma"], "9 * identity");
+    let dir = tempfile::tempdir().unwrap();
+    let prior = dir.path().join("prior.json");
+    let items = ["apple", "banana", "orange", "pear"];
+    let mu: serde_json::Map<String, Value> =
+        items.iter().map(|i| (i.to_string(), json!(0))).collect();
+    let sigma: serde_json::Map<String, Value> = items
+        .iter()
+        .map(|i| (i.to_string(), json!({ *i: 9 })))
+        .collect();
+    std::fs::write(&prior, json!({"mu": mu, "Sigma": sigma}).to_string()).unwrap();
+    let path = fixture_path("pl_fruit_example");
+    let (ok, out, err) = rb2(&[
+        "stats",
+        "plackett-luce",
+        "--input",
+        &path,
+        "--normal-prior",
+        prior.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let got: Value = serde_json::from_str(&out).unwrap();
+    for key in [
+        "log_worth_ref_first",
+        "log_worth_centred",
+        "log_worth_raw",
+        "log_delta",
+    ] {
+        close_map(&got[key], &want[key], 0.0, 1e-6, key);
+    }
+    close(&got["loglik"], &want["loglik"], 1e-9, 0.0, "loglik");
+    close(
+        &got["logposterior"],
+        &want["logposterior"],
+        1e-9,
+        0.0,
+        "logposterior",
+    );
+    close_map(
+        &got["log_worth_ref_first_se"],
+        &want["log_worth_raw_se"],
+        1e-5,
+        1e-13,
+        "se",
+    );
+    assert_eq!(got["df_residual"].as_f64(), want["df_residual"].as_f64());
+
+    // Sigma not positive definite (a correlation above 1); an unknown item; --npseudo too.
+    std::fs::write(
+        &prior,
+        json!({"mu": mu, "Sigma": {"apple": {"apple": 1, "banana": 2}, "banana": {"banana": 1},
+               "orange": {"orange": 1}, "pear": {"pear": 1}}})
+        .to_string(),
+    )
+    .unwrap();
+    let p = prior.to_str().unwrap();
+    let (ok, _, err) = rb2(&[
+        "stats",
+        "plackett-luce",
+        "--input",
+        &path,
+        "--normal-prior",
+        p,
+    ]);
+    assert!(!ok && err.contains("not positive definite"), "{err}");
+    let mut mu2 = mu.clone();
+    mu2.insert("kiwi".into(), json!(0));
+    std::fs::write(&prior, json!({"mu": mu2, "Sigma": sigma}).to_string()).unwrap();
+    let (ok, _, err) = rb2(&[
+        "stats",
+        "plackett-luce",
+        "--input",
+        &path,
+        "--normal-prior",
+        p,
+    ]);
+    assert!(!ok && err.contains("\"kiwi\""), "{err}");
+    std::fs::write(&prior, json!({"mu": mu, "Sigma": sigma}).to_string()).unwrap();
+    let (ok, _, err) = rb2(&[
+        "stats",
+        "plackett-luce",
+        "--input",
+        &path,
+        "--normal-prior",
+        p,
+        "--npseudo",
+        "0.5",
+    ]);
+    assert!(!ok && err.contains("npseudo"), "{err}");
+}
+
 #[test]
 fn stats_plackett_luce_refuses_npseudo0_when_not_connected() {
     let (ok, _, err) = rb2(&[

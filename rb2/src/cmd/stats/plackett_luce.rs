@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
-use rb2_ranker::plackett_luce::{PlOptions, Rankings, fit};
+use rb2_ranker::plackett_luce::{NormalPrior, PlOptions, Rankings, fit, fit_normal_prior};
 use serde_json::{Value, json};
 
 #[derive(Debug, Args)]
@@ -21,6 +21,19 @@ pub struct PlackettLuceArgs {
     /// and `quasi` are left out), which saves the O(n^3) inverse on large item sets.
     #[arg(long)]
     pub no_vcov: bool,
+    /// A multivariate normal prior on the log-worths, as R PlackettLuce's `normal =
+    /// list(mu, Sigma)`: a JSON file `{"mu": {ITEM: m, ...}, "Sigma": {ITEM: {ITEM: s, ...},
+    /// ...}}` keyed by item name (every item needs its mean and variance; an off-diagonal
+    /// entry left out is 0; Sigma must be symmetric positive definite). The fit is then the
+    /// posterior mode (MAP): the prior is on the unconstrained log-worths log(alpha), so it
+    /// also fixes their level (printed as `log_worth_raw`) and the network need not be
+    /// connected. `loglik`, deviance, AIC and df are the data's at the mode, `logposterior`
+    /// adds the prior term -(theta-mu)' Sigma^-1 (theta-mu)/2; the SEs come from the data
+    /// information plus Sigma^-1, referenced to the first item as R's `vcov()` does.
+    /// Replaces pseudo-rankings (--npseudo must be 0). Example, R's `list(mu = rep(0, 2),
+    /// Sigma = diag(9, 2))`: {"mu": {"a": 0, "b": 0}, "Sigma": {"a": {"a": 9}, "b": {"b": 9}}}
+    #[arg(long, value_name = "FILE")]
+    pub normal_prior: Option<PathBuf>,
 }
 
 /// An integral count as a JSON integer, otherwise as a float (weights may be fractional).
@@ -49,7 +62,21 @@ pub fn run(args: PlackettLuceArgs) -> anyhow::Result<()> {
         quasi: !args.no_vcov,
         ..PlOptions::default()
     };
-    let f = fit(&set, &opts)?;
+    let (f, prior) = match &args.normal_prior {
+        None => (fit(&set, &opts)?, None),
+        Some(path) => {
+            let bytes =
+                std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+            let prior: NormalPrior = serde_json::from_slice(&bytes).with_context(|| {
+                format!(
+                    "parsing {} (want {{\"mu\": {{item: mean}}, \"Sigma\": {{item: {{item: covariance}}}}}})",
+                    path.display()
+                )
+            })?;
+            let pf = fit_normal_prior(&set, &opts, &prior)?;
+            (pf.fit, Some((pf.log_worth_raw, pf.logposterior)))
+        }
+    };
     drop(set);
     let mut out = json!({
         "npseudo": f.npseudo,
@@ -73,6 +100,10 @@ pub fn run(args: PlackettLuceArgs) -> anyhow::Result<()> {
         "quasi": f.quasi,
         "order_by_worth": f.order_by_worth,
     });
+    if let (Some((raw, logp)), Some(o)) = (prior, out.as_object_mut()) {
+        o.insert("log_worth_raw".into(), json!(raw));
+        o.insert("logposterior".into(), json!(logp));
+    }
     if args.no_vcov
         && let Some(o) = out.as_object_mut()
     {
