@@ -150,8 +150,40 @@ pub fn significance_ranks(fit: &PlFit, alpha: f64) -> Vec<u32> {
     let n = fit.items.len();
     let theta: Vec<f64> = fit.log_worth_ref_first.values().collect();
     let mut better = vec![0u32; n];
-    if fit.vcov_ref_first.is_none() || n < 2 {
+    let Some(tests) = holm_tests(fit) else {
         return vec![1; n];
+    };
+    for t in tests {
+        if t.adjusted < alpha {
+            if theta[t.a] > theta[t.b] {
+                better[t.b] += 1;
+            } else if theta[t.b] > theta[t.a] {
+                better[t.a] += 1;
+            }
+        }
+    }
+    better.iter().map(|&k| k + 1).collect()
+}
+
+/// One pairwise Wald test of a fit's log-worths, with its Holm-adjusted p-value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HolmTest {
+    /// Item indices of the fit, `a < b`.
+    pub a: usize,
+    pub b: usize,
+    /// Two-sided Wald p-value of θ_a = θ_b (1 when the variance is not positive).
+    pub p: f64,
+    /// Holm step-down adjusted p-value: the pair is significant at `alpha` when it is below.
+    pub adjusted: f64,
+}
+
+/// Every pairwise test of `fit` in Holm order (ascending p), with the adjusted p-values the
+/// global ranks are decided by; None without a covariance or with fewer than two items.
+pub fn holm_tests(fit: &PlFit) -> Option<Vec<HolmTest>> {
+    let n = fit.items.len();
+    let theta: Vec<f64> = fit.log_worth_ref_first.values().collect();
+    if fit.vcov_ref_first.is_none() || n < 2 {
+        return None;
     }
     let mut tests: Vec<(f64, usize, usize)> = Vec::with_capacity(n * (n - 1) / 2);
     for a in 0..n {
@@ -170,18 +202,86 @@ pub fn significance_ranks(fit: &PlFit, alpha: f64) -> Vec<u32> {
     let mut order: Vec<usize> = (0..m).collect();
     order.sort_by(|&x, &y| tests[x].0.total_cmp(&tests[y].0).then(x.cmp(&y)));
     let mut running = 0.0f64;
+    let mut out = Vec::with_capacity(m);
     for (j, &t) in order.iter().enumerate() {
         let (p, a, b) = tests[t];
         running = running.max(((m - j) as f64 * p).min(1.0));
-        if running < alpha {
-            if theta[a] > theta[b] {
-                better[b] += 1;
-            } else if theta[b] > theta[a] {
-                better[a] += 1;
-            }
-        }
+        out.push(HolmTest {
+            a,
+            b,
+            p,
+            adjusted: running,
+        });
     }
-    better.iter().map(|&k| k + 1).collect()
+    Some(out)
+}
+
+/// How the global ranking of one scope decides between two methods.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairDecision {
+    /// The Holm-adjusted Wald test of the two log-worths is below alpha.
+    pub separated: bool,
+    /// The method with the larger log-worth (None when equal).
+    pub ahead: Option<String>,
+    /// log-worth(a) − log-worth(b).
+    pub log_worth_diff: f64,
+    pub p: f64,
+    pub p_adjusted: f64,
+}
+
+/// The Holm-Wald decision between methods `a` and `b` in the global ranking of `locals` taken
+/// as one scope: the same canonical order, Plackett-Luce fit (`npseudo`, ranking `version`)
+/// and Holm family over every pair of the scope's methods as `global_rankings_with`, so a
+/// pair is separated exactly when the board would rank one of them above the other because
+/// of it. None when either method is not in the fit.
+pub fn pair_decision(
+    locals: &[LocalRanking],
+    a: &str,
+    b: &str,
+    alpha: f64,
+    npseudo: Npseudo,
+    version: RankingVersion,
+) -> Result<Option<PairDecision>, GlobalError> {
+    if locals.is_empty() {
+        return Err(GlobalError::NoLocalRankings);
+    }
+    if !(alpha > 0.0 && alpha < 1.0) {
+        return Err(GlobalError::BadAlpha(alpha));
+    }
+    let mut sorted: Vec<&LocalRanking> = locals.iter().collect();
+    sorted.sort_by(|x, y| {
+        (x.task.as_str(), x.lab.as_str(), x.campaign.as_str())
+            .cmp(&(y.task.as_str(), y.lab.as_str(), y.campaign.as_str()))
+            .then_with(|| local_to_groups(x).cmp(&local_to_groups(y)))
+    });
+    let scope = make_scope("pair".to_string(), sorted);
+    let fit_err = |source| GlobalError::Fit {
+        scope: scope.name.clone(),
+        source,
+    };
+    let (set, _) = scope_rankings(&scope, &|_| 1.0).map_err(fit_err)?;
+    let f = fit_scope(&set, npseudo, false, version).map_err(fit_err)?;
+    let index = |m: &str| f.items.iter().position(|x| x == m);
+    let (Some(ia), Some(ib)) = (index(a), index(b)) else {
+        return Ok(None);
+    };
+    let theta: Vec<f64> = f.log_worth_ref_first.values().collect();
+    let diff = theta[ia] - theta[ib];
+    let ahead = match diff.partial_cmp(&0.0) {
+        Some(std::cmp::Ordering::Greater) => Some(a.to_string()),
+        Some(std::cmp::Ordering::Less) => Some(b.to_string()),
+        _ => None,
+    };
+    let (lo, hi) = (ia.min(ib), ia.max(ib));
+    let test = holm_tests(&f).and_then(|ts| ts.into_iter().find(|t| t.a == lo && t.b == hi));
+    let (p, p_adjusted) = test.map_or((1.0, 1.0), |t| (t.p, t.adjusted));
+    Ok(Some(PairDecision {
+        separated: p_adjusted < alpha && ahead.is_some(),
+        ahead,
+        log_worth_diff: diff,
+        p,
+        p_adjusted,
+    }))
 }
 
 fn make_scope<'a>(name: String, ls: Vec<&'a LocalRanking>) -> Scope<'a> {

@@ -11,10 +11,12 @@
 //! of squares in name order, so the result does not depend on the order of trials or groups
 //! (bit for bit).
 
+use std::collections::BTreeMap;
+
 use serde::Serialize;
 use thiserror::Error;
 
-use crate::studentized_range::StudentizedRangeError;
+use crate::studentized_range::{StudentizedRange, StudentizedRangeError};
 use crate::version::RankingVersion;
 
 /// One group's samples (e.g. one method's per-trial test metrics).
@@ -194,16 +196,62 @@ fn prepare(
     groups: &[Group],
     alpha: f64,
     version: RankingVersion,
-) -> Result<(Pooled, crate::studentized_range::StudentizedRange, f64), HsdError> {
+) -> Result<(Pooled, StudentizedRange, f64), HsdError> {
+    prepare_cached(groups, alpha, version, &mut CriticalCache::default())
+}
+
+fn prepare_cached(
+    groups: &[Group],
+    alpha: f64,
+    version: RankingVersion,
+    cache: &mut CriticalCache,
+) -> Result<(Pooled, StudentizedRange, f64), HsdError> {
     check_alpha(alpha)?;
     if groups.len() < 2 {
         return Err(HsdError::TooFewGroups(groups.len()));
     }
     let k = u32::try_from(groups.len()).map_err(|_| HsdError::TooManyGroups(groups.len()))?;
     let pooled = pooled(groups)?;
-    let dist = version.studentized_range(k, pooled.df_residual as f64)?;
-    let q_crit = dist.quantile(1.0 - alpha)?;
-    Ok((pooled, dist, q_crit))
+    let (dist, q_crit) = cache.critical(version, k, pooled.df_residual as f64, alpha)?;
+    Ok((pooled, dist.clone(), q_crit))
+}
+
+/// Studentized range distributions and their `1 − alpha` quantiles by (ranking version, k,
+/// df, alpha), for callers that run many HSDs of the same shape (the power simulation of
+/// `rb2 plan` ranks thousands of simulated labs): building the distribution and finding the
+/// quantile is most of an HSD's cost, and a cached value is the one `prepare` computes, so
+/// the decisions are the same bits with or without the cache. It holds at most
+/// `CriticalCache::MAX` shapes (it is emptied when full).
+#[derive(Debug, Clone, Default)]
+pub struct CriticalCache {
+    map: BTreeMap<(u16, u32, u64, u64), (StudentizedRange, f64)>,
+}
+
+impl CriticalCache {
+    pub const MAX: usize = 4096;
+
+    /// The distribution for (k, df) of `version` and its `1 − alpha` quantile.
+    pub fn critical(
+        &mut self,
+        version: RankingVersion,
+        k: u32,
+        df: f64,
+        alpha: f64,
+    ) -> Result<(&StudentizedRange, f64), StudentizedRangeError> {
+        let key = (version.number(), k, df.to_bits(), alpha.to_bits());
+        if self.map.len() >= Self::MAX && !self.map.contains_key(&key) {
+            self.map.clear();
+        }
+        let (dist, q) = match self.map.entry(key) {
+            std::collections::btree_map::Entry::Occupied(o) => o.into_mut(),
+            std::collections::btree_map::Entry::Vacant(v) => {
+                let dist = version.studentized_range(k, df)?;
+                let q = dist.quantile(1.0 - alpha)?;
+                v.insert((dist, q))
+            }
+        };
+        Ok((dist, *q))
+    }
 }
 
 /// The Tukey-Kramer standard error of the difference of groups `i` and `j`.
@@ -307,7 +355,17 @@ pub fn significance_with(
     alpha: f64,
     version: RankingVersion,
 ) -> Result<Significance, HsdError> {
-    let (pooled, dist, q_crit) = prepare(groups, alpha, version)?;
+    significance_cached(groups, alpha, version, &mut CriticalCache::default())
+}
+
+/// `significance_with`, taking the distribution and critical value from `cache`.
+pub fn significance_cached(
+    groups: &[Group],
+    alpha: f64,
+    version: RankingVersion,
+    cache: &mut CriticalCache,
+) -> Result<Significance, HsdError> {
+    let (pooled, dist, q_crit) = prepare_cached(groups, alpha, version, cache)?;
     let (above, below) = (q_crit * (1.0 + CLEAR_MARGIN), q_crit * (1.0 - CLEAR_MARGIN));
     let g = &pooled.groups;
     let mut differs = Vec::with_capacity(g.len() * (g.len() - 1) / 2);

@@ -12,6 +12,7 @@ pub mod global;
 pub mod hsd;
 pub mod local;
 pub mod plackett_luce;
+pub mod power;
 pub mod studentized_range;
 pub mod v1;
 pub mod version;

@@ -38,7 +38,7 @@ pub mod letters;
 
 use thiserror::Error;
 
-use crate::hsd::{self, Group, HsdError};
+use crate::hsd::{self, CriticalCache, Group, HsdError};
 use crate::version::RankingVersion;
 
 /// Significance level used when the federation's genesis does not set one.
@@ -127,6 +127,29 @@ pub fn local_ranking_with(
     alpha: f64,
     version: RankingVersion,
 ) -> Result<LocalRanking, LocalRankingError> {
+    local_ranking_cached(
+        lab,
+        task,
+        campaign,
+        methods,
+        alpha,
+        version,
+        &mut CriticalCache::default(),
+    )
+}
+
+/// `local_ranking_with`, taking the studentized range distributions and critical values from
+/// `cache` (the same values, so the same ranking bit for bit): for callers that rank many
+/// groups of the same shape, such as the power simulation (`crate::power`).
+pub fn local_ranking_cached(
+    lab: &str,
+    task: &str,
+    campaign: &str,
+    methods: &[MethodTrials],
+    alpha: f64,
+    version: RankingVersion,
+    cache: &mut CriticalCache,
+) -> Result<LocalRanking, LocalRankingError> {
     if methods.is_empty() {
         return Err(LocalRankingError::NoMethods);
     }
@@ -143,16 +166,16 @@ pub fn local_ranking_with(
         (hsd::pooled(&groups)?, vec![1], vec!["a".to_string()])
     } else {
         // Only the decisions are needed, not every pair's p-value.
-        let sig = hsd::significance_with(&groups, alpha, version)?;
+        let sig = hsd::significance_cached(&groups, alpha, version, cache)?;
         let (ranks, letters) = ranks_and_letters(&sig.pooled, |i, j| sig.significant(i, j))?;
         (sig.pooled, ranks, letters)
     };
     // t_{1 - alpha/2, df} = q_{1 - alpha}(2, df) / sqrt 2 (the k = 2 studentized range is
     // sqrt 2 |T|).
-    let t = version
-        .studentized_range(2, pooled.df_residual as f64)
-        .and_then(|d| d.quantile(1.0 - alpha))
+    let t = cache
+        .critical(version, 2, pooled.df_residual as f64, alpha)
         .map_err(HsdError::from)?
+        .1
         * std::f64::consts::FRAC_1_SQRT_2;
     let mut entries: Vec<LocalEntry> = pooled
         .groups

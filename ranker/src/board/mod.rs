@@ -29,7 +29,7 @@ pub use tables::{BOOTSTRAP_REPLICATES, LocalCache, OVERALL};
 pub use types::*;
 
 use facts::{MethodFacts, TrustFacts};
-use tables::{LocalResult, global_fits, local_results, restrict};
+use tables::{LocalResult, global_fits, local_results, restrict, trial_groups};
 use trust::{TaskVerification, promote, task_state, verify_on_task};
 use types::finite;
 
@@ -108,6 +108,34 @@ pub fn check_genesis(genesis: &Genesis) -> Result<RankingVersion, BoardError> {
         return Err(BoardError::BadAlpha(genesis.alpha_ppm));
     }
     Ok(version)
+}
+
+/// One (task, lab, campaign) group of counted test trials: what the board's local ranking of
+/// that group is computed from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrialGroup {
+    pub task: Task,
+    pub lab: LabId,
+    pub campaign: String,
+    /// Each method's test metrics, in record order.
+    pub methods: BTreeMap<MethodId, Vec<f64>>,
+}
+
+/// The counted test trials of `input`, grouped as the board's local rankings read them (in
+/// (task, lab, campaign) order): the same trust rules, cut and exclusions as `derive`, for
+/// analyses that re-rank the board's own data (`rb2 plan`).
+pub fn counted_trials(input: &BoardInput) -> Result<Vec<TrialGroup>, BoardError> {
+    check_genesis(&input.genesis)?;
+    let ledger = facts::ledger(input)?;
+    Ok(trial_groups(&ledger)
+        .into_iter()
+        .map(|((task, lab, campaign), methods)| TrialGroup {
+            task,
+            lab,
+            campaign: campaign.to_string(),
+            methods,
+        })
+        .collect())
 }
 
 /// Derives the board. Deterministic: the same records (in any order) give the same bytes.

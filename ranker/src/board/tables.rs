@@ -75,15 +75,12 @@ fn group_key(
     *h.finalize().as_bytes()
 }
 
-/// Local rankings of every (task, lab, campaign) group of counted runs, in that order; the
-/// cache keeps exactly the groups of this derivation afterwards.
-pub(crate) fn local_results(
-    ledger: &TrustFacts,
-    version: RankingVersion,
-    alpha: f64,
-    cache: &mut LocalCache,
-) -> Vec<LocalResult> {
-    let mut groups: BTreeMap<(Task, LabId, &str), BTreeMap<MethodId, Vec<f64>>> = BTreeMap::new();
+/// The test values of every (task, lab, campaign) group of counted runs, by method: what each
+/// local ranking is computed from.
+pub(crate) type TrialGroups<'a> = BTreeMap<(Task, LabId, &'a str), BTreeMap<MethodId, Vec<f64>>>;
+
+pub(crate) fn trial_groups(ledger: &TrustFacts) -> TrialGroups<'_> {
+    let mut groups: TrialGroups = BTreeMap::new();
     for r in &ledger.runs {
         groups
             .entry((r.task, r.lab, r.campaign.as_str()))
@@ -92,6 +89,18 @@ pub(crate) fn local_results(
             .or_default()
             .extend_from_slice(&r.test_values);
     }
+    groups
+}
+
+/// Local rankings of every (task, lab, campaign) group of counted runs, in that order; the
+/// cache keeps exactly the groups of this derivation afterwards.
+pub(crate) fn local_results(
+    ledger: &TrustFacts,
+    version: RankingVersion,
+    alpha: f64,
+    cache: &mut LocalCache,
+) -> Vec<LocalResult> {
+    let groups = trial_groups(ledger);
     let mut used = BTreeMap::new();
     let out = groups
         .into_iter()
