@@ -5,7 +5,8 @@
 //! derives the board from what the ledger counts; `export` makes an export of a store and
 //! replays one strictly; `submit` turns a results file into the bodies a lab signs; `lab`
 //! is the lab directory (`rb2.toml`, keys, genesis, certificate) and opening it for signing;
-//! `keyfile` the secret key files; `budget` the byte budget for records not yet accepted. The daemon (`rb2-node`) and the `rb2` binary build on
+//! `keyfile` the secret key files; `budget` the byte budget for records not yet accepted;
+//! `influence` and `plan` re-rank a verified log's board (leave-one-out refits, power). The daemon (`rb2-node`) and the `rb2` binary build on
 //! this; neither opens a store file any other way.
 
 pub mod admin;
@@ -20,6 +21,7 @@ pub mod influence;
 pub mod keyfile;
 pub mod lab;
 pub mod ledger;
+pub mod plan;
 pub mod submit;
 pub mod trials;
 
