@@ -95,7 +95,7 @@ impl Default for PowerOptions {
             power: 0.8,
             simulations: 100,
             added_trials: vec![0, 10, 30, 100],
-            added_labs: vec![0, 1, 2, 4, 8],
+            added_labs: vec![0, 1, 2, 4, 8, 16],
             seed: 0,
         }
     }

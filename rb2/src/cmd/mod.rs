@@ -88,6 +88,9 @@ pub enum Command {
     /// Which labs and campaigns an export's board hangs on: the board refitted with each lab,
     /// and each campaign, left out, and the scopes whose top or ranks change.
     Influence(node::influence::InfluenceArgs),
+    /// Power analysis of an export's board: how many more test trials per lab and how many
+    /// more labs would separate method A from method B (seeded simulation).
+    Plan(node::plan::PlanArgs),
     /// Pull a federation's whole signed log from any reachable peers (no lab key needed),
     /// verify it as a node would, and write an export for `rb2 reproduce`; incremental.
     Sync(node::sync_client::SyncArgs),
@@ -140,6 +143,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Reproduce(args) => node::export::reproduce_cmd(args, json),
         Command::Sync(args) => node::sync_client::run(args, json),
         Command::Influence(args) => node::influence::run(args, json),
+        Command::Plan(args) => node::plan::run(args, json),
         Command::Mirror(args) => node::sync_client::mirror(args),
         Command::Store(cmd) => node::store::run(cmd, json),
         Command::Stats(cmd) => stats::run(cmd),
