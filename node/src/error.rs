@@ -14,6 +14,19 @@ pub enum NodeError {
         value: String,
         why: String,
     },
+    #[error("[zenoh.tls] {what} {path}: {why}")]
+    Tls {
+        what: &'static str,
+        path: std::path::PathBuf,
+        why: String,
+    },
+    #[error(
+        "[zenoh.tls] is set, so every link must be mutual TLS: {endpoint:?} in {list} is not a tls/ endpoint"
+    )]
+    NotTls {
+        list: &'static str,
+        endpoint: String,
+    },
     #[error("cannot reach the lab's node: {0}")]
     Unreachable(String),
     #[error("cannot derive the board: {0}")]

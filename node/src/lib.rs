@@ -14,6 +14,7 @@ pub mod http;
 pub mod ops;
 pub mod query;
 pub mod refresh;
+pub mod router;
 pub mod sync_client;
 pub mod web;
 

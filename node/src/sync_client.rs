@@ -50,6 +50,7 @@ pub fn client_config(connect: &[String]) -> Config {
             listen: Vec::new(),
             connect: connect.to_vec(),
             multicast_scouting: false,
+            tls: None,
         },
         http: Default::default(),
         sync: Default::default(),

@@ -92,6 +92,42 @@ pub struct ZenohSection {
     /// UDP multicast scouting. Off by default: peers are named explicitly.
     #[serde(default)]
     pub multicast_scouting: bool,
+    /// Mutual TLS on every Zenoh link (`deploy/README.md` § TLS). With it, every endpoint
+    /// must be `tls/…`, and a link opens only between two holders of certificates from the
+    /// federation's link CA.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tls: Option<TlsSection>,
+}
+
+/// `[zenoh.tls]`: PEM files; a relative path is relative to the lab directory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TlsSection {
+    /// The federation's link CA certificate: the one issuer this node accepts, both ways.
+    pub ca: PathBuf,
+    /// This node's link certificate, issued by that CA, for client and server use; its
+    /// subject alternative names must cover the addresses other nodes dial.
+    pub certificate: PathBuf,
+    /// The certificate's private key (PKCS#8).
+    pub key: PathBuf,
+}
+
+impl TlsSection {
+    /// The same files, relative paths taken from `base`.
+    pub fn resolved(&self, base: &Path) -> TlsSection {
+        let at = |p: &PathBuf| {
+            if p.is_absolute() {
+                p.clone()
+            } else {
+                base.join(p)
+            }
+        };
+        TlsSection {
+            ca: at(&self.ca),
+            certificate: at(&self.certificate),
+            key: at(&self.key),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -163,6 +199,7 @@ impl Default for ZenohSection {
             listen: Vec::new(),
             connect: Vec::new(),
             multicast_scouting: false,
+            tls: None,
         }
     }
 }
@@ -219,7 +256,12 @@ impl LabDir {
     pub fn load_config(&self) -> Result<Config, LabError> {
         let path = self.config();
         let text = std::fs::read_to_string(&path).map_err(LabError::io("reading", &path))?;
-        toml::from_str(&text).map_err(|source| LabError::Config { path, source })
+        let mut cfg: Config =
+            toml::from_str(&text).map_err(|source| LabError::Config { path, source })?;
+        if let Some(tls) = &cfg.zenoh.tls {
+            cfg.zenoh.tls = Some(tls.resolved(&self.0));
+        }
+        Ok(cfg)
     }
 
     pub fn write_config(&self, cfg: &Config) -> Result<(), LabError> {

@@ -148,7 +148,79 @@ pub fn zenoh_config(cfg: &Config) -> NodeResult<zenoh::Config> {
     // Keep retrying configured peers that are not up yet (labs start in any order).
     set(&mut z, "connect/timeout_ms", "-1".into())?;
     set(&mut z, "connect/exit_on_failure", "false".into())?;
+    if let Some(tls) = &cfg.zenoh.tls {
+        mutual_tls(&mut z, &cfg.zenoh, tls)?;
+    }
     Ok(z)
+}
+
+/// Mutual TLS on every link: only `tls/` endpoints, the only protocol accepted, the
+/// federation's link CA as the one root both ways, this node's certificate for both sides,
+/// and a link closed when the peer's certificate expires.
+fn mutual_tls(
+    z: &mut zenoh::Config,
+    section: &rb2_store::lab::ZenohSection,
+    tls: &rb2_store::lab::TlsSection,
+) -> NodeResult<()> {
+    for (list, endpoints) in [("listen", &section.listen), ("connect", &section.connect)] {
+        if let Some(e) = endpoints.iter().find(|e| !e.starts_with("tls/")) {
+            return Err(NodeError::NotTls {
+                list,
+                endpoint: e.clone(),
+            });
+        }
+    }
+    for (what, path, begins) in [
+        ("ca", &tls.ca, "-----BEGIN CERTIFICATE-----"),
+        (
+            "certificate",
+            &tls.certificate,
+            "-----BEGIN CERTIFICATE-----",
+        ),
+        ("key", &tls.key, "-----BEGIN PRIVATE KEY-----"),
+    ] {
+        let text = std::fs::read_to_string(path).map_err(|e| NodeError::Tls {
+            what,
+            path: path.clone(),
+            why: e.to_string(),
+        })?;
+        if !text.contains(begins) {
+            return Err(NodeError::Tls {
+                what,
+                path: path.clone(),
+                why: format!("not PEM holding {begins}"),
+            });
+        }
+    }
+    let path = |p: &std::path::Path| serde_json::to_string(&p.to_string_lossy());
+    let set = |z: &mut zenoh::Config, k: &str, v: String| {
+        z.insert_json5(k, &v).map_err(|e| NodeError::ZenohConfig {
+            key: k.to_owned(),
+            value: v.clone(),
+            why: e.to_string(),
+        })
+    };
+    set(z, "transport/link/protocols", r#"["tls"]"#.into())?;
+    set(z, "transport/link/tls/root_ca_certificate", path(&tls.ca)?)?;
+    set(
+        z,
+        "transport/link/tls/listen_certificate",
+        path(&tls.certificate)?,
+    )?;
+    set(z, "transport/link/tls/listen_private_key", path(&tls.key)?)?;
+    set(
+        z,
+        "transport/link/tls/connect_certificate",
+        path(&tls.certificate)?,
+    )?;
+    set(z, "transport/link/tls/connect_private_key", path(&tls.key)?)?;
+    set(z, "transport/link/tls/enable_mtls", "true".into())?;
+    set(
+        z,
+        "transport/link/tls/close_link_on_expiration",
+        "true".into(),
+    )?;
+    Ok(())
 }
 
 impl NodeHandle {

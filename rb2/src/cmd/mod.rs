@@ -99,6 +99,9 @@ pub enum Command {
     /// What the lab's running node sees: peers, each feed's head and lag, the board, the
     /// unverified input it holds and the last rejections (the node's `GET /api/status`).
     Status(node::status::StatusArgs),
+    /// A federation's Zenoh router (no store, no key): labs behind NAT connect to it; mutual
+    /// TLS on every link with --tls-ca/--tls-cert/--tls-key (deploy/README.md).
+    Router(node::router::RouterArgs),
     /// Store maintenance.
     #[command(subcommand)]
     Store(node::store::StoreCommand),
@@ -145,6 +148,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Influence(args) => node::influence::run(args, json),
         Command::Mirror(args) => node::sync_client::mirror(args),
         Command::Status(args) => node::status::run(args, json),
+        Command::Router(args) => node::router::run(args),
         Command::Store(cmd) => node::store::run(cmd, json),
         Command::Stats(cmd) => stats::run(cmd),
         Command::Rank(cmd) => rank::run(cmd, json),

@@ -28,6 +28,7 @@ mod startup;
 mod store_lock;
 mod strangers;
 mod sync_client;
+mod tls;
 
 /// `rb2 node` for `lab` as an operator starts it (the default log filter, stderr piped so a
 /// test can read the log), once its HTTP port answers.

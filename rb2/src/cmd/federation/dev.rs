@@ -145,6 +145,7 @@ pub fn create(args: &DevFederationArgs) -> anyhow::Result<Vec<DevLab>> {
                 listen: vec![endpoint(i)],
                 connect: (0..args.labs).filter(|j| *j != i).map(endpoint).collect(),
                 multicast_scouting: false,
+                tls: None,
             },
             http: HttpSection {
                 listen: Some(http.clone()),

@@ -6,6 +6,7 @@ pub mod export;
 pub mod influence;
 pub mod leaderboard;
 pub mod network;
+pub mod router;
 pub mod status;
 pub mod store;
 pub mod sync_client;
@@ -101,7 +102,7 @@ fn start_campaigns(_: &NodeHandle, files: Vec<PathBuf>, _: &str) -> anyhow::Resu
     Ok(())
 }
 
-async fn wait_for_signal() {
+pub(crate) async fn wait_for_signal() {
     #[cfg(unix)]
     {
         use tokio::signal::unix::{SignalKind, signal};
