@@ -126,6 +126,46 @@ mod tests {
         (dir, store, a.lab(), recs)
     }
 
+    /// A store file altered outside redb (seeded bit flips anywhere in it: bit rot, a bad
+    /// disk, a half-copied backup) never makes opening or checking it panic: it is refused
+    /// as damaged, by name, or it opens and `rb2 store check` reports on it (flips in free
+    /// space or in what redb can repair).
+    #[test]
+    fn a_damaged_store_file_is_refused_by_name_and_never_panics() {
+        use rand::{Rng, SeedableRng};
+        let (dir, store, _, _) = store_with_feed(200);
+        drop(store);
+        let path = dir.path().join("s.redb");
+        let clean = std::fs::read(&path).unwrap();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let mut damaged = 0;
+        for round in 0..40 {
+            let mut bytes = clean.clone();
+            let at = rng.gen_range(0..bytes.len());
+            let len = rng.gen_range(1..64).min(bytes.len() - at);
+            for b in &mut bytes[at..at + len] {
+                *b ^= 0xa5;
+            }
+            std::fs::write(&path, &bytes).unwrap();
+            let outcome = std::panic::catch_unwind(|| match Store::open(&path) {
+                Err(StoreError::Damaged { why, .. }) => {
+                    assert!(!why.is_empty());
+                    true
+                }
+                Err(_) => false,
+                Ok(s) => {
+                    let _ = check_and_repair(&s);
+                    false
+                }
+            });
+            match outcome {
+                Ok(was_damaged) => damaged += usize::from(was_damaged),
+                Err(_) => panic!("round {round}: {len} bytes flipped at {at} made the store panic"),
+            }
+        }
+        assert!(damaged > 0, "no flip was caught as damage");
+    }
+
     #[test]
     fn damaged_heads_are_rebuilt_from_the_records() {
         let (_dir, store, lab, recs) = store_with_feed(2);

@@ -52,6 +52,12 @@ pub enum StoreError {
         "the store {path} is held by another process (a node or another rb2 command); waited {waited_ms} ms"
     )]
     Locked { path: String, waited_ms: u64 },
+    #[error(
+        "the store file {path} is damaged and cannot be repaired ({why}): move it aside, then \
+         restore it from a backup, or start the node on an empty store to pull every feed \
+         from its peers again (`rb2 import` seeds it from an export)"
+    )]
+    Damaged { path: String, why: String },
 }
 
 /// How long opening a store waits for another process to release it.
@@ -120,8 +126,14 @@ impl Store {
     /// Like [`Store::open`], waiting at most `wait` for the store's lock.
     pub fn open_waiting(path: &Path, wait: std::time::Duration) -> Result<Store, StoreError> {
         let started = std::time::Instant::now();
+        // Every page's checksum is verified at open: a file altered outside redb (bit rot, a
+        // bad disk, a half-copied backup) is refused with a named error, where a plain open
+        // trusts it and the first read may panic. It reads the whole file once.
         let db = loop {
-            match Database::create(path) {
+            match redb::Builder::new()
+                .set_check_integrity_on_open(true)
+                .create(path)
+            {
                 Ok(db) => break db,
                 Err(redb::DatabaseError::DatabaseAlreadyOpen) if started.elapsed() < wait => {
                     std::thread::sleep(std::time::Duration::from_millis(50));
@@ -130,6 +142,12 @@ impl Store {
                     return Err(StoreError::Locked {
                         path: path.display().to_string(),
                         waited_ms: started.elapsed().as_millis() as u64,
+                    });
+                }
+                Err(redb::DatabaseError::Storage(redb::StorageError::Corrupted(why))) => {
+                    return Err(StoreError::Damaged {
+                        path: path.display().to_string(),
+                        why,
                     });
                 }
                 Err(e) => return Err(e.into()),
