@@ -17,6 +17,7 @@ use rb2_protocol::sample::SampleFederation;
 use rb2_protocol::task::Task;
 use rb2_ranker::board::{
     Board, BoardDocument, BoardError, LocalCache, MethodState, derive, derive_with_cache,
+    derive_with_samples,
 };
 
 /// Three labs of three orgs: baselines on pouring and zipping, and a proposed method.
@@ -238,6 +239,42 @@ fn the_local_cache_changes_nothing_but_the_work() {
     assert_eq!(second.canonical_bytes(), fed.board().canonical_bytes());
     assert_ne!(second.digest(), first.digest());
     assert_eq!(cache.len(), 7);
+}
+
+#[test]
+fn the_samples_are_the_trials_each_local_ranking_counted() {
+    let mut fed = federation();
+    // A run that does not count (its test trials repeat an instance) is in no sample.
+    let mut a = fed.lab(13, "org-d");
+    let base = baseline_means(fed.genesis());
+    let mut bad = eval_body(&base[0].0, Task::Pouring, "campaign-1", 10, 900_000);
+    bad.trials[1] = bad.trials[0];
+    fed.append(&mut a, Body::EvalRun(bad));
+    fed.run(&mut a, &base[1].0, Task::Pouring, 20, 700_000);
+    let (board, samples) = derive_with_samples(&fed.input(), &mut LocalCache::default()).unwrap();
+    assert_eq!(board.canonical_bytes(), fed.board().canonical_bytes());
+    let locals: Vec<_> = board
+        .tasks
+        .iter()
+        .flat_map(|t| t.local.iter().map(move |l| (t.task, l)))
+        .collect();
+    let failures: usize = board.tasks.iter().map(|t| t.local_failures.len()).sum();
+    assert_eq!(samples.groups.len(), locals.len() + failures);
+    for (task, l) in locals {
+        let g = samples.group(task, &l.lab, &l.campaign).unwrap();
+        assert_eq!(g.methods.len(), l.entries.len());
+        for e in &l.entries {
+            let v = &g.methods[&e.method];
+            assert_eq!(v.len(), e.n, "{} on {task}", e.label);
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            assert!((mean - e.mean).abs() < 1e-12, "{mean} vs {}", e.mean);
+            assert!(v.iter().all(|x| (0.0..=1.0).contains(x)));
+        }
+    }
+    // The lab whose first run repeats an instance has one method in its pouring group.
+    let d = samples.group(Task::Pouring, &a.id, "campaign-1").unwrap();
+    assert_eq!(d.methods.len(), 1);
+    assert_eq!(d.methods[&base[1].0.id()].len(), 20);
 }
 
 #[test]

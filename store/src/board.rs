@@ -1,5 +1,6 @@
-//! A board derived from verified records with `rb2-ranker`, kept with its canonical bytes
-//! and digest.
+//! A board derived from verified records with `rb2-ranker`, kept with its canonical bytes,
+//! its digest and the counted trials its local rankings were computed from (for the plots of
+//! metric distributions; not part of the board's bytes).
 //!
 //! The same function, `derive_from`, serves the live node, `rb2 reproduce` and
 //! `rb2 export`, so a board reproduced offline from an export is byte for byte the board the
@@ -12,12 +13,14 @@ use crate::ledger::Ledger;
 use rb2_protocol::body::Head;
 use rb2_protocol::ids::{LabId, RecordId};
 use rb2_protocol::record::SignedRecord;
-use rb2_ranker::board::{Board, BoardInput, LocalCache};
+use rb2_ranker::board::{Board, BoardInput, LocalCache, Samples};
 
 /// A derived board with its canonical bytes and digest.
 #[derive(Debug, Clone)]
 pub struct DerivedBoard {
     pub board: Option<Arc<Board>>,
+    /// The counted test trials behind the board's local rankings (`None` with no board).
+    pub samples: Option<Arc<Samples>>,
     pub bytes: Vec<u8>,
     pub digest: String,
     pub error: Option<String>,
@@ -27,6 +30,7 @@ impl DerivedBoard {
     pub fn empty() -> DerivedBoard {
         DerivedBoard {
             board: None,
+            samples: None,
             bytes: Vec::new(),
             digest: String::new(),
             error: Some("not derived yet".into()),
@@ -97,12 +101,13 @@ pub fn board_input(ledger: &Ledger, records: Vec<SignedRecord>) -> BoardInput {
 
 /// Derives the board, reusing the local rankings memoised in `cache` (same bytes either way).
 pub fn derive_input(input: &BoardInput, cache: &mut LocalCache) -> DerivedBoard {
-    match rb2_ranker::board::derive_with_cache(input, cache) {
-        Ok(board) => {
+    match rb2_ranker::board::derive_with_samples(input, cache) {
+        Ok((board, samples)) => {
             let bytes = board.canonical_bytes();
             let digest = board.digest();
             DerivedBoard {
                 board: Some(Arc::new(board)),
+                samples: Some(Arc::new(samples)),
                 bytes,
                 digest,
                 error: None,

@@ -14,6 +14,7 @@
 //! otherwise (version 3 suggests baselines from the ranked fit).
 
 mod facts;
+mod samples;
 mod tables;
 pub mod trust;
 mod types;
@@ -25,6 +26,7 @@ use rb2_protocol::ids::{FederationId, LabId, MethodId, RecordId};
 use rb2_protocol::record::SignedRecord;
 use rb2_protocol::task::Task;
 
+pub use samples::{SampleGroup, Samples};
 pub use tables::{BOOTSTRAP_REPLICATES, LocalCache, OVERALL};
 pub use types::*;
 
@@ -124,6 +126,21 @@ pub fn derive_with_cache(input: &BoardInput, cache: &mut LocalCache) -> Result<B
     let ledger = facts::ledger(input)?;
     let ctx = Context::new(&ledger, version, alpha, cache);
     Ok(ctx.board(genesis))
+}
+
+/// `derive_with_cache`, with the counted test trials each local ranking was computed from
+/// (`Samples`, for plots of the metric distributions): read from the same facts as the
+/// board, so they are exactly the trials it ranked. The board is the same bytes.
+pub fn derive_with_samples(
+    input: &BoardInput,
+    cache: &mut LocalCache,
+) -> Result<(Board, Samples), BoardError> {
+    let genesis = &input.genesis;
+    let version = check_genesis(genesis)?;
+    let alpha = genesis.alpha();
+    let ledger = facts::ledger(input)?;
+    let ctx = Context::new(&ledger, version, alpha, cache);
+    Ok((ctx.board(genesis), samples::samples(&ledger)))
 }
 
 /// Everything computed once and shared by the scopes.

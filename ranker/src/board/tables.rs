@@ -83,15 +83,7 @@ pub(crate) fn local_results(
     alpha: f64,
     cache: &mut LocalCache,
 ) -> Vec<LocalResult> {
-    let mut groups: BTreeMap<(Task, LabId, &str), BTreeMap<MethodId, Vec<f64>>> = BTreeMap::new();
-    for r in &ledger.runs {
-        groups
-            .entry((r.task, r.lab, r.campaign.as_str()))
-            .or_default()
-            .entry(r.method)
-            .or_default()
-            .extend_from_slice(&r.test_values);
-    }
+    let groups = super::samples::grouped(ledger);
     let mut used = BTreeMap::new();
     let out = groups
         .into_iter()
