@@ -29,6 +29,17 @@ impl crate::web::BoardSource for NodeBoards {
         derived.ok().and_then(|d| d.board.clone())
     }
 
+    fn derived(
+        &self,
+    ) -> Option<(
+        Arc<rb2_ranker::board::Board>,
+        Option<Arc<rb2_ranker::board::Samples>>,
+    )> {
+        // One read: the board and its trials are from the same derivation.
+        let derived = self.0.board.read().map(|b| b.clone()).ok()?;
+        Some((derived.board.clone()?, derived.samples.clone()))
+    }
+
     fn campaigns(&self) -> Vec<crate::campaigns::CampaignProgress> {
         self.0.campaigns.list()
     }

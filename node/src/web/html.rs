@@ -1,15 +1,16 @@
 //! The leaderboard page: one self-contained HTML document (inline CSS and SVG, no scripts,
 //! no external assets), so it renders the same from a lab's node, a saved file or an
-//! air-gapped machine. Every record-derived string comes from other labs' signed records, so
+//! air-gapped machine. The plots (`super::plots`) are inline SVG under each scope. Every record-derived string comes from other labs' signed records, so
 //! the page is built with maud, which escapes every interpolated value by construction:
 //! markup can only come from the templates below.
 
 use maud::{DOCTYPE, Markup, PreEscaped, html};
 use rb2_ranker::board::{
-    Board, LocalTable, MethodState, MethodStatus, RankingRow, RankingTable, ScopeBoard,
+    Board, LocalTable, MethodState, MethodStatus, RankingRow, RankingTable, Samples, ScopeBoard,
 };
 
 use super::format::{interval, num, utc};
+use super::plots::{PlotSet, plots, scope_name};
 use crate::campaigns::{CampaignProgress, CampaignState};
 
 const STYLE: &str = r#"
@@ -42,7 +43,27 @@ code { font:12px ui-monospace,SFMono-Regular,Menlo,monospace; word-break:break-a
 .grid { display:grid; grid-template-columns:repeat(auto-fill,minmax(400px,1fr)); gap:12px; }
 .local { border:1px solid var(--line); border-radius:6px; padding:8px 10px; }
 .err { color:var(--pend); }
+.plots { display:flex; flex-wrap:wrap; gap:12px; margin:12px 0 4px; }
+.plots figure { margin:0; max-width:100%; }
+.plots svg { display:block; max-width:100%; height:auto; border:1px solid var(--line); border-radius:6px; }
 "#;
+
+/// The plots named `names` that `set` has, side by side.
+fn figures(set: &PlotSet, names: &[String]) -> Markup {
+    html! {
+        @let found: Vec<_> = names.iter().filter_map(|n| set.get(n)).collect();
+        @if !found.is_empty() {
+            div.plots {
+                @for p in found { figure id={ "plot-" (p.name) } { (p.inline()) } }
+            }
+        }
+    }
+}
+
+fn scope_figures(set: &PlotSet, s: &ScopeBoard) -> Markup {
+    let name = scope_name(s);
+    figures(set, &[format!("ranks-{name}"), format!("wins-{name}")])
+}
 
 fn pill(s: MethodState) -> Markup {
     let class = match s {
@@ -266,12 +287,11 @@ fn campaigns(list: &[CampaignProgress]) -> Markup {
     }
 }
 
-/// The whole page.
+/// The whole page, from the board alone (the distribution plots show means and intervals).
 pub fn render_html(board: &Board) -> String {
-    render_page(board, &[])
+    render_page(board, None, &[])
 }
 
-/// The whole page, with the node's running campaigns (if any) above the board.
 /// The page before the node's first board is derived: it says so and reloads itself.
 pub fn render_deriving() -> String {
     html! {
@@ -297,14 +317,23 @@ pub fn render_deriving() -> String {
     .into_string()
 }
 
-pub fn render_page(board: &Board, running: &[CampaignProgress]) -> String {
+/// The whole page, with the node's running campaigns (if any) above the board, and the
+/// plots, their distributions drawn from `samples` (the trials the board counted).
+pub fn render_page(
+    board: &Board,
+    samples: Option<&Samples>,
+    running: &[CampaignProgress],
+) -> String {
     let digest = board.digest();
+    let plots = plots(board, samples, None);
     let page = html! {
         (DOCTYPE)
         html lang="en" {
             head {
                 meta charset="utf-8";
                 meta name="viewport" content="width=device-width, initial-scale=1";
+                // No icon to fetch: the page asks for nothing beyond itself.
+                link rel="icon" href="data:,";
                 title { "RB2 leaderboard · " (board.federation_name) }
                 style { (PreEscaped(STYLE)) }
             }
@@ -321,7 +350,9 @@ pub fn render_page(board: &Board, running: &[CampaignProgress]) -> String {
                 }
                 main {
                     @if !running.is_empty() { (campaigns(running)) }
-                    section.card { h2 { "Overall" } (scope(&board.overall)) }
+                    section.card {
+                        h2 { "Overall" } (scope(&board.overall)) (scope_figures(&plots, &board.overall))
+                    }
                     @for t in &board.tasks {
                         section.card id=(t.task.name()) {
                             h2 { (t.task.name()) }
@@ -335,6 +366,12 @@ pub fn render_page(board: &Board, running: &[CampaignProgress]) -> String {
                                 (t.min_test_trials) " test trials"
                             }
                             (scope(&t.board))
+                            (figures(&plots, &[
+                                format!("ranks-{}", t.task.name()),
+                                format!("wins-{}", t.task.name()),
+                                format!("metrics-{}", t.task.name()),
+                                format!("agreement-{}", t.task.name()),
+                            ]))
                             @if !t.local.is_empty() || !t.local_failures.is_empty() {
                                 details open {
                                     summary {

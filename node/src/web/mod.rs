@@ -1,5 +1,6 @@
 //! The leaderboard over HTTP: `GET /api/board` (the board JSON and its digest) and `GET /`
-//! (a self-contained HTML page), plus the terminal rendering `text::render_text` used by
+//! (a self-contained HTML page with the board's plots inline, `plots`, which `rb2 plot` also
+//! writes as SVG files), plus the terminal rendering `text::render_text` used by
 //! `rb2 leaderboard` and `rb2 reproduce`.
 //!
 //! Why it is separate from the daemon: presentation only reads a derived `Board`; the node
@@ -8,6 +9,7 @@
 
 mod format;
 pub mod html;
+pub mod plots;
 pub mod text;
 
 use std::sync::Arc;
@@ -17,7 +19,7 @@ use axum::extract::State;
 use axum::http::{StatusCode, header};
 use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
-use rb2_ranker::board::Board;
+use rb2_ranker::board::{Board, Samples};
 
 pub use html::render_html;
 pub use text::render_text;
@@ -27,6 +29,11 @@ pub trait BoardSource: Send + Sync + 'static {
     /// The board, or `None` while the first one is being derived (a node serves before its
     /// first derivation ends, which can take a while on a large log).
     fn board(&self) -> Option<Arc<Board>>;
+    /// The board with the trials its local rankings counted (for the plots of metric
+    /// distributions), from one derivation. By default, the board alone.
+    fn derived(&self) -> Option<(Arc<Board>, Option<Arc<Samples>>)> {
+        self.board().map(|b| (b, None))
+    }
     /// Campaigns the node is running for its lab (shown on the page; none by default).
     fn campaigns(&self) -> Vec<crate::campaigns::CampaignProgress> {
         Vec::new()
@@ -79,7 +86,7 @@ async fn api_board(State(source): State<Source>) -> Response {
 }
 
 async fn page(State(source): State<Source>) -> Response {
-    let Some(board) = source.board() else {
+    let Some((board, samples)) = source.derived() else {
         return (
             StatusCode::SERVICE_UNAVAILABLE,
             [
@@ -92,7 +99,11 @@ async fn page(State(source): State<Source>) -> Response {
     };
     (
         [(header::CACHE_CONTROL, "no-store")],
-        Html(html::render_page(&board, &source.campaigns())),
+        Html(html::render_page(
+            &board,
+            samples.as_deref(),
+            &source.campaigns(),
+        )),
     )
         .into_response()
 }

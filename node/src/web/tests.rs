@@ -39,7 +39,12 @@ fn run(m: &MethodDescriptor, task: Task, n: usize, mean: u32) -> Body {
 /// Two labs of two orgs; lab A proposes a method with a hostile name that lab B confirms,
 /// and a second method nobody else ran.
 fn board() -> Board {
-    let fed = SampleFederation::new();
+    derive(&input(1)).unwrap()
+}
+
+/// The records of `board()`, under a genesis of ranking version `version`.
+pub(super) fn input(version: u16) -> BoardInput {
+    let fed = SampleFederation::with_genesis(|g| g.ranking_version = version);
     let (mut a, ca) = fed.lab(10, "org-a");
     let (mut b, cb) = fed.lab(11, "org-b & co");
     let mut records: Vec<SignedRecord> = vec![ca, cb];
@@ -70,14 +75,13 @@ fn board() -> Board {
         push(author, run(&evil, Task::Pouring, 60, 450_000));
     }
     push(&mut a, run(&lonely, Task::Pouring, 60, 350_000));
-    derive(&BoardInput {
+    BoardInput {
         federation: fed.federation,
         genesis: fed.genesis.clone(),
         records,
         equivocators: Vec::new(),
         cut: Vec::new(),
-    })
-    .unwrap()
+    }
 }
 
 struct Fixed(Arc<Board>);
@@ -158,6 +162,22 @@ fn the_page_escapes_record_strings_and_shows_states_and_reasons() {
     assert!(page.contains("verified, awaiting second lab") || page.contains(">verified<"));
     assert!(page.contains("Suggested baselines"));
     assert!(page.contains(&board.cut.digest));
+    // The plots are inline, under their scopes.
+    for name in [
+        "ranks-overall",
+        "wins-overall",
+        "ranks-pouring",
+        "wins-pouring",
+        "metrics-pouring",
+        "agreement-pouring",
+    ] {
+        assert!(
+            page.contains(&format!(
+                "<figure id=\"plot-{name}\"><svg class=\"plot\" data-plot=\"{name}\""
+            )),
+            "{name}"
+        );
+    }
     // Self-contained: no external assets, no scripts.
     assert!(!page.contains("http://") && !page.contains("https://"));
     assert!(!page.contains("<script"));

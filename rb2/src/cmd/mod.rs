@@ -88,6 +88,9 @@ pub enum Command {
     /// Which labs and campaigns an export's board hangs on: the board refitted with each lab,
     /// and each campaign, left out, and the scopes whose top or ranks change.
     Influence(node::influence::InfluenceArgs),
+    /// The board's plots as SVG files, from an export: global ranks with their intervals,
+    /// win probabilities, metric distributions and local vs global rank (names in --help).
+    Plot(node::plot::PlotArgs),
     /// Pull a federation's whole signed log from any reachable peers (no lab key needed),
     /// verify it as a node would, and write an export for `rb2 reproduce`; incremental.
     Sync(node::sync_client::SyncArgs),
@@ -140,6 +143,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Reproduce(args) => node::export::reproduce_cmd(args, json),
         Command::Sync(args) => node::sync_client::run(args, json),
         Command::Influence(args) => node::influence::run(args, json),
+        Command::Plot(args) => node::plot::run(args, json),
         Command::Mirror(args) => node::sync_client::mirror(args),
         Command::Store(cmd) => node::store::run(cmd, json),
         Command::Stats(cmd) => stats::run(cmd),

@@ -6,6 +6,7 @@ pub mod export;
 pub mod influence;
 pub mod leaderboard;
 pub mod network;
+pub mod plot;
 pub mod store;
 pub mod sync_client;
 

@@ -1,0 +1,218 @@
+//! The plots are well-formed SVG of the size they declare, record strings are escaped in
+//! them, their numbers are the board's, and the same board gives the same bytes.
+
+use rb2_ranker::board::{LocalCache, derive_with_samples};
+
+use super::metrics::{BINS, histogram};
+use super::wins::win_probability;
+use super::{PlotSet, plots};
+use crate::web::tests::input;
+
+fn plot_set(version: u16) -> (rb2_ranker::board::Board, PlotSet) {
+    let (board, samples) =
+        derive_with_samples(&input(version), &mut LocalCache::default()).unwrap();
+    let set = plots(&board, Some(&samples), None);
+    (board, set)
+}
+
+/// Parses `bytes` as XML and returns the root `<svg>`'s (width, height) after checking its
+/// namespace and that the viewBox is "0 0 width height".
+fn parse(bytes: &[u8]) -> (f64, f64, String) {
+    let text = std::str::from_utf8(bytes).unwrap().to_owned();
+    let doc = roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("not XML: {e}\n{text}"));
+    let root = doc.root_element();
+    assert_eq!(root.tag_name().name(), "svg");
+    assert_eq!(
+        root.tag_name().namespace(),
+        Some("http://www.w3.org/2000/svg")
+    );
+    let w: f64 = root.attribute("width").unwrap().parse().unwrap();
+    let h: f64 = root.attribute("height").unwrap().parse().unwrap();
+    assert!(w >= 200.0 && h >= 100.0, "{w} x {h}");
+    assert_eq!(
+        root.attribute("viewBox"),
+        Some(format!("0 0 {w:.1} {h:.1}").as_str())
+    );
+    assert!(
+        root.children()
+            .any(|c| c.has_tag_name(("http://www.w3.org/2000/svg", "title")))
+    );
+    // Everything drawn lies inside the declared size.
+    for n in root.descendants().filter(|n| n.is_element()) {
+        for (a, limit) in [
+            ("x", w),
+            ("x1", w),
+            ("x2", w),
+            ("cx", w),
+            ("y", h),
+            ("y1", h),
+            ("y2", h),
+            ("cy", h),
+        ] {
+            if let Some(v) = n.attribute(a) {
+                let v: f64 = v.parse().unwrap();
+                assert!(
+                    (0.0..=limit).contains(&v),
+                    "{a}={v} outside 0..{limit} in {:?}",
+                    n.tag_name()
+                );
+            }
+        }
+    }
+    (w, h, text)
+}
+
+#[test]
+fn every_plot_is_well_formed_svg_of_its_declared_size() {
+    let (board, set) = plot_set(3);
+    let names: Vec<&str> = set.plots.iter().map(|p| p.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "ranks-overall",
+            "wins-overall",
+            "ranks-pouring",
+            "wins-pouring",
+            "metrics-pouring",
+            "agreement-pouring"
+        ],
+        "missing: {:?}",
+        set.missing
+    );
+    assert!(set.missing.is_empty());
+    for p in &set.plots {
+        let (w, h, text) = parse(&p.file_bytes());
+        assert_eq!((w, h), (p.width, p.height), "{}", p.name);
+        assert!(text.contains(&format!("data-plot=\"{}\"", p.name)));
+        // The inline form is the same element without the namespace (HTML adds it).
+        let inline = p.inline().into_string();
+        assert!(!inline.contains("xmlns"));
+        assert_eq!(
+            text.replace(" xmlns=\"http://www.w3.org/2000/svg\"", ""),
+            format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n{inline}\n")
+        );
+    }
+    // Every ranked method has a row in the ranks plot.
+    let ranks = &set.get("ranks-pouring").unwrap().inline().into_string();
+    for e in &board
+        .task(rb2_protocol::task::Task::Pouring)
+        .unwrap()
+        .board
+        .ranking
+        .as_ref()
+        .unwrap()
+        .entries
+    {
+        assert!(ranks.contains(&format!("rank {} ", e.statistical_rank)));
+    }
+}
+
+#[test]
+fn hostile_names_are_escaped_inside_the_svg() {
+    let (_, set) = plot_set(3);
+    let mut seen = 0;
+    for p in &set.plots {
+        let text = String::from_utf8(p.file_bytes()).unwrap();
+        assert!(
+            !text.contains("<script"),
+            "{}: a method name became markup",
+            p.name
+        );
+        assert!(!text.contains("Lonely\"Net"), "{}", p.name);
+        if text.contains("&lt;script&gt;alert(1)&lt;/script&gt;") {
+            seen += 1;
+        }
+        // The parsed text is the name as signed.
+        let doc = roxmltree::Document::parse(&text).unwrap();
+        if doc
+            .descendants()
+            .any(|n| n.text() == Some("<script>alert(1)</script>"))
+        {
+            seen += 1;
+        }
+    }
+    assert!(
+        seen >= 8,
+        "the hostile method appears in every plot: {seen}"
+    );
+    let metrics = String::from_utf8(set.get("metrics-pouring").unwrap().file_bytes()).unwrap();
+    assert!(metrics.contains("campaign &lt;1&gt;"));
+    assert!(metrics.contains("Lonely&quot;Net (pending)"));
+}
+
+#[test]
+fn the_same_board_gives_the_same_bytes() {
+    let (_, a) = plot_set(3);
+    let (_, b) = plot_set(3);
+    assert_eq!(a.plots.len(), b.plots.len());
+    for (x, y) in a.plots.iter().zip(&b.plots) {
+        assert_eq!(x.file_bytes(), y.file_bytes(), "{}", x.name);
+    }
+}
+
+#[test]
+fn positions_are_drawn_from_ranking_version_3_only() {
+    let (_, v3) = plot_set(3);
+    let (_, v1) = plot_set(1);
+    let r3 = v3.get("ranks-pouring").unwrap().inline().into_string();
+    let r1 = v1.get("ranks-pouring").unwrap().inline().into_string();
+    assert!(r3.contains("position by worth"), "{r3}");
+    assert!(r3.contains(" · position "));
+    assert!(!r1.contains("position"), "{r1}");
+}
+
+#[test]
+fn win_probabilities_are_worth_ratios_and_complementary() {
+    let (board, set) = plot_set(3);
+    let entries = &board.overall.ranking.as_ref().unwrap().entries;
+    let (a, b) = (entries[0].worth.unwrap(), entries[1].worth.unwrap());
+    let p = win_probability(a, b).unwrap();
+    assert_eq!(p, a / (a + b));
+    assert!((p + win_probability(b, a).unwrap() - 1.0).abs() < 1e-15);
+    assert_eq!(win_probability(0.0, 0.0), None);
+    // The cell of the first row and second column shows it, to two decimals.
+    let svg = set.get("wins-overall").unwrap().inline().into_string();
+    assert!(svg.contains(&format!(") = {p:.3}</title>")), "{svg}");
+    assert!(svg.contains(&format!(">{p:.2}</text>")));
+}
+
+#[test]
+fn histograms_count_every_trial_once_with_one_in_the_last_bin() {
+    let h = histogram(&[0.0, 0.049, 0.05, 0.5, 0.999, 1.0, 1.0]);
+    assert_eq!(h.len(), BINS);
+    assert_eq!(h[0], 2);
+    assert_eq!(h[1], 1);
+    assert_eq!(h[10], 1);
+    assert_eq!(h[BINS - 1], 3);
+    assert_eq!(h.iter().sum::<u32>(), 7);
+}
+
+#[test]
+fn without_a_ranking_the_plots_say_why() {
+    let (board, samples) = derive_with_samples(&input(3), &mut LocalCache::default()).unwrap();
+    let mut board = board;
+    board.tasks[0].board.ranking = None;
+    board.overall.ranking = None;
+    let set = plots(
+        &board,
+        Some(&samples),
+        Some(rb2_protocol::task::Task::Pouring),
+    );
+    let names: Vec<&str> = set.plots.iter().map(|p| p.name.as_str()).collect();
+    assert_eq!(names, ["metrics-pouring"]);
+    let missing: Vec<&str> = set.missing.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        missing,
+        ["ranks-pouring", "wins-pouring", "agreement-pouring"]
+    );
+    assert!(
+        set.missing
+            .iter()
+            .all(|(_, why)| why == "no global ranking on pouring")
+    );
+    // Without the trials, the distributions still show means and intervals.
+    let set = plots(&board, None, Some(rb2_protocol::task::Task::Pouring));
+    let m = set.get("metrics-pouring").unwrap().inline().into_string();
+    assert!(m.contains("trials not at hand"));
+    assert!(!m.contains("fill-opacity=\"0.55\""));
+}
