@@ -6,9 +6,10 @@
 //! that depend on it directly. A binary has no RUNPATH by default, and the linker's
 //! `--as-needed` would drop libtorch_cuda (nothing references it by symbol), after which
 //! CUDA is invisible. Link arguments do not propagate to dependents, so each package with
-//! binaries that link libtorch prints these itself (`baselines/build.rs` for its own tests).
+//! binaries that link libtorch prints these itself (`baselines/build.rs` for its own tests;
+//! `tests/build.rs` includes this file as a module and calls `main`).
 
-fn main() {
+pub fn main() {
     println!("cargo:rerun-if-env-changed=DEP_TCH_LIBTORCH_LIB");
     if let Ok(lib) = std::env::var("DEP_TCH_LIBTORCH_LIB") {
         println!("cargo:rustc-link-arg=-Wl,-rpath={lib}");

@@ -44,8 +44,8 @@ code { font:12px ui-monospace,SFMono-Regular,Menlo,monospace; word-break:break-a
 .local { border:1px solid var(--line); border-radius:6px; padding:8px 10px; }
 .err { color:var(--pend); }
 .plots { display:flex; flex-wrap:wrap; gap:12px; margin:12px 0 4px; }
-.plots figure { margin:0; max-width:100%; }
-.plots svg { display:block; max-width:100%; height:auto; border:1px solid var(--line); border-radius:6px; }
+.plots figure { margin:0; max-width:100%; border:1px solid var(--line); border-radius:6px; overflow:hidden; }
+.plots svg { display:block; max-width:100%; height:auto; }
 "#;
 
 /// The plots named `names` that `set` has, side by side.
