@@ -1,8 +1,8 @@
 //! The `rb2` subcommands, nested by area: `rank/` and `stats/` (statistics on your own data),
 //! `sim/` (the bundled simulator, feature `sim`; `rb2 train`, feature `torch`), `lab/` (a lab's keys, admission, submit,
 //! publish), `federation/` (root operations, records, the dev federation and the demo),
-//! `node/` (the daemon, leaderboard, export/import/reproduce, store maintenance). Each
-//! module parses its arguments and calls the libraries; `run` dispatches.
+//! `node/` (the daemon, leaderboard, export/import/reproduce, influence, plot, store
+//! maintenance). Each module parses its arguments and calls the libraries; `run` dispatches.
 
 use clap::{Parser, Subcommand};
 
