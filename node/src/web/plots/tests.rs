@@ -131,9 +131,10 @@ fn hostile_names_are_escaped_inside_the_svg() {
             seen += 1;
         }
     }
-    assert!(
-        seen >= 8,
-        "the hostile method appears in every plot: {seen}"
+    assert_eq!(
+        seen,
+        2 * set.plots.len(),
+        "the hostile method is drawn, as text, in every plot"
     );
     let metrics = String::from_utf8(set.get("metrics-pouring").unwrap().file_bytes()).unwrap();
     assert!(metrics.contains("campaign &lt;1&gt;"));
