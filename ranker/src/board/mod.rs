@@ -14,6 +14,7 @@
 //! otherwise (version 3 suggests baselines from the ranked fit).
 
 mod facts;
+mod samples;
 mod tables;
 pub mod trust;
 mod types;
@@ -25,11 +26,12 @@ use rb2_protocol::ids::{FederationId, LabId, MethodId, RecordId};
 use rb2_protocol::record::SignedRecord;
 use rb2_protocol::task::Task;
 
+pub use samples::{SampleGroup, Samples};
 pub use tables::{BOOTSTRAP_REPLICATES, LocalCache, OVERALL};
 pub use types::*;
 
 use facts::{MethodFacts, TrustFacts};
-use tables::{LocalResult, global_fits, local_results, restrict, trial_groups};
+use tables::{LocalResult, global_fits, local_results, restrict};
 use trust::{TaskVerification, promote, task_state, verify_on_task};
 use types::finite;
 
@@ -110,26 +112,16 @@ pub fn check_genesis(genesis: &Genesis) -> Result<RankingVersion, BoardError> {
     Ok(version)
 }
 
-/// One (task, lab, campaign) group of counted test trials: what the board's local ranking of
-/// that group is computed from.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TrialGroup {
-    pub task: Task,
-    pub lab: LabId,
-    pub campaign: String,
-    /// Each method's test metrics, in record order.
-    pub methods: BTreeMap<MethodId, Vec<f64>>,
-}
 
 /// The counted test trials of `input`, grouped as the board's local rankings read them (in
 /// (task, lab, campaign) order): the same trust rules, cut and exclusions as `derive`, for
 /// analyses that re-rank the board's own data (`rb2 plan`).
-pub fn counted_trials(input: &BoardInput) -> Result<Vec<TrialGroup>, BoardError> {
+pub fn counted_trials(input: &BoardInput) -> Result<Vec<SampleGroup>, BoardError> {
     check_genesis(&input.genesis)?;
     let ledger = facts::ledger(input)?;
-    Ok(trial_groups(&ledger)
+    Ok(samples::grouped(&ledger)
         .into_iter()
-        .map(|((task, lab, campaign), methods)| TrialGroup {
+        .map(|((task, lab, campaign), methods)| SampleGroup {
             task,
             lab,
             campaign: campaign.to_string(),
@@ -152,6 +144,21 @@ pub fn derive_with_cache(input: &BoardInput, cache: &mut LocalCache) -> Result<B
     let ledger = facts::ledger(input)?;
     let ctx = Context::new(&ledger, version, alpha, cache);
     Ok(ctx.board(genesis))
+}
+
+/// `derive_with_cache`, with the counted test trials each local ranking was computed from
+/// (`Samples`, for plots of the metric distributions): read from the same facts as the
+/// board, so they are exactly the trials it ranked. The board is the same bytes.
+pub fn derive_with_samples(
+    input: &BoardInput,
+    cache: &mut LocalCache,
+) -> Result<(Board, Samples), BoardError> {
+    let genesis = &input.genesis;
+    let version = check_genesis(genesis)?;
+    let alpha = genesis.alpha();
+    let ledger = facts::ledger(input)?;
+    let ctx = Context::new(&ledger, version, alpha, cache);
+    Ok((ctx.board(genesis), samples::samples(&ledger)))
 }
 
 /// Everything computed once and shared by the scopes.

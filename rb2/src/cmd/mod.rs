@@ -1,8 +1,8 @@
 //! The `rb2` subcommands, nested by area: `rank/` and `stats/` (statistics on your own data),
 //! `sim/` (the bundled simulator, feature `sim`; `rb2 train`, feature `torch`), `lab/` (a lab's keys, admission, submit,
 //! publish), `federation/` (root operations, records, the dev federation and the demo),
-//! `node/` (the daemon, leaderboard, export/import/reproduce, store maintenance). Each
-//! module parses its arguments and calls the libraries; `run` dispatches.
+//! `node/` (the daemon, leaderboard, export/import/reproduce, influence, plot, store
+//! maintenance). Each module parses its arguments and calls the libraries; `run` dispatches.
 
 use clap::{Parser, Subcommand};
 
@@ -91,6 +91,9 @@ pub enum Command {
     /// Power analysis of an export's board: how many more test trials per lab and how many
     /// more labs would separate method A from method B (seeded simulation).
     Plan(node::plan::PlanArgs),
+    /// The board's plots as SVG files, from an export: global ranks with their intervals,
+    /// win probabilities, metric distributions and local vs global rank (names in --help).
+    Plot(node::plot::PlotArgs),
     /// Pull a federation's whole signed log from any reachable peers (no lab key needed),
     /// verify it as a node would, and write an export for `rb2 reproduce`; incremental.
     Sync(node::sync_client::SyncArgs),
@@ -150,6 +153,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Sync(args) => node::sync_client::run(args, json),
         Command::Influence(args) => node::influence::run(args, json),
         Command::Plan(args) => node::plan::run(args, json),
+        Command::Plot(args) => node::plot::run(args, json),
         Command::Mirror(args) => node::sync_client::mirror(args),
         Command::Status(args) => node::status::run(args, json),
         Command::Router(args) => node::router::run(args),

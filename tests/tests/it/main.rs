@@ -20,6 +20,7 @@ mod influence;
 mod log_flood;
 mod names;
 mod ops;
+mod plots;
 mod registration_cap;
 mod revocation;
 mod rotation;

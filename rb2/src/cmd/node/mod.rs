@@ -7,6 +7,7 @@ pub mod influence;
 pub mod leaderboard;
 pub mod network;
 pub mod plan;
+pub mod plot;
 pub mod router;
 pub mod status;
 pub mod store;
