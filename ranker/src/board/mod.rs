@@ -112,7 +112,6 @@ pub fn check_genesis(genesis: &Genesis) -> Result<RankingVersion, BoardError> {
     Ok(version)
 }
 
-
 /// The counted test trials of `input`, grouped as the board's local rankings read them (in
 /// (task, lab, campaign) order): the same trust rules, cut and exclusions as `derive`, for
 /// analyses that re-rank the board's own data (`rb2 plan`).
