@@ -118,15 +118,7 @@ pub fn check_genesis(genesis: &Genesis) -> Result<RankingVersion, BoardError> {
 pub fn counted_trials(input: &BoardInput) -> Result<Vec<SampleGroup>, BoardError> {
     check_genesis(&input.genesis)?;
     let ledger = facts::ledger(input)?;
-    Ok(samples::grouped(&ledger)
-        .into_iter()
-        .map(|((task, lab, campaign), methods)| SampleGroup {
-            task,
-            lab,
-            campaign: campaign.to_string(),
-            methods,
-        })
-        .collect())
+    Ok(samples::samples(&ledger).groups)
 }
 
 /// Derives the board. Deterministic: the same records (in any order) give the same bytes.

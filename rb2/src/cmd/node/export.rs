@@ -1,7 +1,7 @@
 //! `rb2 export`, `rb2 import`, `rb2 reproduce`: the signed log as a file, and the board
 //! re-derived from it with no network.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, bail};
 use clap::Args;
@@ -256,4 +256,33 @@ pub fn import(args: ImportArgs, _json: bool) -> anyhow::Result<()> {
         dir.store().display()
     );
     Ok(())
+}
+
+/// An export file verified as `rb2 reproduce` verifies it (every record replayed strictly,
+/// the board derived), with a board: what `rb2 influence`, `rb2 plan` and `rb2 plot` read.
+pub struct Reproduced {
+    pub export: Export,
+    pub ledger: Ledger,
+    pub derived: rb2_store::board::DerivedBoard,
+    pub board: std::sync::Arc<rb2_ranker::board::Board>,
+}
+
+/// Reads, verifies and derives `path`; an export whose board does not derive is an error.
+pub fn reproduce_with_board(path: &Path) -> anyhow::Result<Reproduced> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let export = Export::from_bytes(&bytes)
+        .with_context(|| format!("{} is not a valid export", path.display()))?;
+    let (ledger, derived) = reproduce(&export)?;
+    let Some(board) = derived.board.clone() else {
+        bail!(
+            "the export's board does not derive: {}",
+            derived.error.unwrap_or_default()
+        );
+    };
+    Ok(Reproduced {
+        export,
+        ledger,
+        derived,
+        board,
+    })
 }

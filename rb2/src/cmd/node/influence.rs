@@ -4,9 +4,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
 use clap::Args;
-use rb2_protocol::export::Export;
 use rb2_store::influence::{Influence, LeftOut, influence};
 
 #[derive(Debug, Args)]
@@ -16,18 +14,9 @@ pub struct InfluenceArgs {
 }
 
 pub fn run(args: InfluenceArgs, json: bool) -> anyhow::Result<()> {
-    let bytes =
-        std::fs::read(&args.file).with_context(|| format!("reading {}", args.file.display()))?;
-    let ex = Export::from_bytes(&bytes)
-        .with_context(|| format!("{} is not a valid export", args.file.display()))?;
-    let (ledger, board) = rb2_store::export::reproduce(&ex)?;
-    let Some(full) = board.board.as_deref() else {
-        bail!(
-            "the export's board does not derive: {}",
-            board.error.unwrap_or_default()
-        );
-    };
-    let report = influence(&ledger, &ex.records, full);
+    let r = super::export::reproduce_with_board(&args.file)?;
+    let (ex, ledger, board, full) = (&r.export, &r.ledger, &r.derived, &*r.board);
+    let report = influence(ledger, &ex.records, full);
     if json {
         return crate::cmd::print_json(&serde_json::json!({
             "digest": board.digest,

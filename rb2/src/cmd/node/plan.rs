@@ -5,9 +5,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
 use clap::Args;
-use rb2_protocol::export::Export;
 use rb2_protocol::task::Task;
 use rb2_ranker::power::PowerOptions;
 use rb2_store::plan::{Plan, PlanRequest, plan};
@@ -69,17 +67,8 @@ pub struct PlanArgs {
 }
 
 pub fn run(args: PlanArgs, json: bool) -> anyhow::Result<()> {
-    let bytes =
-        std::fs::read(&args.file).with_context(|| format!("reading {}", args.file.display()))?;
-    let ex = Export::from_bytes(&bytes)
-        .with_context(|| format!("{} is not a valid export", args.file.display()))?;
-    let (ledger, board) = rb2_store::export::reproduce(&ex)?;
-    let Some(full) = board.board.as_deref() else {
-        bail!(
-            "the export's board does not derive: {}",
-            board.error.unwrap_or_default()
-        );
-    };
+    let r = super::export::reproduce_with_board(&args.file)?;
+    let (ex, ledger, board, full) = (&r.export, &r.ledger, &r.derived, &*r.board);
     let req = PlanRequest {
         task: args.task,
         a: args.a,
@@ -93,7 +82,7 @@ pub fn run(args: PlanArgs, json: bool) -> anyhow::Result<()> {
             seed: args.seed,
         },
     };
-    let p = plan(&ledger, &ex.records, full, &req)?;
+    let p = plan(ledger, &ex.records, full, &req)?;
     if json {
         return crate::cmd::print_json(&serde_json::json!({
             "digest": board.digest,

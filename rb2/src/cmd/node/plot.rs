@@ -6,7 +6,6 @@ use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 use clap::Args;
-use rb2_protocol::export::Export;
 use rb2_protocol::task::Task;
 
 #[derive(Debug, Args)]
@@ -38,17 +37,8 @@ pub struct PlotArgs {
 }
 
 pub fn run(args: PlotArgs, json: bool) -> anyhow::Result<()> {
-    let bytes =
-        std::fs::read(&args.file).with_context(|| format!("reading {}", args.file.display()))?;
-    let ex = Export::from_bytes(&bytes)
-        .with_context(|| format!("{} is not a valid export", args.file.display()))?;
-    let (_, derived) = rb2_store::export::reproduce(&ex)?;
-    let Some(board) = derived.board.as_deref() else {
-        bail!(
-            "the export's board does not derive: {}",
-            derived.error.unwrap_or_default()
-        );
-    };
+    let r = super::export::reproduce_with_board(&args.file)?;
+    let (derived, board) = (&r.derived, &*r.board);
     if let Some(t) = args.task
         && board.task(t).is_none()
     {
