@@ -68,7 +68,9 @@ pub enum LabError {
     ResultsFile(#[from] rb2_protocol::results::ResultsError),
     #[error(transparent)]
     Identity(#[from] crate::submit::IdentityError),
-    #[error("opening the store: {0}")]
+    /// Every store error names the store file or what in it is wrong (and is not repeated
+    /// as a source: `{:#}` chains printed it twice).
+    #[error(transparent)]
     Store(#[from] StoreError),
     #[error(transparent)]
     Ledger(#[from] LedgerError),
