@@ -33,18 +33,3 @@ export LIBTORCH_USE_PYTORCH=1
 export VIRTUAL_ENV="$RB2_VENV"
 export PATH="$RB2_VENV/bin:$PATH"
 
-# A headless Chromium for the test that loads the leaderboard page in a browser
-# (tests/tests/it/plots.rs): Debian's `chromium`, installed once where none is found. Without
-# one (not root, no apt, the install failed) that test is compiled as ignored and reported
-# skipped, with the reason (tests/build.rs); nothing else needs it.
-if [ -z "${RB2_CHROMIUM:-}" ] && ! command -v chromium >/dev/null 2>&1 \
-  && ! command -v chromium-browser >/dev/null 2>&1; then
-  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
-    echo "rb2: installing Debian's chromium (once) for the page-in-a-browser test" >&2
-    if ! { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; } >/dev/null 2>&1; then
-      echo "rb2: installing chromium failed; the page-in-a-browser test will be skipped" >&2
-    fi
-  else
-    echo "rb2: no chromium, and no root apt-get to install it; the page-in-a-browser test will be skipped (install chromium, or set RB2_CHROMIUM)" >&2
-  fi
-fi

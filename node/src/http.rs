@@ -216,11 +216,11 @@ async fn heads(State(shared): State<Arc<Shared>>) -> ApiResult {
 /// `GET /healthz`: 200 `{"status":"ok","board":"ready"|"deriving","records":N}` while the
 /// store and the state can be read; 503 with the reason otherwise.
 async fn healthz(State(shared): State<Arc<Shared>>) -> axum::response::Response {
-    match crate::ops::status(&shared).await {
-        Ok(s) => Json(serde_json::json!({
+    match crate::ops::health(&shared) {
+        Ok(h) => Json(serde_json::json!({
             "status": "ok",
-            "board": if s.board.ready { "ready" } else { "deriving" },
-            "records": s.records,
+            "board": if h.board_ready { "ready" } else { "deriving" },
+            "records": h.records,
         }))
         .into_response(),
         Err(e) => (

@@ -143,6 +143,32 @@ pub enum Unhealthy {
     Poisoned,
 }
 
+/// What `GET /healthz` answers: cheap enough to poll (no Zenoh or feed walk).
+#[derive(Debug, Clone, Copy)]
+pub struct Health {
+    pub records: u64,
+    pub board_ready: bool,
+}
+
+/// Whether the store and the state can be read, and whether the first board is derived.
+pub fn health(shared: &Shared) -> Result<Health, Unhealthy> {
+    let records = shared
+        .store
+        .len()
+        .map_err(|e| Unhealthy::Store(e.to_string()))?;
+    drop(shared.state.lock().map_err(|_| Unhealthy::Poisoned)?);
+    let board_ready = shared
+        .board
+        .read()
+        .map_err(|_| Unhealthy::Poisoned)?
+        .board
+        .is_some();
+    Ok(Health {
+        records,
+        board_ready,
+    })
+}
+
 /// The node's state now.
 pub async fn status(shared: &Shared) -> Result<Status, Unhealthy> {
     let records = shared
@@ -153,7 +179,7 @@ pub async fn status(shared: &Shared) -> Result<Status, Unhealthy> {
         let v = shared.ops.peers.lock().map_err(|_| Unhealthy::Poisoned)?;
         (v.at, v.nodes.clone(), v.claimed.clone())
     };
-    let (feeds, pending) = {
+    let (feeds, pending, gap_limit) = {
         let st = shared.state.lock().map_err(|_| Unhealthy::Poisoned)?;
         let feeds: Vec<FeedStatus> = st
             .ledger
@@ -174,7 +200,7 @@ pub async fn status(shared: &Shared) -> Result<Status, Unhealthy> {
                 }
             })
             .collect();
-        (feeds, st.ledger.pending_bytes())
+        (feeds, st.ledger.pending_bytes(), st.ledger.budget_limit())
     };
     let board = {
         let b = shared.board.read().map_err(|_| Unhealthy::Poisoned)?;
@@ -206,7 +232,7 @@ pub async fn status(shared: &Shared) -> Result<Status, Unhealthy> {
         zenoh_links,
         feeds,
         unverified_bytes: (shared.budget.used() + pending) as u64,
-        unverified_budget_bytes: (shared.budget.limit() * 2) as u64,
+        unverified_budget_bytes: (shared.budget.limit() + gap_limit) as u64,
         rejections: shared
             .rejections
             .totals()

@@ -346,6 +346,11 @@ impl Ledger {
 
     /// The budget records buffered behind gaps hold their bytes in (the node gives the
     /// ledger its share of the budget for records not accepted yet). Set it before ingest.
+    /// The limit of the gap buffer's budget.
+    pub fn budget_limit(&self) -> usize {
+        self.budget.limit()
+    }
+
     pub fn set_budget(&mut self, budget: Arc<ByteBudget>) {
         self.budget = budget;
     }

@@ -300,12 +300,12 @@ const MEASURE: &str = r#"JSON.stringify([...document.querySelectorAll('svg.plot'
 
 #[cfg_attr(
     rb2_no_chromium,
-    ignore = "no Chromium found at build time (chromium or chromium-browser on PATH, or RB2_CHROMIUM): scripts/setup.sh installs it"
+    ignore = "no Chromium found at build time (chromium or chromium-browser on PATH, or RB2_CHROMIUM): scripts/test installs it"
 )]
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn the_page_loads_in_chromium_with_every_plot_sized_and_no_console_error() {
     let exe = chromium().expect(
-        "no Chromium (chromium or chromium-browser on PATH, or RB2_CHROMIUM); scripts/setup.sh installs it",
+        "no Chromium (chromium or chromium-browser on PATH, or RB2_CHROMIUM); scripts/test installs it",
     );
     let tmp = tempfile::tempdir().unwrap();
     let (labs, nodes) = two_labs(tmp.path()).await;
