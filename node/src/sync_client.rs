@@ -20,7 +20,7 @@ use rb2_protocol::record::SignedRecord;
 use rb2_store::board::DerivedBoard;
 use rb2_store::budget::ByteBudget;
 use rb2_store::db::Store;
-use rb2_store::lab::{Config, State, ZenohSection};
+use rb2_store::lab::{Config, State, TlsSection, ZenohSection};
 use rb2_store::ledger::Ledger;
 use tokio::sync::Notify;
 
@@ -41,8 +41,10 @@ pub struct SyncReport {
 }
 
 /// A Zenoh client's configuration reaching the federation through `connect` (no listener,
-/// no scouting): for `rb2 sync` and `rb2 leaderboard` without a lab directory.
-pub fn client_config(connect: &[String]) -> Config {
+/// no scouting), with mutual TLS on its links when `tls` is given (a federation whose
+/// links are TLS only): for `rb2 sync`, `rb2 mirror` and `rb2 leaderboard` without a lab
+/// directory.
+pub fn client_config(connect: &[String], tls: Option<TlsSection>) -> Config {
     Config {
         lab_name: "rb2 client".into(),
         zenoh: ZenohSection {
@@ -50,7 +52,7 @@ pub fn client_config(connect: &[String]) -> Config {
             listen: Vec::new(),
             connect: connect.to_vec(),
             multicast_scouting: false,
-            tls: None,
+            tls,
         },
         http: Default::default(),
         sync: Default::default(),
@@ -63,21 +65,38 @@ pub fn client_config(connect: &[String]) -> Config {
 const UNVERIFIED_BUDGET: usize = 256 << 20;
 
 /// Opens (or resumes) the client's store at `store_path` for the federation of `genesis`,
-/// and a Zenoh client session reaching the peers at `connect`.
+/// and a Zenoh client session configured by `client` (`client_config`). With `reach`, the
+/// session must open a link within it or the open fails, naming the endpoints (a client
+/// session otherwise waits for ever for a router it cannot reach: an endpoint down, or a
+/// TLS handshake refused); without, it keeps retrying, as a mirror that outlives its
+/// peers' restarts should.
 async fn open(
     store_path: &Path,
     genesis: &SignedRecord,
-    connect: &[String],
+    client: &Config,
+    reach: Option<Duration>,
 ) -> NodeResult<Arc<Shared>> {
     let store = tokio::task::block_in_place(|| Store::open(store_path))?;
     tokio::task::block_in_place(|| store.init_genesis(genesis))?;
     let mut ledger = tokio::task::block_in_place(|| Ledger::load(&store, genesis))
         .map_err(rb2_store::error::LabError::from)?;
     ledger.set_budget(ByteBudget::new(UNVERIFIED_BUDGET / 2));
-    let cfg = client_config(connect);
-    let session = zenoh::open(zenoh_config(&cfg)?)
-        .await
-        .map_err(|e| NodeError::Zenoh(format!("opening the session: {e}")))?;
+    let mut z = zenoh_config(client)?;
+    if let Some(reach) = reach {
+        for (k, v) in [
+            ("connect/timeout_ms", reach.as_millis().max(1).to_string()),
+            ("connect/exit_on_failure", "true".to_owned()),
+        ] {
+            z.insert_json5(k, &v).map_err(|e| NodeError::ZenohConfig {
+                key: k.to_owned(),
+                value: v.clone(),
+                why: e.to_string(),
+            })?;
+        }
+    }
+    let session = zenoh::open(z).await.map_err(|e| {
+        NodeError::Zenoh(format!("reaching {}: {e}", client.zenoh.connect.join(", ")))
+    })?;
     let key = rb2_store::keyfile::generate();
     let me = PublicKey::from(&key).lab_id();
     let shared = Arc::new(Shared {
@@ -119,16 +138,17 @@ async fn round(shared: &Arc<Shared>) -> usize {
     }
 }
 
-/// Pulls from the peers at `connect` into the store at `store_path` until two rounds in a
-/// row bring nothing new (or `limit` passes). Returns the report and the store, for the
-/// export.
+/// Pulls from the peers that `client` (`client_config`) reaches into the store at
+/// `store_path` until two rounds in a row bring nothing new (or `limit` passes). Returns the
+/// report and the store, for the export; fails if no peer is reachable within `limit`.
 pub async fn sync(
     store_path: &Path,
     genesis: &SignedRecord,
-    connect: &[String],
+    client: &Config,
     limit: Duration,
 ) -> NodeResult<(SyncReport, Store, Ledger)> {
-    let shared = open(store_path, genesis, connect).await?;
+    // A peer must be reachable within the same limit.
+    let shared = open(store_path, genesis, client, Some(limit)).await?;
     let before = shared.store.len()?;
     let end = Instant::now() + limit;
     let (mut rounds, mut quiet) = (0, 0);
@@ -160,13 +180,13 @@ pub async fn sync(
 pub async fn mirror(
     store_path: &Path,
     genesis: &SignedRecord,
-    connect: &[String],
+    client: &Config,
     listener: tokio::net::TcpListener,
     interval: Duration,
     limits: crate::http::Limits,
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) -> NodeResult<()> {
-    let shared = open(store_path, genesis, connect).await?;
+    let shared = open(store_path, genesis, client, None).await?;
     let http = tokio::spawn(crate::http::serve(
         shared.clone(),
         listener,

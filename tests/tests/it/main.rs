@@ -19,6 +19,7 @@ mod import;
 mod influence;
 mod log_flood;
 mod names;
+mod netns;
 mod ops;
 mod plots;
 mod registration_cap;

@@ -2,60 +2,20 @@
 //! that reach each other only through `rb2 router`, every link mutual TLS with certificates
 //! from the federation's link CA (made by `deploy/tls/*.sh`, as an admin would), sync and
 //! agree; a client whose certificate comes from another CA gets no answer at all, while one
-//! with a certificate of the federation's CA gets both nodes' heads.
+//! with a certificate of the federation's CA gets both nodes' heads. The keyless commands
+//! (`rb2 sync`, `rb2 leaderboard --genesis`) reach it with `--tls-ca/--tls-cert/--tls-key`.
+//! The same story across hosts, with a cut link and the router down, is `netns`.
 
-use std::path::Path;
 use std::time::Duration;
 
 use rb2_node::daemon::{KeyExprs, zenoh_config};
 use rb2_node::router::{Router, router_config};
 use rb2_protocol::task::Task;
 use rb2_store::lab::{Config, TlsSection};
-use rb2_tests::{digest, eventually, federation, record_count, results, start, submission};
+use rb2_tests::pki::{openssl_available, pki};
+use rb2_tests::{cli, digest, eventually, federation, record_count, results, start, submission};
 
-fn script(name: &str, args: &[&str]) {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../deploy/tls")
-        .join(name);
-    let out = std::process::Command::new("bash")
-        .arg(&path)
-        .args(args)
-        .output()
-        .expect("bash runs");
-    assert!(
-        out.status.success(),
-        "{name} {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-/// A CA under `dir/NAME-ca` and a 127.0.0.1 link certificate for each of `nodes`.
-fn pki(dir: &Path, name: &str, nodes: &[&str]) -> Vec<TlsSection> {
-    let ca = dir.join(format!("{name}-ca"));
-    script("link-ca.sh", &[ca.to_str().unwrap(), "30"]);
-    let out = dir.join(format!("{name}-certs"));
-    nodes
-        .iter()
-        .map(|n| {
-            script(
-                "link-cert.sh",
-                &[
-                    ca.to_str().unwrap(),
-                    out.to_str().unwrap(),
-                    n,
-                    "IP:127.0.0.1",
-                    "--days",
-                    "30",
-                ],
-            );
-            TlsSection {
-                ca: ca.join("ca.pem"),
-                certificate: out.join(format!("{n}.pem")),
-                key: out.join(format!("{n}.key")),
-            }
-        })
-        .collect()
-}
+const BIN: &str = env!("CARGO_BIN_EXE_rb2-under-test");
 
 fn free_tls_endpoint() -> String {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
@@ -96,16 +56,13 @@ async fn heads_answers(cfg: &Config, fed: &rb2_protocol::ids::FederationId) -> u
     n
 }
 
+#[cfg_attr(
+    rb2_no_openssl,
+    ignore = "no openssl found at build time (deploy/tls/*.sh need it)"
+)]
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn labs_behind_a_router_sync_over_mutual_tls_and_a_foreign_ca_is_shut_out() {
-    if std::process::Command::new("openssl")
-        .arg("version")
-        .output()
-        .is_err()
-    {
-        eprintln!("SKIPPED: openssl is not installed (deploy/tls/*.sh need it)");
-        return;
-    }
+    assert!(openssl_available(), "openssl is needed for deploy/tls/*.sh");
     let tmp = tempfile::tempdir().unwrap();
     let pki_dir = tmp.path().join("pki");
     let certs = pki(&pki_dir, "fed", &["router", "lab1", "lab2", "reader"]);
@@ -145,9 +102,7 @@ async fn labs_behind_a_router_sync_over_mutual_tls_and_a_foreign_ca_is_shut_out(
 
     let fed = n1.shared.state.lock().unwrap().ledger.federation();
     let client = |tls: &TlsSection| {
-        let mut cfg = rb2_node::sync_client::client_config(std::slice::from_ref(&endpoint));
-        cfg.zenoh.tls = Some(tls.clone());
-        cfg
+        rb2_node::sync_client::client_config(std::slice::from_ref(&endpoint), Some(tls.clone()))
     };
     assert_eq!(
         heads_answers(&client(&certs[3]), &fed).await,
@@ -159,6 +114,71 @@ async fn labs_behind_a_router_sync_over_mutual_tls_and_a_foreign_ca_is_shut_out(
         0,
         "a certificate from another CA opened a link"
     );
+
+    // The keyless commands reach the TLS-only federation with link certificates of its CA
+    // (`--tls-ca/--tls-cert/--tls-key`), and with another CA's get nothing.
+    let genesis = labs[0].genesis();
+    let keyless = |cmd: &'static str, tls: &TlsSection, state: &str| {
+        let mut args: Vec<String> = vec!["--json".into(), cmd.into()];
+        args.extend(
+            [
+                "--genesis",
+                genesis.to_str().unwrap(),
+                "--connect",
+                &endpoint,
+                "--tls-ca",
+                tls.ca.to_str().unwrap(),
+                "--tls-cert",
+                tls.certificate.to_str().unwrap(),
+                "--tls-key",
+                tls.key.to_str().unwrap(),
+                "--state",
+                tmp.path().join(state).to_str().unwrap(),
+            ]
+            .map(str::to_owned),
+        );
+        if cmd == "sync" {
+            let out = tmp.path().join(format!("{state}.rb2"));
+            args.extend(["--out".into(), out.to_str().unwrap().into()]);
+            args.extend(["--timeout".into(), "10".into()]);
+        }
+        args
+    };
+    let json = |(ok, out, err): (bool, String, String)| -> serde_json::Value {
+        assert!(ok, "{err}");
+        serde_json::from_str(&out).unwrap()
+    };
+    let synced = json(cli(BIN, &keyless("sync", &certs[3], "reader")).await);
+    assert_eq!(synced["records"], record_count(&n1), "{synced}");
+    assert_eq!(synced["caught_up"], true, "{synced}");
+    assert_eq!(synced["digest"].as_str(), Some(digest(&n1).as_str()));
+    let lb = json(cli(BIN, &keyless("leaderboard", &certs[3], "lb")).await);
+    assert_eq!(lb["agree"], true, "{lb}");
+    assert_eq!(lb["peers"].as_array().map(Vec::len), Some(2), "{lb}");
+    assert_eq!(lb["digest"].as_str(), Some(digest(&n1).as_str()));
+    // Another CA's certificate opens no link: the sync fails at its limit, naming where it
+    // tried, and writes no export.
+    let (ok, _, err) = cli(BIN, &keyless("sync", &foreign[0], "intruder")).await;
+    assert!(!ok, "a sync with another CA's certificate succeeded");
+    assert!(err.contains(&format!("reaching {endpoint}")), "{err}");
+    assert!(!tmp.path().join("intruder.rb2").exists());
+    // Half the TLS files is refused by the argument parser.
+    let (ok, _, err) = cli(
+        BIN,
+        &[
+            "sync",
+            "--genesis",
+            genesis.to_str().unwrap(),
+            "--connect",
+            &endpoint,
+            "--out",
+            "x",
+            "--tls-ca",
+            certs[3].ca.to_str().unwrap(),
+        ],
+    )
+    .await;
+    assert!(!ok && err.contains("--tls-cert"), "{err}");
 
     // A node configured for TLS with a plain TCP endpoint is refused before it opens anything.
     let mut bad = labs[0].load_config().unwrap();

@@ -12,6 +12,8 @@ use clap::Args;
 use rb2_protocol::keys::PublicKey;
 use rb2_store::lab::{LabDir, read_record};
 
+use crate::cmd::node::network::LinkTlsArgs;
+
 #[derive(Debug, Args)]
 pub struct LeaderboardArgs {
     /// The lab directory whose node (and its peers) to ask.
@@ -27,6 +29,9 @@ pub struct LeaderboardArgs {
     /// directory per federation under the system's temporary directory).
     #[arg(long, requires = "genesis")]
     pub state: Option<PathBuf>,
+    /// Without a lab directory: mutual TLS on the links (a lab's node takes `[zenoh.tls]`).
+    #[command(flatten)]
+    pub tls: LinkTlsArgs,
     /// How many peers to ask: a number (at least 1) or `all`.
     #[arg(long, default_value = "all", value_parser = parse_peers)]
     pub peers: PeerCount,
@@ -71,6 +76,11 @@ pub fn run(mut args: LeaderboardArgs, json: bool) -> anyhow::Result<()> {
         .build()?;
     let (cfg, genesis, me, keys) = match (&args.dir, &args.genesis) {
         (Some(d), _) => {
+            if args.tls.tls_ca.is_some() {
+                bail!(
+                    "--tls-ca, --tls-cert and --tls-key go with --genesis; with --dir the lab's [zenoh.tls] is used"
+                );
+            }
             let dir = LabDir(d.clone());
             let mut cfg = dir.load_config()?;
             let me = PublicKey::from(&rb2_store::keyfile::read(&dir.key())?).lab_id();
@@ -96,20 +106,17 @@ pub fn run(mut args: LeaderboardArgs, json: bool) -> anyhow::Result<()> {
                     .join(format!("rb2-leaderboard-{}", genesis.federation().short()))
             });
             std::fs::create_dir_all(&state)?;
+            let client =
+                rb2_node::sync_client::client_config(&args.connect, args.tls.clone().section());
             // The keys come from a log this run verified itself.
             let (_, _, ledger) = rt.block_on(rb2_node::sync_client::sync(
                 &state.join("store.redb"),
                 &genesis,
-                &args.connect,
+                &client,
                 Duration::from_secs(60),
             ))?;
             let keys = rb2_node::query::lab_keys(&ledger);
-            (
-                rb2_node::sync_client::client_config(&args.connect),
-                genesis,
-                None,
-                keys,
-            )
+            (client, genesis, None, keys)
         }
         (None, None) => {
             bail!("rb2 leaderboard needs --dir LABDIR, or --genesis FILE with --connect ENDPOINT")

@@ -1,7 +1,11 @@
-//! Network settings given on the command line: `rb2 node`'s overrides of `rb2.toml`, and
-//! the values `rb2 lab init` writes into it.
+//! Network settings given on the command line: `rb2 node`'s overrides of `rb2.toml`, the
+//! values `rb2 lab init` writes into it, and the link TLS files of the commands that run
+//! without a lab directory (`rb2 router`, `rb2 sync`, `rb2 mirror`, `rb2 leaderboard
+//! --genesis`), which a lab gives in `[zenoh.tls]`.
 
-use rb2_store::lab::Config;
+use std::path::PathBuf;
+
+use rb2_store::lab::{Config, TlsSection};
 
 /// Zenoh's session mode for a lab node.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -58,6 +62,35 @@ impl NetworkArgs {
         }
         if let Some(i) = self.sync_interval_ms {
             cfg.sync.interval_ms = i;
+        }
+    }
+}
+
+/// Mutual TLS on every Zenoh link, as `[zenoh.tls]` gives a node: all three files or none.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct LinkTlsArgs {
+    /// The federation's link CA certificate (PEM): with --tls-cert and --tls-key, mutual TLS
+    /// on every link (every endpoint must then be tls/…).
+    #[arg(long, requires_all = ["tls_cert", "tls_key"])]
+    pub tls_ca: Option<PathBuf>,
+    /// This program's link certificate (PEM), issued by that CA (`deploy/tls/link-cert.sh`).
+    #[arg(long, requires = "tls_ca")]
+    pub tls_cert: Option<PathBuf>,
+    /// Its private key (PEM, PKCS#8).
+    #[arg(long, requires = "tls_ca")]
+    pub tls_key: Option<PathBuf>,
+}
+
+impl LinkTlsArgs {
+    /// The `[zenoh.tls]` section these flags make (`None`: plain links).
+    pub fn section(self) -> Option<TlsSection> {
+        match (self.tls_ca, self.tls_cert, self.tls_key) {
+            (Some(ca), Some(certificate), Some(key)) => Some(TlsSection {
+                ca,
+                certificate,
+                key,
+            }),
+            _ => None,
         }
     }
 }

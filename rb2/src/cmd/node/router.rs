@@ -1,11 +1,10 @@
 //! `rb2 router`: a federation's Zenoh router (`rb2_node::router`), until Ctrl-C or SIGTERM.
 
-use std::path::PathBuf;
-
 use anyhow::Context;
 use clap::Args;
 use rb2_node::router::{Router, router_config};
-use rb2_store::lab::TlsSection;
+
+use crate::cmd::node::network::LinkTlsArgs;
 
 #[derive(Debug, Args)]
 pub struct RouterArgs {
@@ -15,28 +14,14 @@ pub struct RouterArgs {
     /// Another router to connect to (repeatable).
     #[arg(long)]
     pub connect: Vec<String>,
-    /// The federation's link CA certificate (PEM): with --tls-cert and --tls-key, mutual TLS
-    /// on every link, as `[zenoh.tls]` gives a node.
-    #[arg(long, requires_all = ["tls_cert", "tls_key"])]
-    pub tls_ca: Option<PathBuf>,
-    /// This router's link certificate (PEM).
-    #[arg(long, requires = "tls_ca")]
-    pub tls_cert: Option<PathBuf>,
-    /// Its private key (PEM, PKCS#8).
-    #[arg(long, requires = "tls_ca")]
-    pub tls_key: Option<PathBuf>,
+    /// Mutual TLS on every link.
+    #[command(flatten)]
+    pub tls: LinkTlsArgs,
 }
 
 pub fn run(args: RouterArgs) -> anyhow::Result<()> {
     crate::logging::init();
-    let tls = match (args.tls_ca, args.tls_cert, args.tls_key) {
-        (Some(ca), Some(certificate), Some(key)) => Some(TlsSection {
-            ca,
-            certificate,
-            key,
-        }),
-        _ => None,
-    };
+    let tls = args.tls.section();
     let mutual = tls.is_some();
     let config = router_config(&args.listen, &args.connect, tls)?;
     let rt = tokio::runtime::Builder::new_multi_thread()

@@ -2,13 +2,16 @@
 //! federation, for anyone (no lab key, no lab directory), verified as a node verifies it and
 //! written as an export that `rb2 reproduce` reads. What it has verified stays in a store
 //! beside the output (`--state`, default `LOG.sync`): a second run fetches only what is new,
-//! and a run stopped with Ctrl-C resumes where it was. The pulling is `rb2_node::sync_client`.
+//! and a run stopped with Ctrl-C resumes where it was. `--tls-ca/--tls-cert/--tls-key` reach a
+//! federation whose links are mutual TLS only. The pulling is `rb2_node::sync_client`.
 
 use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::Context;
 use clap::Args;
+
+use crate::cmd::node::network::LinkTlsArgs;
 
 #[derive(Debug, Args)]
 pub struct SyncArgs {
@@ -25,6 +28,9 @@ pub struct SyncArgs {
     /// Where the verified log is kept between runs (default: OUT.sync).
     #[arg(long)]
     pub state: Option<PathBuf>,
+    /// Mutual TLS on the links (a federation whose links are TLS only).
+    #[command(flatten)]
+    pub tls: LinkTlsArgs,
     /// Seconds to keep pulling at most.
     #[arg(long, default_value_t = 120)]
     pub timeout: u64,
@@ -45,7 +51,7 @@ pub fn run(args: SyncArgs, json: bool) -> anyhow::Result<()> {
     let (report, store, ledger) = rt.block_on(rb2_node::sync_client::sync(
         &state.join("store.redb"),
         &genesis,
-        &args.connect,
+        &rb2_node::sync_client::client_config(&args.connect, args.tls.clone().section()),
         Duration::from_secs(args.timeout),
     ))?;
     let export = rb2_store::export::snapshot(&store, &ledger)?;
@@ -90,6 +96,9 @@ pub struct MirrorArgs {
     /// Where the verified log is kept (a store of its own; resumed on restart).
     #[arg(long)]
     pub state: PathBuf,
+    /// Mutual TLS on the links (a federation whose links are TLS only).
+    #[command(flatten)]
+    pub tls: LinkTlsArgs,
     /// Milliseconds between pull rounds.
     #[arg(long, default_value_t = 2000)]
     pub interval_ms: u64,
@@ -119,7 +128,7 @@ pub fn mirror(args: MirrorArgs) -> anyhow::Result<()> {
         rb2_node::sync_client::mirror(
             &args.state.join("store.redb"),
             &genesis,
-            &args.connect,
+            &rb2_node::sync_client::client_config(&args.connect, args.tls.clone().section()),
             listener,
             Duration::from_millis(args.interval_ms.max(100)),
             limits,
