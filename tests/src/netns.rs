@@ -31,7 +31,10 @@ pub fn unavailable() -> Option<String> {
     if uid.as_deref() != Some("0") {
         return Some("not running as root".into());
     }
-    let probe = format!("rb2-probe-{}", std::process::id());
+    // Unique per call: the tests of one process may probe at the same time.
+    static PROBES: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = PROBES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let probe = format!("rb2-probe-{}-{n}", std::process::id());
     match Command::new("ip").args(["netns", "add", &probe]).output() {
         Err(e) => Some(format!("cannot run `ip`: {e}")),
         Ok(o) if !o.status.success() => Some(format!(
