@@ -245,9 +245,10 @@ fn three_labs_behind_a_router_converge_across_a_cut_link_and_a_foreign_ca_is_shu
         base + west,
         "lab 1 and 2 during the cut",
     );
-    // Long enough for many sync rounds (300 ms): had the cut let anything through, the
-    // sides would have exchanged their submissions by now.
-    std::thread::sleep(Duration::from_secs(3));
+    // Longer than Zenoh's link lease (10 s), so lab 3's session to the router expires and
+    // must be opened again after the heal, and long enough for many sync rounds (300 ms):
+    // had the cut let anything through, the sides would have exchanged their submissions.
+    std::thread::sleep(Duration::from_secs(12));
     for (i, want) in [(1, base + west), (2, base + west), (3, base + east)] {
         assert_eq!(
             records(&star, i, &labs[i - 1]),
