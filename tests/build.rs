@@ -5,7 +5,8 @@
 //! reported as skipped (not as passed) if it is marked ignored when compiled. Where no
 //! `chromium` (or `chromium-browser`, or `$RB2_CHROMIUM`) is found, the cfg `rb2_no_chromium`
 //! marks that story ignored, with the reason; `scripts/setup.sh` installs Debian's
-//! `chromium` where it is missing, so `scripts/test` runs it.
+//! `chromium` where it is missing, so `scripts/test` runs it. Likewise `rb2_no_mount` marks
+//! the full-disk story ignored where it cannot mount a tmpfs (not root, no `mount`).
 
 #[path = "../rb2/build.rs"]
 mod rb2_build;
@@ -24,8 +25,21 @@ fn chromium() -> Option<PathBuf> {
         .find(|p| p.is_file())
 }
 
+/// Whether the disk-fault story can mount a small tmpfs: root, and `mount` installed.
+fn can_mount() -> bool {
+    use std::os::unix::fs::MetadataExt;
+    let root = std::fs::metadata("/proc/self").is_ok_and(|m| m.uid() == 0);
+    root && ["/usr/bin/mount", "/bin/mount"]
+        .iter()
+        .any(|p| std::path::Path::new(p).is_file())
+}
+
 fn main() {
     rb2_build::main();
+    println!("cargo::rustc-check-cfg=cfg(rb2_no_mount)");
+    if !can_mount() {
+        println!("cargo:rustc-cfg=rb2_no_mount");
+    }
     println!("cargo::rustc-check-cfg=cfg(rb2_no_chromium)");
     println!("cargo:rerun-if-env-changed=RB2_CHROMIUM");
     println!("cargo:rerun-if-env-changed=PATH");

@@ -118,6 +118,20 @@ fn internal(e: impl std::fmt::Display) -> Refusal {
     (StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}"))
 }
 
+/// Why signing failed, as the status a client can act on: 503 while the lab's own feed is
+/// unconfirmed (try again later), 507 when the disk is full (the node stops: see
+/// `daemon::fatal`), 500 otherwise.
+fn signing_refusal(e: crate::error::NodeError) -> Refusal {
+    use rb2_store::LabError;
+    match &e {
+        crate::error::NodeError::Lab(LabError::OwnFeedUnconfirmed) => {
+            (StatusCode::SERVICE_UNAVAILABLE, e.to_string())
+        }
+        _ if e.disk_failed() => (StatusCode::INSUFFICIENT_STORAGE, e.to_string()),
+        _ => internal(e),
+    }
+}
+
 async fn submit(
     State(admin): State<Arc<Admin>>,
     headers: HeaderMap,
@@ -138,7 +152,7 @@ async fn submit(
     };
     let recs = crate::daemon::author_and_publish(shared, bodies)
         .await
-        .map_err(internal)?;
+        .map_err(signing_refusal)?;
     Ok(Json(serde_json::json!({
         "records": recs.iter().map(|r| serde_json::json!({"id": r.id(), "seq": r.header().seq, "kind": r.kind()})).collect::<Vec<_>>(),
     })))

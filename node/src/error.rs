@@ -55,6 +55,16 @@ pub enum NodeError {
     Json(#[from] serde_json::Error),
 }
 
+impl NodeError {
+    /// Whether the store's file failed under the node (`StoreError::disk_failed`).
+    pub fn disk_failed(&self) -> bool {
+        match self {
+            NodeError::Store(e) | NodeError::Lab(LabError::Store(e)) => e.disk_failed(),
+            _ => false,
+        }
+    }
+}
+
 impl From<zenoh::Error> for NodeError {
     fn from(e: zenoh::Error) -> NodeError {
         NodeError::Zenoh(e.to_string())

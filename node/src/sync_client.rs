@@ -95,6 +95,7 @@ async fn open(
         campaigns: Default::default(),
         rejections: Default::default(),
         ops: Default::default(),
+        failure: tokio::sync::watch::Sender::new(None),
     });
     // The session reaches its peers' declarations shortly after it connects.
     tokio::time::sleep(Duration::from_millis(500)).await;

@@ -62,6 +62,13 @@ pub enum LabError {
         period_s: u64,
         next_period_ms: u64,
     },
+    #[error(
+        "this lab's store was salvaged from a damaged file, and its peers may hold more of its \
+         own feed than it does: it signs nothing until a pull round of its node has found no \
+         peer ahead of it (or, if no peer ever held more, `rb2 store check --dir LAB \
+         --confirm-own-feed`); nothing was signed"
+    )]
+    OwnFeedUnconfirmed,
     #[error("{field}: {why}")]
     Results { field: &'static str, why: String },
     #[error(transparent)]
@@ -86,12 +93,13 @@ impl LabError {
 
 /// Rejections as one line: "lab/seq: reason; …".
 fn sentences(rejected: &[Rejection]) -> String {
-    rejected
-        .iter()
-        .map(|r| match (r.lab, r.seq) {
-            (Some(l), Some(s)) => format!("record {}/{s}: {}", l.short(), r.reason),
-            _ => r.reason.to_string(),
-        })
-        .collect::<Vec<_>>()
-        .join("; ")
+    rejected.iter().map(sentence).collect::<Vec<_>>().join("; ")
+}
+
+/// One rejection as "record lab/seq: reason".
+pub(crate) fn sentence(r: &Rejection) -> String {
+    match (r.lab, r.seq) {
+        (Some(l), Some(s)) => format!("record {}/{s}: {}", l.short(), r.reason),
+        _ => r.reason.to_string(),
+    }
 }

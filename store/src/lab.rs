@@ -400,6 +400,12 @@ impl State {
         store: &Store,
         bodies: Vec<Body>,
     ) -> Result<Vec<SignedRecord>, LabError> {
+        if store.own_feed_unconfirmed()? {
+            return Err(LabError::OwnFeedUnconfirmed);
+        }
+        // The feed may have grown by records of this lab pulled back from peers (after a
+        // salvage): sign after the ledger's head, never after a stale one, which would fork.
+        self.resync_author();
         self.check_registration_cap(&bodies)?;
         let mut recs = Vec::with_capacity(bodies.len());
         for body in bodies {

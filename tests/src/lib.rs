@@ -3,6 +3,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests and benches may panic on a broken fixture
 
+pub mod procs;
+
 use std::path::Path;
 use std::time::{Duration, Instant};
 

@@ -6,6 +6,7 @@
 //! off the hot path, debounced, whenever a commit changed something.
 
 mod keyexpr;
+mod own_feed;
 pub mod rejections;
 mod sync;
 
@@ -55,6 +56,8 @@ pub struct Shared {
     pub rejections: rejections::RejectionLog,
     /// Derivation times and the last peer view, for `/metrics` and `rb2 status`.
     pub ops: crate::ops::Ops,
+    /// Set once the store's file failed under the node (`with_state`): why it must stop.
+    pub failure: watch::Sender<Option<String>>,
 }
 
 /// A running node.
@@ -262,6 +265,7 @@ impl NodeHandle {
             campaigns: Default::default(),
             rejections: Default::default(),
             ops: Default::default(),
+            failure: watch::Sender::new(None),
         });
         let (stop, stop_rx) = watch::channel(false);
         let mut tasks = sync::spawn(
@@ -314,6 +318,16 @@ impl NodeHandle {
         &self.admin
     }
 
+    /// Resolves once the node has failed and must stop (the store's file failed under it),
+    /// with why; pending for as long as the node is sound.
+    pub async fn failed(&self) -> String {
+        let mut rx = self.shared.failure.subscribe();
+        match rx.wait_for(Option::is_some).await {
+            Ok(why) => why.clone().unwrap_or_default(),
+            Err(_) => std::future::pending().await,
+        }
+    }
+
     /// Signs and publishes records of this lab's own feed.
     pub async fn author(&self, bodies: Vec<Body>) -> NodeResult<Vec<SignedRecord>> {
         author_and_publish(&self.shared, bodies).await
@@ -338,11 +352,35 @@ pub(crate) async fn with_state<T: Send + 'static>(
     f: impl FnOnce(&mut State, &Store) -> NodeResult<T> + Send + 'static,
 ) -> NodeResult<T> {
     let s = shared.clone();
-    tokio::task::spawn_blocking(move || {
+    let out = tokio::task::spawn_blocking(move || {
         let mut st = s.state.lock().map_err(|_| NodeError::Poisoned)?;
         f(&mut st, &s.store)
     })
-    .await?
+    .await?;
+    if let Err(e) = &out
+        && e.disk_failed()
+    {
+        fail(shared, e);
+    }
+    out
+}
+
+/// The store's file failed under the node (a full disk, an I/O error). redb refuses every
+/// later operation on it until it is opened again, and a node that cannot write must not
+/// take submissions it cannot keep or serve a log it cannot read, so the node stops and says
+/// why (`NodeHandle::failed`); a restart, by the operator or by systemd's
+/// `Restart=on-failure`, reopens the store once the disk is sound. Everything acknowledged
+/// before was committed, and nothing after the failure was acknowledged.
+fn fail(shared: &Shared, e: &NodeError) {
+    let why = format!(
+        "the store failed to write ({e}); the node stops rather than take what it cannot keep: \
+         free space on the disk of {}, then start the node again",
+        shared.store.path().display()
+    );
+    if shared.failure.borrow().is_none() {
+        tracing::error!("{why}");
+        shared.failure.send_replace(Some(why));
+    }
 }
 
 /// Commits records of the node's own feed, then pushes them live.

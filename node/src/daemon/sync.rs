@@ -585,6 +585,7 @@ pub async fn pull_round(shared: &Arc<Shared>) -> NodeResult<usize> {
             break;
         }
     }
+    super::own_feed::after_round(shared, &answers)?;
     Ok(appended)
 }
 

@@ -95,7 +95,7 @@ pub fn check_and_repair(store: &Store) -> Result<CheckReport, StoreError> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use rb2_protocol::body::Body;
     use rb2_protocol::record::SignedRecord;
     use rb2_protocol::sample::{SampleFederation, T0, method};
@@ -104,7 +104,7 @@ mod tests {
 
     /// A store holding lab 10's certificate and `n` method registrations (in `recs`, the
     /// certificate first), ingested through the ledger.
-    fn store_with_feed(n: u64) -> (tempfile::TempDir, Store, LabId, Vec<SignedRecord>) {
+    pub(crate) fn store_with_feed(n: u64) -> (tempfile::TempDir, Store, LabId, Vec<SignedRecord>) {
         let dir = tempfile::tempdir().unwrap();
         let store = Store::open(&dir.path().join("s.redb")).unwrap();
         let fed = SampleFederation::new();

@@ -14,8 +14,10 @@
 //! `records`; `check_and_repair` drops a legacy `ids` table.
 
 mod check;
+mod salvage;
 
 pub use check::{CheckReport, check_and_repair};
+pub use salvage::{SalvageReport, salvage};
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -36,8 +38,10 @@ const HEADS: TableDefinition<&[u8], &[u8]> = TableDefinition::new("heads");
 const CONFLICTS: TableDefinition<&[u8], &[u8]> = TableDefinition::new("conflicts");
 /// Equivocation proofs: lab → canonical `EquivocationProof` bytes (the first one found).
 const PROOFS: TableDefinition<&[u8], &[u8]> = TableDefinition::new("proofs");
-/// `genesis` → the genesis envelope.
+/// `genesis` → the genesis envelope; `own_feed_unconfirmed` → present while this lab's own
+/// feed may be behind its peers' copy (a salvaged store).
 const META: TableDefinition<&str, &[u8]> = TableDefinition::new("meta");
+const OWN_FEED_UNCONFIRMED: &str = "own_feed_unconfirmed";
 
 /// A store operation that failed.
 #[derive(Debug, thiserror::Error)]
@@ -53,11 +57,23 @@ pub enum StoreError {
     )]
     Locked { path: String, waited_ms: u64 },
     #[error(
-        "the store file {path} is damaged and cannot be repaired ({why}): move it aside, then \
-         restore it from a backup, or start the node on an empty store to pull every feed \
-         from its peers again (`rb2 import` seeds it from an export)"
+        "the store file {path} is damaged ({why}): `rb2 store check --dir LAB --salvage` \
+         moves it aside and keeps every record in it that still verifies; the node then pulls \
+         the rest from its peers, and signs again once a peer has shown it this lab's own feed"
     )]
     Damaged { path: String, why: String },
+}
+
+impl StoreError {
+    /// Whether the store's file failed under it (a full disk, an I/O error). redb latches
+    /// such a failure: every later operation on this open store fails too, until the file is
+    /// opened again.
+    pub fn disk_failed(&self) -> bool {
+        matches!(
+            self,
+            StoreError::Db(redb::Error::Io(_) | redb::Error::PreviousIo)
+        )
+    }
 }
 
 /// How long opening a store waits for another process to release it.
@@ -112,6 +128,7 @@ pub struct Chunk<'a> {
 /// The redb-backed store of one node.
 pub struct Store {
     db: Database,
+    path: std::path::PathBuf,
 }
 
 impl Store {
@@ -159,7 +176,15 @@ impl Store {
         }
         txn.open_table(META)?;
         txn.commit()?;
-        Ok(Store { db })
+        Ok(Store {
+            db,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// The store's file.
+    pub fn path(&self) -> &Path {
+        &self.path
     }
 
     /// The genesis this store was initialised with.
@@ -190,6 +215,32 @@ impl Store {
         }
         let txn = self.db.begin_write()?;
         txn.open_table(META)?.insert("genesis", genesis.bytes())?;
+        txn.commit()?;
+        Ok(())
+    }
+
+    /// Whether this lab's own feed may be behind what its peers hold: set when the store was
+    /// salvaged from a damaged file, cleared once a peer has shown it holds no more of the
+    /// lab's feed (the node's pull rounds) or the admin confirms the salvaged head. While it is
+    /// set the lab signs nothing: a record signed at a seq a peer already holds would fork
+    /// the lab's feed, and the proof of it would freeze the lab.
+    pub fn own_feed_unconfirmed(&self) -> Result<bool, StoreError> {
+        let txn = self.db.begin_read()?;
+        let t = txn.open_table(META)?;
+        Ok(t.get(OWN_FEED_UNCONFIRMED)?.is_some())
+    }
+
+    /// Sets or clears [`Store::own_feed_unconfirmed`].
+    pub fn set_own_feed_unconfirmed(&self, unconfirmed: bool) -> Result<(), StoreError> {
+        let txn = self.db.begin_write()?;
+        {
+            let mut t = txn.open_table(META)?;
+            if unconfirmed {
+                t.insert(OWN_FEED_UNCONFIRMED, &[1u8][..])?;
+            } else {
+                t.remove(OWN_FEED_UNCONFIRMED)?;
+            }
+        }
         txn.commit()?;
         Ok(())
     }

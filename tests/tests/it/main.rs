@@ -14,6 +14,7 @@ mod export_ingest;
 mod federation;
 mod flood;
 mod forged_board;
+mod full_disk;
 mod http_limits;
 mod import;
 mod influence;

@@ -62,10 +62,17 @@ pub fn run(args: NodeArgs) -> anyhow::Result<()> {
             .chain(args.campaigns.iter().cloned())
             .collect();
         start_campaigns(&node, files, &args.device)?;
-        wait_for_signal().await;
+        let failed = tokio::select! {
+            () = wait_for_signal() => None,
+            why = node.failed() => Some(why),
+        };
         tracing::info!("shutting down");
         node.shutdown().await;
-        Ok(())
+        match failed {
+            // A non-zero exit, so systemd's Restart=on-failure starts it again.
+            Some(why) => anyhow::bail!(why),
+            None => Ok(()),
+        }
     });
     // Everything acknowledged is on disk by now; a board derivation still running on the
     // blocking pool (minutes, on a large log) is abandoned rather than waited for.

@@ -1,0 +1,194 @@
+//! The soak (issue #15 item 4): three node processes on loopback for `RB2_SOAK_MINUTES`
+//! (default 60) with seeded random submissions, restarts (`kill -9`, then start) and
+//! partitions (a node paused with `SIGSTOP` for seconds, so its peers' links to it stall as
+//! behind a cut link, then resumed). Every `RB2_SOAK_SAMPLE_S` (default 60) each node's
+//! resident memory, open descriptors and store size are sampled and printed. At the end every
+//! acknowledged record must be on every node, all three on one board, and nothing may have
+//! grown beyond its bound:
+//!
+//! - open descriptors: at most the first sample's + 64 (a leak of one per request, per
+//!   restart or per peer reconnect crosses it within minutes);
+//! - resident memory: at most 1.5 × the first sample's + 1 KiB per record held (the ledger
+//!   keeps a few hundred bytes per record in memory; anything else is a leak);
+//! - the store file: at most 16 KiB per record held (a record is about 1.5 KB; redb's pages
+//!   and free space stay within a small factor).
+//!
+//! `cargo bench -p rb2-tests --bench soak` (release build: figures in BENCHMARKS.md).
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::collections::BTreeSet;
+use std::time::{Duration, Instant};
+
+use rand::{Rng, SeedableRng};
+use rb2_protocol::ids::RecordId;
+use rb2_tests::federation;
+use rb2_tests::procs::{NodeProc, converge, submit};
+
+fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name)
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
+}
+
+struct Sample {
+    at_s: u64,
+    rss_kib: u64,
+    fds: usize,
+    store_bytes: u64,
+    records: u64,
+}
+
+fn main() {
+    let minutes: f64 = env_or("RB2_SOAK_MINUTES", 60.0);
+    let sample_every = Duration::from_secs(env_or("RB2_SOAK_SAMPLE_S", 60));
+    let seed: u64 = env_or("RB2_SOAK_SEED", 15_004);
+    let tmp = tempfile::tempdir().unwrap();
+    let mut nodes: Vec<NodeProc> = federation(tmp.path(), 3, 500)
+        .into_iter()
+        .map(|lab| NodeProc::new(env!("CARGO_BIN_EXE_rb2-under-test"), lab))
+        .collect();
+    for n in &mut nodes {
+        n.start();
+    }
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let started = Instant::now();
+    let end = started + Duration::from_secs_f64(minutes * 60.0);
+    let mut samples: Vec<Vec<Sample>> = (0..3).map(|_| Vec::new()).collect();
+    let mut next_sample = started;
+    let (mut restarts, mut pauses, mut submissions, mut refused) = (0, 0, 0u64, 0u64);
+    let mut paused: Option<(usize, Instant)> = None;
+    let mut n = 0u64;
+    println!("soak: 3 nodes, {minutes} min, seed {seed}");
+    while Instant::now() < end {
+        if Instant::now() >= next_sample {
+            next_sample += sample_every;
+            let at_s = started.elapsed().as_secs();
+            for (i, node) in nodes.iter().enumerate() {
+                let Some((rss_kib, fds)) = node.rss_and_fds() else {
+                    continue;
+                };
+                let s = Sample {
+                    at_s,
+                    rss_kib,
+                    fds,
+                    store_bytes: std::fs::metadata(node.lab.store()).map_or(0, |m| m.len()),
+                    records: node.health_records().unwrap_or(0),
+                };
+                println!(
+                    "t={:>5}s node {i}: rss {:>7} KiB, fds {:>4}, store {:>10} B, records {:>7}",
+                    s.at_s, s.rss_kib, s.fds, s.store_bytes, s.records
+                );
+                samples[i].push(s);
+            }
+        }
+        if let Some((p, until)) = paused
+            && Instant::now() >= until
+        {
+            nodes[p].signal("CONT");
+            paused = None;
+        }
+        match rng.gen_range(0..1000) {
+            // About one restart and one partition a minute at ~5 steps a second.
+            0..=3 if paused.is_none() => {
+                let v = rng.gen_range(0..3);
+                nodes[v].kill();
+                nodes[v].check_dead(&format!("soak restart {restarts}"));
+                nodes[v].start();
+                nodes[v].api();
+                restarts += 1;
+            }
+            4..=7 if paused.is_none() => {
+                let v = rng.gen_range(0..3);
+                nodes[v].signal("STOP");
+                paused = Some((
+                    v,
+                    Instant::now() + Duration::from_secs(rng.gen_range(2..15)),
+                ));
+                pauses += 1;
+            }
+            _ => {
+                let v = rng.gen_range(0..3);
+                if paused.is_some_and(|(p, _)| p == v) {
+                    continue;
+                }
+                n += 1;
+                submissions += 1;
+                match submit(&nodes[v].api(), n) {
+                    Some(ids) => nodes[v].acked.extend(ids),
+                    None => refused += 1,
+                }
+                std::thread::sleep(Duration::from_millis(rng.gen_range(100..300)));
+            }
+        }
+    }
+    if let Some((p, _)) = paused {
+        nodes[p].signal("CONT");
+    }
+    let acked: BTreeSet<RecordId> = nodes.iter().flat_map(|n| n.acked.clone()).collect();
+    let digests = converge(&nodes, acked.len() as u64, Duration::from_secs(300));
+    let agree = digests.iter().all(|d| !d.is_empty() && *d == digests[0]);
+    for n in &mut nodes {
+        n.kill();
+    }
+    let mut lost = 0;
+    for n in &nodes {
+        let held = n.check_dead("soak end");
+        lost += acked.difference(&held).count();
+    }
+    println!(
+        "soak: {:.1} min, {submissions} submissions ({refused} not acknowledged: the node was \
+         killed or paused under them), {} records acknowledged, {restarts} restarts, {pauses} \
+         partitions; {} acknowledged records missing on some node; boards agree: {agree}",
+        started.elapsed().as_secs_f64() / 60.0,
+        acked.len(),
+        lost
+    );
+    let mut over = Vec::new();
+    for (i, s) in samples.iter().enumerate() {
+        let (Some(first), Some(last)) = (s.first(), s.last()) else {
+            continue;
+        };
+        let max_fds = s.iter().map(|x| x.fds).max().unwrap_or(0);
+        if max_fds > first.fds + 64 {
+            over.push(format!(
+                "node {i}: {max_fds} descriptors (first {})",
+                first.fds
+            ));
+        }
+        for x in s {
+            let bound = first.rss_kib * 3 / 2 + x.records;
+            if x.rss_kib > bound {
+                over.push(format!(
+                    "node {i} at {} s: rss {} KiB > {bound} KiB",
+                    x.at_s, x.rss_kib
+                ));
+            }
+            if x.records > 0 && x.store_bytes > x.records * 16 * 1024 {
+                over.push(format!(
+                    "node {i} at {} s: store {} B for {} records",
+                    x.at_s, x.store_bytes, x.records
+                ));
+            }
+        }
+        println!(
+            "node {i}: rss {} → {} KiB, fds {} → {} (max {max_fds}), store {} → {} B ({} B per record)",
+            first.rss_kib,
+            last.rss_kib,
+            first.fds,
+            last.fds,
+            first.store_bytes,
+            last.store_bytes,
+            last.store_bytes / last.records.max(1)
+        );
+    }
+    for o in &over {
+        println!("OVER BOUND {o}");
+    }
+    assert!(
+        lost == 0 && agree && over.is_empty(),
+        "the soak failed (see above)"
+    );
+    println!("soak: every bound held");
+}
