@@ -6,6 +6,8 @@
 //! acknowledged record must be on every node, all three on one board, and nothing may have
 //! grown beyond its bound:
 //!
+//! The first sample is taken one sampling period in, with the nodes warm.
+//!
 //! - open descriptors: at most the first sample's + 64 (a leak of one per request, per
 //!   restart or per peer reconnect crosses it within minutes);
 //! - resident memory: at most 1.5 × the first sample's + 1 KiB per record held (the ledger
@@ -52,11 +54,15 @@ fn main() {
     for n in &mut nodes {
         n.start();
     }
+    for n in &nodes {
+        n.api();
+    }
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     let started = Instant::now();
     let end = started + Duration::from_secs_f64(minutes * 60.0);
     let mut samples: Vec<Vec<Sample>> = (0..3).map(|_| Vec::new()).collect();
-    let mut next_sample = started;
+    // The first sample, the baseline of the bounds, after a sampling period of work.
+    let mut next_sample = started + sample_every;
     let (mut restarts, mut pauses, mut submissions, mut refused) = (0, 0, 0u64, 0u64);
     let mut paused: Option<(usize, Instant)> = None;
     let mut n = 0u64;
