@@ -18,6 +18,7 @@ pub mod expert;
 pub mod franka;
 pub mod interp;
 pub mod lab_campaign;
+pub mod lerobot;
 pub mod policy;
 pub mod profile;
 pub mod render;

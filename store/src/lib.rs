@@ -25,6 +25,7 @@ pub mod plan;
 pub mod submit;
 pub mod trials;
 pub mod trials_csv;
+pub mod trials_parquet;
 
 pub use db::{Store, StoreError};
 pub use error::LabError;

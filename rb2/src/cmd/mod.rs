@@ -124,6 +124,10 @@ pub enum Command {
     /// Record training data: expert demos, noisy demos, random interaction or pose pairs.
     #[cfg(feature = "sim")]
     Collect(sim::collect::CollectArgs),
+    /// Episode datasets in other formats: `export|import --format lerobot` (LeRobot v3.0).
+    #[cfg(feature = "sim")]
+    #[command(subcommand)]
+    Dataset(sim::dataset::DatasetCommand),
     /// A lab's campaign: plan, run (resumable), status, submit.
     #[cfg(feature = "sim")]
     #[command(subcommand)]
@@ -164,6 +168,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Sim(cmd) => sim::run(cmd),
         #[cfg(feature = "sim")]
         Command::Collect(args) => sim::collect::run(args),
+        #[cfg(feature = "sim")]
+        Command::Dataset(cmd) => sim::dataset::run(cmd, json),
         #[cfg(feature = "sim")]
         Command::Campaign(cmd) => sim::campaign::run(cmd, json),
         #[cfg(feature = "torch")]

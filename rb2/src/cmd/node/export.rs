@@ -39,8 +39,8 @@ pub enum ExportWhat {
 #[derive(Debug, Args)]
 #[command(group(clap::ArgGroup::new("source").required(true).args(["dir", "from"])))]
 pub struct TrialsArgs {
-    /// Table format (parquet is not built in yet).
-    #[arg(long, default_value = "csv", value_parser = ["csv"])]
+    /// Table format: csv, or parquet (typed columns: int64, double, boolean, UTF-8).
+    #[arg(long, default_value = "csv", value_parser = ["csv", "parquet"])]
     pub format: String,
     /// A lab directory (its running node is asked, else its store is read).
     #[arg(long)]
@@ -53,7 +53,7 @@ pub struct TrialsArgs {
     pub out: Option<PathBuf>,
 }
 
-/// `rb2 export trials`: the log's trials as CSV. The rows come from records that verify:
+/// `rb2 export trials`: the log's trials as CSV or Parquet (the same columns). The rows come from records that verify:
 /// an export file is checked whole (its board reproduced, its digest matched) first.
 fn trials(args: TrialsArgs, json: bool) -> anyhow::Result<()> {
     let bytes = match (&args.dir, &args.from) {
@@ -73,11 +73,15 @@ fn trials(args: TrialsArgs, json: bool) -> anyhow::Result<()> {
         );
     }
     let rows = rb2_store::trials::trial_rows(&export);
-    let mut w = csv::Writer::from_writer(Vec::new());
-    for r in &rows {
-        w.serialize(r)?;
-    }
-    let table = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let table = if args.format == "parquet" {
+        rb2_store::trials_parquet::to_parquet(&rows)?
+    } else {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        for r in &rows {
+            w.serialize(r)?;
+        }
+        w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?
+    };
     match &args.out {
         Some(out) => {
             rb2_store::fsutil::write_atomic(out, &table)?;

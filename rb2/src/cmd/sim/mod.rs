@@ -6,6 +6,7 @@
 
 pub mod campaign;
 pub mod collect;
+pub mod dataset;
 pub mod eval;
 #[cfg(feature = "torch")]
 pub mod train;
