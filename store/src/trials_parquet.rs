@@ -150,7 +150,7 @@ mod tests {
             object: i,
             position: 7,
             metric: f64::from(i) / 3.0,
-            success: i % 2 == 0,
+            success: i.is_multiple_of(2),
             record_id: "ef".repeat(32),
             seq: 40 + u64::from(i),
         }
@@ -171,7 +171,11 @@ mod tests {
         let bytes = to_parquet(&rows).unwrap();
         let reader = SerializedFileReader::new(bytes::Bytes::from(bytes)).unwrap();
         assert_eq!(reader.metadata().file_metadata().num_rows(), 3);
-        let back: Vec<_> = reader.into_iter().map(|r| r.unwrap()).collect();
+        let back: Vec<_> = reader
+            .get_row_iter(None)
+            .unwrap()
+            .map(|r| r.unwrap())
+            .collect();
         for (r, src) in back.iter().zip(&rows) {
             let cols: Vec<_> = r.get_column_iter().collect();
             assert_eq!(cols.len(), 19);
