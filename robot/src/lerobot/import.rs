@@ -9,7 +9,7 @@
 //! training instance (LeRobot records no RB2 instance), profile `lerobot` with the BLAKE3 of
 //! the source `info.json` as its hash. Only image features are read (a `video` feature needs
 //! a video decoder: convert with lerobot first); states of 7 (positions only) get velocities
-//! by backward differences at the dataset's fps.
+//! by backward differences at the dataset's fps, which must be the protocol's control rate.
 
 use std::collections::BTreeMap;
 use std::fs::{self, File};
@@ -328,6 +328,13 @@ pub fn import(
             ));
         }
     };
+    let hz = task.protocol().control_hz;
+    if fps != hz {
+        return Err(LeRobotError::invalid(
+            &info_path,
+            format!("recorded at {fps} fps; the {task} protocol's policies run at {hz} Hz"),
+        ));
+    }
     let profile_hash = blake3::hash(&info_bytes).to_hex().to_string();
     let dataset_info = match rb2_info.clone() {
         Some(i) => {

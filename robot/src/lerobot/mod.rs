@@ -90,3 +90,111 @@ impl LeRobotError {
 fn chunk_file(prefix: &str, chunk: u64, file: u64) -> String {
     format!("{prefix}/chunk-{chunk:03}/file-{file:03}.parquet")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::episode::{
+        DatasetInfo, DatasetWriter, EPISODE_FORMAT_VERSION, Episode, EpisodeMeta,
+    };
+    use rb2_protocol::task::{Split, Task};
+
+    fn episode(index: u32, n_act: usize) -> Episode {
+        let instance = Task::Zipping.protocol().instances(Split::Train, 1)[index as usize].clone();
+        let row = |t: usize, k: f64| std::array::from_fn(|j| ((t * DOF + j) as f64).sin() * k);
+        Episode {
+            meta: EpisodeMeta {
+                format_version: EPISODE_FORMAT_VERSION,
+                episode_index: index,
+                task: Task::Zipping,
+                instance,
+                profile: "lab-a".into(),
+                profile_hash: "00ff".into(),
+                seed: 9 + u64::from(index),
+                policy: "expert".into(),
+                fps: 30,
+                metric: 0.75,
+                success: true,
+            },
+            joint_pos: (0..=n_act).map(|t| row(t, 0.1)).collect(),
+            joint_vel: (0..=n_act).map(|t| row(t, -0.5)).collect(),
+            actions: (0..n_act).map(|t| row(t, 0.2)).collect(),
+            height: 2,
+            width: 3,
+            frames: (0..(n_act + 1) * 18).map(|i| (i * 7 % 251) as u8).collect(),
+        }
+    }
+
+    use crate::episode::DOF;
+
+    #[test]
+    fn export_and_import_round_trip_and_bad_roots_are_typed_errors() {
+        let dir = std::env::temp_dir().join(format!("rb2-lerobot-test-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let src = dir.join("src");
+        let info = DatasetInfo::new(Task::Zipping, "lab-a", "00ff", (2, 3));
+        let mut w = DatasetWriter::create(&src, info).unwrap();
+        let eps = [episode(0, 4), episode(1, 2)];
+        for e in &eps {
+            w.append(e).unwrap();
+        }
+        let root = dir.join("root");
+        let s = export(&src, &root).unwrap();
+        assert_eq!((s.episodes, s.frames, s.data_files), (2, 8, 1));
+        assert!(export(&src, &root).is_err(), "a non-empty root is refused");
+        let back = dir.join("back");
+        let r = import(&root, &back, &ImportOptions::default()).unwrap();
+        assert!(r.rb2_metadata);
+        for e in &eps {
+            let b =
+                Episode::read(&DatasetWriter::episode_path(&back, e.meta.episode_index)).unwrap();
+            assert_eq!(b.meta, e.meta);
+            assert_eq!(b.frames, e.frames);
+            let f32s = |v: &Vec<[f64; DOF]>| -> Vec<[f64; DOF]> {
+                v.iter().map(|r| r.map(|x| f64::from(x as f32))).collect()
+            };
+            assert_eq!(b.actions, f32s(&e.actions));
+            assert_eq!(b.joint_vel, f32s(&e.joint_vel));
+        }
+        // A different task than the export's is refused.
+        let opts = ImportOptions {
+            task: Some(Task::Pouring),
+            ..ImportOptions::default()
+        };
+        let err = import(&root, &dir.join("b2"), &opts).unwrap_err();
+        assert!(err.to_string().contains("pouring"), "{err}");
+
+        // Damaged roots: typed errors naming what is wrong, never a panic.
+        let info_path = root.join("meta/info.json");
+        let good_info = std::fs::read_to_string(&info_path).unwrap();
+        let bad = |text: String, want: &str| {
+            std::fs::write(&info_path, text).unwrap();
+            let out = dir.join(format!("bad-{}", want.len()));
+            let err = import(&root, &out, &ImportOptions::default()).unwrap_err();
+            assert!(err.to_string().contains(want), "{err} lacks {want:?}");
+        };
+        bad(good_info.replace("\"v3.0\"", "\"v2.1\""), "v2.1");
+        bad(
+            good_info.replace("\"dtype\": \"image\"", "\"dtype\": \"video\""),
+            "video",
+        );
+        bad(good_info.replace("\"fps\": 30", "\"fps\": 10"), "10 fps");
+        bad("{".into(), "not JSON");
+        std::fs::write(&info_path, &good_info).unwrap();
+        let data = root.join(chunk_file("data", 0, 0));
+        let bytes = std::fs::read(&data).unwrap();
+        for cut in [bytes.len() / 2, bytes.len() - 3, 10] {
+            std::fs::write(&data, &bytes[..cut]).unwrap();
+            let out = dir.join(format!("cut-{cut}"));
+            assert!(import(&root, &out, &ImportOptions::default()).is_err());
+        }
+        let mut flipped = bytes.clone();
+        let mid = flipped.len() / 3;
+        for b in &mut flipped[mid..mid + 64] {
+            *b ^= 0x5a;
+        }
+        std::fs::write(&data, &flipped).unwrap();
+        let _ = import(&root, &dir.join("flip"), &ImportOptions::default());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
