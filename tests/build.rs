@@ -10,6 +10,7 @@
 //! - `rb2_no_netns`: no Linux network namespaces (not root, no iproute2 `ip`, or an
 //!   `ip netns add` that fails, as in most unprivileged containers): the multi-host story.
 //!   The probe adds a namespace and deletes it at once.
+//! - `rb2_no_mount`: the full-disk story cannot mount a tmpfs (not root, no `mount`).
 
 #[path = "../rb2/build.rs"]
 mod rb2_build;
@@ -26,6 +27,15 @@ fn chromium() -> Option<PathBuf> {
     std::env::split_paths(&path)
         .flat_map(|d| ["chromium", "chromium-browser"].map(|n| d.join(n)))
         .find(|p| p.is_file())
+}
+
+/// Whether the disk-fault story can mount a small tmpfs: root, and `mount` installed.
+fn can_mount() -> bool {
+    use std::os::unix::fs::MetadataExt;
+    let root = std::fs::metadata("/proc/self").is_ok_and(|m| m.uid() == 0);
+    root && ["/usr/bin/mount", "/bin/mount"]
+        .iter()
+        .any(|p| std::path::Path::new(p).is_file())
 }
 
 /// `name` on `PATH`.
@@ -64,6 +74,10 @@ fn netns_available() -> bool {
 
 fn main() {
     rb2_build::main();
+    println!("cargo::rustc-check-cfg=cfg(rb2_no_mount)");
+    if !can_mount() {
+        println!("cargo:rustc-cfg=rb2_no_mount");
+    }
     println!("cargo::rustc-check-cfg=cfg(rb2_no_chromium)");
     println!("cargo:rerun-if-env-changed=RB2_CHROMIUM");
     println!("cargo:rerun-if-env-changed=PATH");

@@ -5,6 +5,7 @@
 
 pub mod netns;
 pub mod pki;
+pub mod procs;
 
 use std::path::Path;
 use std::time::{Duration, Instant};
