@@ -213,7 +213,7 @@ pub async fn status(shared: &Shared) -> Result<Status, Unhealthy> {
                 / 1e6,
         }
     };
-    let info = shared.session.info();
+    let info = shared.transport.session.info();
     let zenoh_links = info.peers_zid().await.count() + info.routers_zid().await.count();
     Ok(Status {
         lab: shared.me.to_hex(),

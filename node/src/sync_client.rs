@@ -91,7 +91,10 @@ async fn open(
         demoted: Mutex::new(Default::default()),
         keys: KeyExprs::new(&genesis.federation()),
         me,
-        session,
+        transport: crate::daemon::Zenoh {
+            session,
+            keys: KeyExprs::new(&genesis.federation()),
+        },
         campaigns: Default::default(),
         rejections: Default::default(),
         ops: Default::default(),
@@ -141,7 +144,7 @@ pub async fn sync(
             tokio::time::sleep(Duration::from_millis(300)).await;
         }
     }
-    let _ = shared.session.close().await;
+    let _ = shared.transport.session.close().await;
     let shared = Arc::try_unwrap(shared).map_err(|_| NodeError::Poisoned)?;
     let records = shared.store.len()?;
     let state = shared.state.into_inner().map_err(|_| NodeError::Poisoned)?;
@@ -184,6 +187,6 @@ pub async fn mirror(
         }
     }
     let _ = http.await;
-    let _ = shared.session.close().await;
+    let _ = shared.transport.session.close().await;
     Ok(())
 }

@@ -18,6 +18,8 @@ pub const DEFAULT_UNVERIFIED_BYTES: usize = 64 << 20;
 pub struct ByteBudget {
     limit: usize,
     used: AtomicUsize,
+    /// The most ever held at once (the fault simulator asserts it never passed the limit).
+    peak: AtomicUsize,
 }
 
 /// Bytes taken from a budget, given back on drop.
@@ -32,16 +34,19 @@ impl ByteBudget {
         Arc::new(ByteBudget {
             limit,
             used: AtomicUsize::new(0),
+            peak: AtomicUsize::new(0),
         })
     }
 
     /// Takes `bytes` if they fit, `None` (taking nothing) if they do not.
     pub fn take(self: &Arc<Self>, bytes: usize) -> Option<Held> {
-        self.used
+        let before = self
+            .used
             .fetch_update(Ordering::AcqRel, Ordering::Acquire, |used| {
                 used.checked_add(bytes).filter(|total| *total <= self.limit)
             })
             .ok()?;
+        self.peak.fetch_max(before + bytes, Ordering::AcqRel);
         Some(Held {
             budget: self.clone(),
             bytes,
@@ -56,6 +61,11 @@ impl ByteBudget {
     pub fn limit(&self) -> usize {
         self.limit
     }
+
+    /// The most bytes held at once so far.
+    pub fn peak(&self) -> usize {
+        self.peak.load(Ordering::Acquire)
+    }
 }
 
 impl Default for ByteBudget {
@@ -63,6 +73,7 @@ impl Default for ByteBudget {
         ByteBudget {
             limit: DEFAULT_UNVERIFIED_BYTES,
             used: AtomicUsize::new(0),
+            peak: AtomicUsize::new(0),
         }
     }
 }
@@ -91,6 +102,7 @@ mod tests {
         let y = b.take(40).unwrap();
         assert_eq!(b.used(), 100);
         assert!(b.take(1).is_none());
+        assert_eq!(b.peak(), 100);
         drop(x);
         assert_eq!(b.used(), 40);
         assert!(b.take(usize::MAX).is_none(), "no overflow");

@@ -400,10 +400,21 @@ impl State {
         store: &Store,
         bodies: Vec<Body>,
     ) -> Result<Vec<SignedRecord>, LabError> {
-        self.check_registration_cap(&bodies)?;
+        self.author_at(store, bodies, crate::clock::now_ms())
+    }
+
+    /// [`State::author`] with the wall clock read as `now_ms` (the fault simulator's virtual
+    /// clock; never earlier than the last record this state signed).
+    pub fn author_at(
+        &mut self,
+        store: &Store,
+        bodies: Vec<Body>,
+        now_ms: u64,
+    ) -> Result<Vec<SignedRecord>, LabError> {
+        self.check_registration_cap(&bodies, now_ms)?;
         let mut recs = Vec::with_capacity(bodies.len());
         for body in bodies {
-            let now = crate::clock::now_ms().max(self.last_time_ms);
+            let now = now_ms.max(self.last_time_ms);
             match self.author.append(body, now) {
                 Ok(r) => {
                     self.last_time_ms = now;
@@ -448,7 +459,7 @@ impl State {
 
     /// Refuses `bodies` if their new method registrations would take this lab past the
     /// genesis's registration cap in the current period (the board would not count them).
-    fn check_registration_cap(&self, bodies: &[Body]) -> Result<(), LabError> {
+    fn check_registration_cap(&self, bodies: &[Body], now_ms: u64) -> Result<(), LabError> {
         let Some(cap) = self.ledger.genesis().registration_cap else {
             return Ok(());
         };
@@ -465,7 +476,7 @@ impl State {
         if new.is_empty() {
             return Ok(());
         }
-        let now = crate::clock::now_ms().max(self.last_time_ms);
+        let now = now_ms.max(self.last_time_ms);
         let registered = self.ledger.registrations_in_period(&self.author.lab(), now);
         if u64::from(registered) + new.len() as u64 > u64::from(cap.methods) {
             return Err(LabError::RegistrationCap {

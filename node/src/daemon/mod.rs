@@ -8,9 +8,13 @@
 mod keyexpr;
 pub mod rejections;
 mod sync;
+pub mod transport;
 
-pub use sync::{Claim, plan};
+#[cfg(any(test, feature = "fault-sim"))]
+pub(crate) use sync::MAX_PROOF_BYTES;
+pub use sync::{Claim, feed_chunk, feed_window, forks, heads_reply, plan, proofs_reply};
 pub(crate) use sync::{pull_proofs, pull_round};
+pub use transport::{Transport, Zenoh};
 
 pub use keyexpr::KeyExprs;
 
@@ -32,8 +36,9 @@ use crate::error::{NodeError, NodeResult};
 use rb2_store::lab::{Config, LabDir, OpenedLab, State, open_lab};
 use rb2_store::ledger::IngestReport;
 
-/// Everything the node's tasks share.
-pub struct Shared {
+/// Everything the node's tasks share; `T` is the network it syncs over (Zenoh, except in
+/// the fault simulator, `crate::sim`).
+pub struct Shared<T = Zenoh> {
     pub store: Store,
     /// Bytes held of records not accepted yet in the live queue and in fetched replies
     /// awaiting ingest (half the configured budget; the ledger's gap buffer has the other).
@@ -45,10 +50,10 @@ pub struct Shared {
     pub board_dirty: Notify,
     pub sync_now: Notify,
     /// Peers that did not serve a head they claimed, passed over by pull rounds until then.
-    pub demoted: Mutex<std::collections::BTreeMap<LabId, std::time::Instant>>,
+    pub demoted: Mutex<std::collections::BTreeMap<LabId, tokio::time::Instant>>,
     pub keys: KeyExprs,
     pub me: LabId,
-    pub session: zenoh::Session,
+    pub transport: T,
     /// Campaigns handed to this node, and the runner that runs them (the binary's).
     pub campaigns: crate::campaigns::Campaigns,
     /// Rate limiter of the "record rejected" warnings, and their counts.
@@ -256,9 +261,9 @@ impl NodeHandle {
             board_dirty: Notify::new(),
             sync_now: Notify::new(),
             demoted: Mutex::new(Default::default()),
-            keys,
+            keys: keys.clone(),
             me,
-            session,
+            transport: Zenoh { session, keys },
             campaigns: Default::default(),
             rejections: Default::default(),
             ops: Default::default(),
@@ -325,7 +330,7 @@ impl NodeHandle {
         for t in self.tasks {
             let _ = tokio::time::timeout(Duration::from_secs(5), t).await;
         }
-        let _ = self.shared.session.close().await;
+        let _ = self.shared.transport.session.close().await;
         self.admin.remove(&self.dir);
         tracing::info!("node stopped");
     }
@@ -333,24 +338,30 @@ impl NodeHandle {
 
 /// Runs `f` with the node's state locked, on the blocking pool (ingest and signing do disk
 /// I/O and CPU work that must not stall the async runtime).
-pub(crate) async fn with_state<T: Send + 'static>(
-    shared: &Arc<Shared>,
+pub(crate) async fn with_state<N: Transport, T: Send + 'static>(
+    shared: &Arc<Shared<N>>,
     f: impl FnOnce(&mut State, &Store) -> NodeResult<T> + Send + 'static,
 ) -> NodeResult<T> {
     let s = shared.clone();
-    tokio::task::spawn_blocking(move || {
-        let mut st = s.state.lock().map_err(|_| NodeError::Poisoned)?;
-        f(&mut st, &s.store)
-    })
-    .await?
+    shared
+        .transport
+        .offload(move || {
+            let mut st = s.state.lock().map_err(|_| NodeError::Poisoned)?;
+            f(&mut st, &s.store)
+        })
+        .await?
 }
 
 /// Commits records of the node's own feed, then pushes them live.
-pub async fn author_and_publish(
-    shared: &Arc<Shared>,
+pub async fn author_and_publish<N: Transport>(
+    shared: &Arc<Shared<N>>,
     bodies: Vec<Body>,
 ) -> NodeResult<Vec<SignedRecord>> {
-    let recs = with_state(shared, move |st, store| Ok(st.author(store, bodies)?)).await?;
+    let now = shared.transport.now_ms();
+    let recs = with_state(shared, move |st, store| {
+        Ok(st.author_at(store, bodies, now)?)
+    })
+    .await?;
     if let (Some(first), Some(last)) = (recs.first(), recs.last()) {
         let kinds: Vec<String> = recs.iter().map(|r| format!("{:?}", r.kind())).collect();
         tracing::info!(
@@ -370,8 +381,8 @@ pub async fn author_and_publish(
 /// Ingests records handed to this node by a person (`rb2 publish`: a root's revocation, a
 /// record carried over from an offline machine) and pushes what it accepted live, as if the
 /// node had written it; peers that miss the push pull it in their next round.
-pub async fn ingest_and_publish(
-    shared: &Arc<Shared>,
+pub async fn ingest_and_publish<N: Transport>(
+    shared: &Arc<Shared<N>>,
     raw: Vec<Vec<u8>>,
 ) -> NodeResult<IngestReport> {
     let report = ingest(shared, raw, "the admin API (rb2 publish)").await?;
@@ -383,8 +394,8 @@ pub async fn ingest_and_publish(
 
 /// Ingests records that came from `origin` (for the log); publishes new equivocation proofs
 /// in the node's own feed.
-pub async fn ingest(
-    shared: &Arc<Shared>,
+pub async fn ingest<N: Transport>(
+    shared: &Arc<Shared<N>>,
     raw: Vec<Vec<u8>>,
     origin: &str,
 ) -> NodeResult<IngestReport> {
@@ -396,8 +407,8 @@ pub async fn ingest(
 /// Takes proofs a peer forwarded (`Ledger::accept_proofs`) and forwards on the ones that
 /// were new here, so every proof reaches every node whatever the state of the feed of the
 /// node that found it.
-pub async fn accept_proofs(
-    shared: &Arc<Shared>,
+pub async fn accept_proofs<N: Transport>(
+    shared: &Arc<Shared<N>>,
     raw: Vec<Vec<u8>>,
     origin: &str,
 ) -> NodeResult<()> {
@@ -422,8 +433,8 @@ pub async fn accept_proofs(
 
 /// Like [`ingest`] for a run of chunks (a range fetched from a peer), through
 /// `Ledger::ingest_chunks`; returns each chunk's report, all of them durable.
-pub async fn ingest_chunks(
-    shared: &Arc<Shared>,
+pub async fn ingest_chunks<N: Transport>(
+    shared: &Arc<Shared<N>>,
     chunks: Vec<Vec<Vec<u8>>>,
     origin: &str,
 ) -> NodeResult<Vec<IngestReport>> {
@@ -442,7 +453,7 @@ pub async fn ingest_chunks(
 
 /// What follows an ingested chunk: log rejections, re-derive the board, fetch gaps, and
 /// publish proofs of new equivocations in the node's own feed.
-async fn after_ingest(shared: &Arc<Shared>, report: &IngestReport, origin: &str) {
+async fn after_ingest<N: Transport>(shared: &Arc<Shared<N>>, report: &IngestReport, origin: &str) {
     let mut ahead = false;
     for r in &report.rejected {
         if r.reason.is_ahead() {

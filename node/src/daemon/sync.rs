@@ -13,7 +13,9 @@
 
 use std::collections::BTreeMap;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
+
+use tokio::time::Instant;
 
 use rb2_protocol::body::Canonical;
 use rb2_protocol::feed::FeedValidator;
@@ -21,10 +23,9 @@ use rb2_protocol::ids::{LabId, RecordId};
 use rb2_protocol::record::SignedRecord;
 use tokio::sync::{mpsc, watch};
 use tokio::task::JoinHandle;
-use zenoh::qos::CongestionControl;
-use zenoh::query::ConsolidationMode;
 
 use super::Shared;
+use super::transport::{Ask, Payload, Replies, Reply, Transport};
 use crate::error::{NodeError, NodeResult};
 use rb2_protocol::sync::{self, Heads, MAX_CHUNK, MAX_RANGE};
 use rb2_store::budget::Held;
@@ -35,32 +36,22 @@ use rb2_store::budget::Held;
 const LIVE_QUEUE: usize = 65_536;
 /// Records ingested per chunk from the live queue.
 const LIVE_BATCH: usize = 1024;
-const QUERY_TIMEOUT: Duration = Duration::from_secs(10);
 
-/// Pushes one record to every subscriber (blocking on congestion rather than dropping).
-pub async fn publish(shared: &Shared, rec: &SignedRecord) {
+/// Pushes one record to every subscriber.
+pub async fn publish<N: Transport>(shared: &Shared<N>, rec: &SignedRecord) {
     let h = rec.header();
-    let key = shared.keys.record(&h.lab, h.seq);
-    if let Err(e) = shared
-        .session
-        .put(&key, rec.bytes().to_vec())
-        .congestion_control(CongestionControl::Block)
-        .await
-    {
-        tracing::warn!(%key, error = %e, "live push failed; peers will pull it");
-    }
+    shared
+        .transport
+        .publish_record(&h.lab, h.seq, rec.bytes().to_vec())
+        .await;
 }
 
 /// Pushes one equivocation proof to every subscriber.
-pub async fn publish_proof(shared: &Shared, proof: &rb2_protocol::body::EquivocationProof) {
-    if let Err(e) = shared
-        .session
-        .put(shared.keys.proof(), proof.to_bytes())
-        .congestion_control(CongestionControl::Block)
-        .await
-    {
-        tracing::warn!(error = %e, "proof push failed; peers will pull it");
-    }
+pub async fn publish_proof<N: Transport>(
+    shared: &Shared<N>,
+    proof: &rb2_protocol::body::EquivocationProof,
+) {
+    shared.transport.publish_proof(proof.to_bytes()).await;
 }
 
 fn stopped(rx: &watch::Receiver<bool>) -> bool {
@@ -76,7 +67,7 @@ pub async fn spawn(
     stop: watch::Receiver<bool>,
     interval: Duration,
 ) -> NodeResult<Vec<JoinHandle<()>>> {
-    let s = &shared.session;
+    let s = &shared.transport.session;
     let me = shared.me;
     let mut tasks = Vec::new();
 
@@ -219,7 +210,7 @@ async fn ingest_loop(
 /// Live proofs queued for verification; more are dropped (pull rounds fetch them).
 const PROOF_QUEUE: usize = 64;
 /// Largest proof accepted live: two envelopes of the largest record and a key.
-const MAX_PROOF_BYTES: usize = 2
+pub(crate) const MAX_PROOF_BYTES: usize = 2
     * (rb2_protocol::record::HEADER_LEN
         + rb2_protocol::record::MAX_BODY
         + rb2_protocol::record::SIGNATURE_LEN
@@ -252,34 +243,63 @@ async fn serve_proofs(shared: Arc<Shared>, q: QueryRx, mut stop: watch::Receiver
             r = q.recv_async() => match r { Ok(q) => q, Err(_) => break },
             _ = stop.changed() => break,
         };
-        let proofs = match shared.store.proofs() {
+        let reply = match proofs_reply(&shared.store) {
             Ok(p) => p,
             Err(e) => {
                 tracing::error!(error = %e, "cannot read the proofs");
                 continue;
             }
         };
-        let bytes: Vec<Vec<u8>> = proofs.iter().map(|p| p.to_bytes()).collect();
         let key = shared.keys.proofs_of(&shared.me);
-        if let Err(e) = query.reply(key, sync::encode_chunk(&bytes)).await {
+        if let Err(e) = query.reply(key, reply).await {
             tracing::debug!(error = %e, "proofs reply failed");
         }
     }
 }
 
+/// The proofs reply: every proof in `store`, in one chunk.
+pub fn proofs_reply(store: &rb2_store::db::Store) -> Result<Vec<u8>, rb2_store::db::StoreError> {
+    let bytes: Vec<Vec<u8>> = store.proofs()?.iter().map(|p| p.to_bytes()).collect();
+    Ok(sync::encode_chunk(&bytes))
+}
+
+/// The heads reply of a node whose ledger is `ledger`.
+pub fn heads_reply(ledger: &rb2_store::ledger::Ledger) -> Vec<u8> {
+    sync::encode_heads(&ledger.heads())
+}
+
+/// The range a feed query for `from..to` is answered with: at most `MAX_RANGE` records.
+pub fn feed_window(from: u64, to: u64) -> (u64, u64) {
+    (from, to.min(from.saturating_add(MAX_RANGE)))
+}
+
+/// The next reply chunk of a feed query for `lab` from `*at` up to `to` (at most
+/// `MAX_CHUNK` bytes), moving `*at` past it; `None` when the store holds nothing more.
+pub fn feed_chunk(
+    store: &rb2_store::db::Store,
+    lab: &LabId,
+    at: &mut u64,
+    to: u64,
+) -> Result<Option<Vec<u8>>, rb2_store::db::StoreError> {
+    if *at >= to {
+        return Ok(None);
+    }
+    let recs = store.range(lab, *at, to, MAX_CHUNK)?;
+    if recs.is_empty() {
+        return Ok(None);
+    }
+    *at += recs.len() as u64;
+    Ok(Some(sync::encode_chunk(&recs)))
+}
+
 /// Asks every peer for the proofs it holds and takes those new here (each verified).
-pub(crate) async fn pull_proofs(shared: &Arc<Shared>) -> NodeResult<()> {
+pub(crate) async fn pull_proofs<N: Transport>(shared: &Arc<Shared<N>>) -> NodeResult<()> {
     // Held proofs wait for verification in the budget for unverified input.
-    let answers = ask_peers(
-        shared,
-        shared.keys.all_proofs(),
-        MAX_PROOFS_REPLY,
-        |bytes| {
-            let held = shared.budget.take(bytes.len())?;
-            let raw = sync::decode_chunk(bytes);
-            (!raw.is_empty()).then_some((raw, held))
-        },
-    )
+    let answers = ask_peers(shared, Ask::Proofs, MAX_PROOFS_REPLY, |bytes| {
+        let held = shared.budget.take(bytes.len())?;
+        let raw = sync::decode_chunk(bytes);
+        (!raw.is_empty()).then_some((raw, held))
+    })
     .await?;
     for (node, (raw, _held)) in answers {
         super::accept_proofs(shared, raw, &format!("peer {}", node.short())).await?;
@@ -291,35 +311,30 @@ pub(crate) async fn pull_proofs(shared: &Arc<Shared>) -> NodeResult<()> {
 /// as `decode` reads it (answers it refuses are dropped): at most `MAX_HEADS_ANSWERS`, none
 /// over `max_bytes` (checked before the payload is copied out of zenoh's buffers), each
 /// decoded as it arrives. Nothing in an answer is trusted yet.
-async fn ask_peers<T>(
-    shared: &Arc<Shared>,
-    selector: String,
+async fn ask_peers<N: Transport, T>(
+    shared: &Arc<Shared<N>>,
+    ask: Ask,
     max_bytes: usize,
     decode: impl Fn(&[u8]) -> Option<T>,
 ) -> NodeResult<Vec<(LabId, T)>> {
-    let replies = shared
-        .session
-        .get(selector)
-        .consolidation(ConsolidationMode::None)
-        .timeout(QUERY_TIMEOUT)
-        .await
-        .map_err(zerr)?;
+    let mut replies = shared.transport.ask_peers(ask).await?;
     let mut answers = Vec::new();
     let mut read = 0;
-    while let Ok(reply) = replies.recv_async().await {
+    while let Some(reply) = replies.next().await {
         read += 1;
         if read > MAX_HEADS_ANSWERS {
             break;
         }
-        let Ok(sample) = reply.result() else { continue };
-        let Some(node) = shared.keys.node_of(sample.key_expr().as_str()) else {
+        let Reply::Data { node, payload } = reply else {
             continue;
         };
-        let payload = sample.payload();
+        let Some(node) = node else {
+            continue;
+        };
         if node == shared.me || payload.len() > max_bytes {
             continue;
         }
-        if let Some(answer) = decode(&payload.to_bytes()) {
+        if let Some(answer) = decode(&payload.bytes()) {
             answers.push((node, answer));
         }
     }
@@ -335,11 +350,11 @@ async fn serve_heads(shared: Arc<Shared>, q: QueryRx, mut stop: watch::Receiver<
             _ = stop.changed() => break,
         };
         let heads = match shared.state.lock() {
-            Ok(st) => st.ledger.heads(),
+            Ok(st) => heads_reply(&st.ledger),
             Err(_) => break,
         };
         let key = shared.keys.heads_of(&shared.me);
-        if let Err(e) = query.reply(key, sync::encode_heads(&heads)).await {
+        if let Err(e) = query.reply(key, heads).await {
             tracing::debug!(error = %e, "heads reply failed");
         }
     }
@@ -362,27 +377,19 @@ async fn serve_feed(shared: Arc<Shared>, q: QueryRx, mut stop: watch::Receiver<b
         let to: u64 = params
             .get("to")
             .and_then(|v| v.parse().ok())
-            .unwrap_or(u64::MAX)
-            .min(from.saturating_add(MAX_RANGE));
+            .unwrap_or(u64::MAX);
+        let (mut at, to) = feed_window(from, to);
         // Reply in chunks of at most MAX_CHUNK bytes.
-        let mut at = from;
-        while at < to {
-            let recs = match shared.store.range(&lab, at, to, MAX_CHUNK) {
-                Ok(r) => r,
+        loop {
+            let chunk = match feed_chunk(&shared.store, &lab, &mut at, to) {
+                Ok(Some(c)) => c,
+                Ok(None) => break,
                 Err(e) => {
                     let _ = query.reply_err(e.to_string()).await;
                     break;
                 }
             };
-            if recs.is_empty() {
-                break;
-            }
-            at += recs.len() as u64;
-            if query
-                .reply(key.clone(), sync::encode_chunk(&recs))
-                .await
-                .is_err()
-            {
+            if query.reply(key.clone(), chunk).await.is_err() {
                 break;
             }
         }
@@ -530,33 +537,82 @@ pub fn plan(
     out
 }
 
+/// Claims of a record at a seq this node already holds under another id: a fork of that
+/// lab's feed, which this node can only learn of by fetching that one record, since
+/// [`plan`] never asks for a seq this node holds (a lab that sent one record to some nodes
+/// and another to the rest would otherwise split the federation for ever, each part
+/// holding its own side and none the proof). One claim per lab, admitted labs' nodes
+/// first; demoted peers and labs already frozen are left out.
+pub fn forks(
+    answers: &[(LabId, Heads)],
+    admitted: impl Fn(&LabId) -> bool,
+    demoted: impl Fn(&LabId) -> bool,
+    held: impl Fn(&LabId, u64) -> Option<RecordId>,
+    frozen: impl Fn(&LabId) -> bool,
+) -> BTreeMap<LabId, Claim> {
+    let mut out: BTreeMap<LabId, Claim> = BTreeMap::new();
+    for (node, heads) in answers {
+        if demoted(node) {
+            continue;
+        }
+        for (lab, (seq, id)) in heads {
+            if frozen(lab) || held(lab, *seq).is_none_or(|h| h == *id) {
+                continue;
+            }
+            let claim = Claim {
+                node: *node,
+                seq: *seq,
+                id: *id,
+            };
+            let rank = |c: &Claim| (!admitted(&c.node), c.node);
+            match out.get(lab) {
+                Some(c) if rank(c) <= rank(&claim) => {}
+                _ => {
+                    out.insert(*lab, claim);
+                }
+            }
+        }
+    }
+    out
+}
+
 /// Asks every peer for its heads and fetches what this node lacks, checking each claim
 /// against what the peer actually serves: a peer that does not bring this node up to the
 /// head it claimed is demoted for a while and the next candidate is tried. Returns the
 /// number of records appended.
-pub async fn pull_round(shared: &Arc<Shared>) -> NodeResult<usize> {
-    let answers: Vec<(LabId, Heads)> = ask_peers(
-        shared,
-        shared.keys.all_heads(),
-        MAX_HEADS_BYTES,
-        sync::decode_heads,
-    )
-    .await?;
+pub async fn pull_round<N: Transport>(shared: &Arc<Shared<N>>) -> NodeResult<usize> {
+    let answers: Vec<(LabId, Heads)> =
+        ask_peers(shared, Ask::Heads, MAX_HEADS_BYTES, sync::decode_heads).await?;
     let now = Instant::now();
-    let plan = {
+    let (plan, forks) = {
         let st = shared.state.lock().map_err(|_| NodeError::Poisoned)?;
         let mut demoted = shared.demoted.lock().map_err(|_| NodeError::Poisoned)?;
         demoted.retain(|_, until| *until > now);
         shared
             .ops
             .peers_answered(&answers, |n| st.ledger.feed(n).is_some());
-        plan(
+        let forks = forks(
+            &answers,
+            |n| st.ledger.feed(n).is_some(),
+            |n| demoted.contains_key(n),
+            |l, seq| st.ledger.feed(l).and_then(|f| f.id_at(seq)),
+            |l| st.ledger.feed(l).is_some_and(|f| f.frozen().is_some()),
+        );
+        let plan = plan(
             &answers,
             |n| st.ledger.feed(n).is_some(),
             |n| demoted.contains_key(n),
             |l| st.ledger.feed(l).map_or(0, FeedValidator::next_seq),
-        )
+        );
+        (plan, forks)
     };
+    // The other side of each fork seen in the heads: ingesting it proves the equivocation.
+    for (lab, claim) in forks {
+        let to = claim.seq.saturating_add(1);
+        if let Err(e) = fetch_range(shared, &claim.node, &lab, claim.seq, to).await {
+            tracing::debug!(peer = %claim.node.short(), lab = %lab.short(), error = %e, "fork fetch failed");
+        }
+    }
     // In passes: every lab's best candidate first, all labs at once, so a liar that holds
     // its queries until they time out delays the round, not the honest peers' records.
     let mut appended = 0;
@@ -591,8 +647,8 @@ pub async fn pull_round(shared: &Arc<Shared>) -> NodeResult<usize> {
 /// Fetches what `claim` says its peer has of `lab`, and demotes the peer if it did not
 /// bring this node up to the claimed head. Returns the records appended, and whether the
 /// reply budget cut the fetch short (then the claim is not judged).
-async fn try_claim(
-    shared: &Arc<Shared>,
+async fn try_claim<N: Transport>(
+    shared: &Arc<Shared<N>>,
     lab: &LabId,
     claim: Claim,
     now: Instant,
@@ -626,7 +682,11 @@ async fn try_claim(
 }
 
 /// The next seq this node expects of `lab`, and the id it holds at `seq`.
-fn position_at(shared: &Shared, lab: &LabId, seq: u64) -> NodeResult<(u64, Option<RecordId>)> {
+fn position_at<N>(
+    shared: &Shared<N>,
+    lab: &LabId,
+    seq: u64,
+) -> NodeResult<(u64, Option<RecordId>)> {
     let st = shared.state.lock().map_err(|_| NodeError::Poisoned)?;
     let feed = st.ledger.feed(lab);
     Ok((
@@ -635,14 +695,14 @@ fn position_at(shared: &Shared, lab: &LabId, seq: u64) -> NodeResult<(u64, Optio
     ))
 }
 
-fn next_of(shared: &Shared, lab: &LabId) -> NodeResult<u64> {
+fn next_of<N>(shared: &Shared<N>, lab: &LabId) -> NodeResult<u64> {
     Ok(position_at(shared, lab, 0)?.0)
 }
 
 /// Fetches `lab` from `claim.node` in ranges until this node is past the claimed seq or the
 /// peer serves nothing more. Returns the records appended and whether the budget cut it.
-async fn fetch_up_to(
-    shared: &Arc<Shared>,
+async fn fetch_up_to<N: Transport>(
+    shared: &Arc<Shared<N>>,
     lab: &LabId,
     claim: &Claim,
 ) -> NodeResult<(usize, bool)> {
@@ -669,34 +729,27 @@ async fn fetch_up_to(
 /// transaction, overlapped with the preparation of the next) while the next window arrives,
 /// and windows are ingested in order. The ledger lock is held only while a window is
 /// processed, never while waiting on the network.
-async fn fetch_range(
-    shared: &Arc<Shared>,
+async fn fetch_range<N: Transport>(
+    shared: &Arc<Shared<N>>,
     node: &LabId,
     lab: &LabId,
     from: u64,
     to: u64,
 ) -> NodeResult<(usize, bool)> {
     const WINDOW: usize = 4;
-    let replies = shared
-        .session
-        .get(shared.keys.feed(node, lab, from, to))
-        .consolidation(ConsolidationMode::None)
-        .timeout(QUERY_TIMEOUT)
-        .await
-        .map_err(zerr)?;
+    let mut replies = shared.transport.fetch(node, lab, from, to).await?;
     let (mut appended, mut cut) = (0, false);
     let (mut window, mut held) = (Vec::new(), Vec::new());
     let mut in_flight: Option<JoinHandle<NodeResult<usize>>> = None;
     loop {
-        let reply = replies.recv_async().await;
-        let mut done = reply.is_err();
-        if let Ok(Ok(sample)) = reply.as_ref().map(|r| r.result()) {
+        let reply = replies.next().await;
+        let mut done = reply.is_none();
+        if let Some(Reply::Data { payload, .. }) = &reply {
             // A reply is held against the budget until ingested; past it, the rest of the
             // range waits for the next round.
-            let payload = sample.payload();
             match shared.budget.take(payload.len()) {
                 Some(h) => {
-                    let recs = sync::decode_chunk(&payload.to_bytes());
+                    let recs = sync::decode_chunk(&payload.bytes());
                     if !recs.is_empty() {
                         window.push(recs);
                         held.push(h);
@@ -769,5 +822,27 @@ mod tests {
         // Nothing is planned for a lab this node is already past.
         let plan2 = super::plan(&answers[30..], |_| true, |_| false, |_| 501);
         assert!(plan2.is_empty());
+    }
+
+    #[test]
+    fn a_fork_at_a_held_seq_is_fetched_from_one_peer_and_a_frozen_lab_is_left_alone() {
+        let (lab, other) = (LabId([1; 32]), LabId([3; 32]));
+        let (mine, theirs) = (RecordId([7; 32]), RecordId([8; 32]));
+        let (admitted, stranger) = (LabId([20; 32]), LabId([10; 32]));
+        let answers = vec![
+            (stranger, Heads::from([(lab, (5, theirs))])),
+            (
+                admitted,
+                Heads::from([(lab, (5, theirs)), (other, (2, mine))]),
+            ),
+        ];
+        let held = |l: &LabId, seq: u64| ((*l == lab && seq == 5) || *l == other).then_some(mine);
+        let found = forks(&answers, |n| *n == admitted, |_| false, held, |_| false);
+        assert_eq!(found.len(), 1, "the same id at a held seq is no fork");
+        assert_eq!(found[&lab].node, admitted, "admitted labs' nodes first");
+        assert_eq!(found[&lab].seq, 5);
+        assert!(forks(&answers, |n| *n == admitted, |_| false, held, |_| true).is_empty());
+        // Not held at all: the ordinary plan fetches it.
+        assert!(forks(&answers, |_| true, |_| false, |_, _| None, |_| false).is_empty());
     }
 }

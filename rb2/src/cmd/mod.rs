@@ -111,6 +111,11 @@ pub enum Command {
     /// Store maintenance.
     #[command(subcommand)]
     Store(node::store::StoreCommand),
+    /// The deterministic simulation of sync over many seeds (lost, duplicated, delayed and
+    /// reordered messages, partitions, crashes, an equivocating lab): each failing seed is
+    /// printed with the command that replays it.
+    #[cfg(feature = "fault-sim")]
+    FaultSweep(node::fault_sweep::FaultSweepArgs),
     /// Statistics (JSON in, JSON out): Plackett-Luce, Tukey HSD, studentized range.
     #[command(subcommand)]
     Stats(stats::StatsCommand),
@@ -158,6 +163,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Status(args) => node::status::run(args, json),
         Command::Router(args) => node::router::run(args),
         Command::Store(cmd) => node::store::run(cmd, json),
+        #[cfg(feature = "fault-sim")]
+        Command::FaultSweep(args) => node::fault_sweep::run_cmd(args, json),
         Command::Stats(cmd) => stats::run(cmd),
         Command::Rank(cmd) => rank::run(cmd, json),
         #[cfg(feature = "sim")]

@@ -3,6 +3,8 @@
 #[cfg(feature = "sim")]
 pub mod campaigns;
 pub mod export;
+#[cfg(feature = "fault-sim")]
+pub mod fault_sweep;
 pub mod influence;
 pub mod leaderboard;
 pub mod network;
