@@ -484,8 +484,9 @@ async fn run_async(seed: u64, base: &Path, out: &mut Outcome) {
     }
     if same < SETTLED_CHECKS {
         run.failures.push(format!(
-            "nodes did not agree within {}s of the last heal",
-            SETTLE_DEADLINE.as_secs()
+            "nodes did not agree within {}s of the last heal (heads and frozen labs: {:?})",
+            SETTLE_DEADLINE.as_secs(),
+            last
         ));
     }
     // Stop everything, then check each node's store as it is on disk.
