@@ -159,23 +159,32 @@ impl FeedValidator {
         self.keys.revocations()
     }
 
-    /// The key that must have signed the record at `seq`, as far as this feed knows.
-    /// `None` at seq 0 of a lab feed (the key comes from the record itself).
     /// The last record that counts: the head, or the record before the first one signed
-    /// with a key revoked at or before it. What follows that record is evidence, kept by a
-    /// node that stored it before the revocation arrived but no part of the log: not in
-    /// heads, the board's cut or its counts (SPEC.md § Feed rules), so a node that refused
-    /// it shows the same log. `None` when not even record 0 counts.
+    /// with a key revoked at or before it, or the record before a proven fork, whichever
+    /// comes first. What follows that record is evidence, kept by a node that stored it
+    /// before the revocation or the proof arrived but no part of the log: not in heads, the
+    /// board's cut or its counts (SPEC.md § Feed rules), so a node that refused it, or that
+    /// holds the other side of the fork, shows the same log. `None` when not even record 0
+    /// counts.
     pub fn counted_head(&self) -> Option<(u64, RecordId)> {
         let from = self.keys.revocations().iter().map(|(_, s)| *s).min();
         let first_revoked = from.and_then(|s| (s..self.next_seq()).find(|&q| self.revoked_at(q)));
-        match first_revoked {
+        let fork = self.frozen.as_ref().map(|e| e.seq);
+        let end = match (first_revoked, fork) {
+            (Some(r), Some(f)) => Some(r.min(f)),
+            (r, f) => r.or(f),
+        };
+        match end {
             None => self.head(),
+            // A fork past what this node holds: everything held counts.
+            Some(e) if e >= self.next_seq() => self.head(),
             Some(0) => None,
-            Some(f) => self.id_at(f - 1).map(|id| (f - 1, id)),
+            Some(e) => self.id_at(e - 1).map(|id| (e - 1, id)),
         }
     }
 
+    /// The key that must have signed the record at `seq`, as far as this feed knows.
+    /// `None` at seq 0 of a lab feed (the key comes from the record itself).
     pub fn key_for(&self, seq: u64) -> Option<PublicKey> {
         self.keys.key_for(seq)
     }
@@ -208,7 +217,11 @@ impl FeedValidator {
                 key: Box::new(key),
             });
         }
-        if let Some(eq) = &self.frozen {
+        // A frozen feed still takes the records before its fork (a node that learnt of the
+        // fork from a proof before it held them needs them for the same log as its peers).
+        if let Some(eq) = &self.frozen
+            && h.seq >= eq.seq
+        {
             return Err(FeedError::Frozen { seq: eq.seq });
         }
         if h.seq > next {

@@ -83,6 +83,7 @@ pub fn reproduce(export: &Export) -> Result<(Ledger, DerivedBoard), ReproduceErr
                 why: Box::new(why),
             })?;
     }
+    ledger.bind_held_proofs();
     for p in &export.proofs {
         ledger.bind_proof(p.clone());
     }

@@ -265,6 +265,7 @@ impl Ledger {
                 }
             }
         }
+        ledger.bind_held_proofs();
         for proof in store.proofs()? {
             ledger.bind_proof(proof);
         }
@@ -731,6 +732,16 @@ impl Ledger {
         Ok(new)
     }
 
+    /// Binds the proofs held for labs whose feed was not known when they came, now that it
+    /// may be: after replaying stored records (a proof in a feed replayed before the accused
+    /// lab's would otherwise stay unbound, and the reopened or reproduced ledger would not
+    /// hold the lab frozen as the live one did).
+    pub(crate) fn bind_held_proofs(&mut self) {
+        for p in std::mem::take(&mut self.unbound_proofs) {
+            self.bind_proof(p);
+        }
+    }
+
     /// Freezes the accused lab if the proof's key is (or was) that lab's key; a proof against
     /// a lab not known yet is kept until its feed appears.
     pub fn bind_proof(&mut self, proof: EquivocationProof) {
@@ -1052,6 +1063,143 @@ mod tests {
         );
         assert_eq!(ledger.equivocators(), vec![(a.lab(), r1.header().seq)]);
         assert_eq!(s.proofs().unwrap().len(), 1);
+    }
+
+    /// An equivocator sends one side of a fork to one node and the other side to another,
+    /// and a third node learns of the fork from the proof alone before it holds the record
+    /// before it: once each holds the proof, all three show one log and one board, whatever
+    /// side (and whatever record built on it) each keeps as evidence.
+    #[test]
+    fn nodes_holding_different_sides_of_a_fork_show_one_log_and_one_board() {
+        let fed = SampleFederation::new();
+        let (mut a, cert) = fed.lab(10, "org-a");
+        let r1 = a
+            .append(Body::MethodRegister(method("m")), T0 + 2000)
+            .unwrap();
+        let side = |name: &str| {
+            a.sign_at(2, r1.id(), Body::MethodRegister(method(name)), T0 + 3000)
+                .unwrap()
+        };
+        let (fa, fb) = (side("fork-a"), side("fork-b"));
+        let after_a = a
+            .sign_at(3, fa.id(), Body::MethodRegister(method("on-a")), T0 + 4000)
+            .unwrap();
+        let raw = |rs: &[&SignedRecord]| rs.iter().map(|r| r.bytes().to_vec()).collect();
+        let dirs: Vec<_> = (0..3).map(|_| tempfile::tempdir().unwrap()).collect();
+        let stores: Vec<Store> = dirs.iter().map(|d| store(d, &fed)).collect();
+        let mut ledgers: Vec<Ledger> = (0..3)
+            .map(|_| Ledger::new(&fed.genesis_record).unwrap())
+            .collect();
+        // Node 0 holds side a and a record on it, then sees side b; node 1 the reverse.
+        ledgers[0]
+            .ingest(&stores[0], raw(&[&cert, &r1, &fa, &after_a]))
+            .unwrap();
+        ledgers[0].ingest(&stores[0], raw(&[&fb])).unwrap();
+        ledgers[1]
+            .ingest(&stores[1], raw(&[&cert, &r1, &fb]))
+            .unwrap();
+        ledgers[1].ingest(&stores[1], raw(&[&fa])).unwrap();
+        // Node 2 holds the certificate only when node 0's proof reaches it.
+        ledgers[2].ingest(&stores[2], raw(&[&cert])).unwrap();
+        let proofs: Vec<Vec<u8>> = stores[0]
+            .proofs()
+            .unwrap()
+            .iter()
+            .map(rb2_protocol::body::Canonical::to_bytes)
+            .collect();
+        assert_eq!(
+            ledgers[2].accept_proofs(&stores[2], proofs).unwrap().len(),
+            1
+        );
+        // The record before the fork is still taken; nothing at or past it is.
+        let rep = ledgers[2]
+            .ingest(&stores[2], raw(&[&r1, &fa, &after_a]))
+            .unwrap();
+        assert_eq!(rep.appended.len(), 1, "{:?}", rep.rejected);
+        for l in &ledgers {
+            assert_eq!(l.equivocators(), vec![(a.lab(), 2)]);
+            assert_eq!(l.heads().get(&a.lab()), Some(&(1, r1.id())));
+        }
+        let digests: Vec<String> = ledgers
+            .iter()
+            .zip(&stores)
+            .map(|(l, s)| crate::export::snapshot(s, l).unwrap().digest)
+            .collect();
+        assert!(digests.windows(2).all(|w| w[0] == w[1]), "{digests:?}");
+        // And strict offline reproduction of each store derives that board.
+        for (l, s) in ledgers.iter().zip(&stores) {
+            let export = crate::export::snapshot(s, l).unwrap();
+            let (_, board) = crate::export::reproduce(&export).unwrap();
+            assert_eq!(board.digest, digests[0]);
+        }
+    }
+
+    /// A node stores one side of a fork (and a record on it), then a peer's record carrying
+    /// the proof, in a feed replayed before the accused lab's: reopening the store and
+    /// strict reproduction of its export both hold the lab frozen, as the live ledger does.
+    #[test]
+    fn a_store_holding_a_fork_and_a_proof_in_another_feed_reopens_and_reproduces() {
+        let fed = SampleFederation::new();
+        let (mut x, x_cert) = fed.lab(10, "org-x");
+        let (mut y, y_cert) = fed.lab(11, "org-y");
+        // The carrier's feed sorts first, so a replay meets the proof before the fork.
+        if x.lab() < y.lab() {
+            std::mem::swap(&mut x, &mut y);
+        }
+        let (a, carrier) = (&mut x, &mut y);
+        let a_cert = [&x_cert, &y_cert]
+            .into_iter()
+            .find(|c| c.header().lab == a.lab())
+            .unwrap()
+            .clone();
+        let c_cert = [&x_cert, &y_cert]
+            .into_iter()
+            .find(|c| c.header().lab == carrier.lab())
+            .unwrap()
+            .clone();
+        let side = |a: &Author, name: &str| {
+            a.sign_at(
+                1,
+                a_cert.id(),
+                Body::MethodRegister(method(name)),
+                T0 + 3000,
+            )
+            .unwrap()
+        };
+        let (fa, fb) = (side(a, "fork-a"), side(a, "fork-b"));
+        let after = a
+            .sign_at(2, fa.id(), Body::MethodRegister(method("on-a")), T0 + 4000)
+            .unwrap();
+        let key = PublicKey::from(&key_from_seed(if a.lab() == x_cert.header().lab {
+            10
+        } else {
+            11
+        }));
+        let proof = EquivocationProof::new(key, fa.bytes().to_vec(), fb.bytes().to_vec());
+        let carried = carrier
+            .append(Body::EquivocationProof(proof), T0 + 5000)
+            .unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let s = store(&dir, &fed);
+        let mut live = Ledger::new(&fed.genesis_record).unwrap();
+        let raw = |rs: &[&SignedRecord]| rs.iter().map(|r| r.bytes().to_vec()).collect();
+        live.ingest(&s, raw(&[&a_cert, &fa, &after, &c_cert]))
+            .unwrap();
+        let rep = live.ingest(&s, raw(&[&carried])).unwrap();
+        assert_eq!(rep.appended.len(), 1, "{:?}", rep.rejected);
+        assert_eq!(live.equivocators(), vec![(a.lab(), 1)]);
+        assert!(
+            s.proofs().unwrap().is_empty(),
+            "the proof is in a feed only"
+        );
+
+        let reopened = Ledger::load(&s, &fed.genesis_record).unwrap();
+        assert_eq!(reopened.equivocators(), live.equivocators());
+        assert_eq!(reopened.heads(), live.heads());
+        let export = crate::export::snapshot(&s, &live).unwrap();
+        let (replayed, board) = crate::export::reproduce(&export).unwrap();
+        assert_eq!(replayed.equivocators(), live.equivocators());
+        assert_eq!(board.digest, export.digest);
     }
 
     #[test]

@@ -504,12 +504,15 @@ pub struct Claim {
 /// Which peers to ask for each lab, in order: nothing a peer claims is believed, so every
 /// claim ahead of this node is a candidate; peers demoted for a claim they did not serve are
 /// left out; the nodes of admitted labs come before made-up node ids, then higher claims
-/// first. A node that answered twice counts once, with its highest claim.
+/// first. A node that answered twice counts once, with its highest claim. A claim at or past
+/// the fork of a lab this node holds frozen (`fork_at`) is no candidate: nothing there is
+/// taken, and a peer that has not learnt of the fork yet is not demoted for it.
 pub fn plan(
     answers: &[(LabId, Heads)],
     admitted: impl Fn(&LabId) -> bool,
     demoted: impl Fn(&LabId) -> bool,
     next: impl Fn(&LabId) -> u64,
+    fork_at: impl Fn(&LabId) -> Option<u64>,
 ) -> BTreeMap<LabId, Vec<Claim>> {
     let mut best: BTreeMap<(LabId, LabId), (u64, RecordId)> = BTreeMap::new();
     for (node, heads) in answers {
@@ -517,7 +520,7 @@ pub fn plan(
             continue;
         }
         for (lab, (seq, id)) in heads {
-            if *seq < next(lab) {
+            if *seq < next(lab) || fork_at(lab).is_some_and(|f| *seq >= f) {
                 continue;
             }
             let e = best.entry((*lab, *node)).or_insert((*seq, *id));
@@ -603,6 +606,7 @@ pub async fn pull_round<N: Transport>(shared: &Arc<Shared<N>>) -> NodeResult<usi
             |n| st.ledger.feed(n).is_some(),
             |n| demoted.contains_key(n),
             |l| st.ledger.feed(l).map_or(0, FeedValidator::next_seq),
+            |l| st.ledger.feed(l).and_then(|f| f.frozen().map(|e| e.seq)),
         );
         (plan, forks)
     };
@@ -806,7 +810,13 @@ mod tests {
         // The same node answering twice counts once, with its highest claim.
         answers.push((honest, Heads::from([(lab, (400, id))])));
         let demoted = LabId([10; 32]);
-        let plan = plan(&answers, |n| *n == honest, |n| *n == demoted, |_| 100);
+        let plan = plan(
+            &answers,
+            |n| *n == honest,
+            |n| *n == demoted,
+            |_| 100,
+            |_| None,
+        );
         let claims = &plan[&lab];
         assert_eq!(claims.len(), TRIES_PER_LAB);
         assert_eq!(
@@ -820,8 +830,13 @@ mod tests {
         assert!(claims.iter().all(|c| c.node != demoted));
         assert!(claims[1..].windows(2).all(|w| w[0].seq >= w[1].seq));
         // Nothing is planned for a lab this node is already past.
-        let plan2 = super::plan(&answers[30..], |_| true, |_| false, |_| 501);
+        let plan2 = super::plan(&answers[30..], |_| true, |_| false, |_| 501, |_| None);
         assert!(plan2.is_empty());
+        // Nor at or past the fork of a lab this node holds frozen: nothing there is taken.
+        let frozen = super::plan(&answers, |_| true, |_| false, |_| 100, |_| Some(500));
+        assert!(frozen.is_empty());
+        let below = super::plan(&answers, |_| true, |_| false, |_| 100, |_| Some(501));
+        assert_eq!(below[&lab][0].seq, 500);
     }
 
     #[test]
