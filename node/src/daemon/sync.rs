@@ -833,8 +833,12 @@ mod tests {
         let plan2 = super::plan(&answers[30..], |_| true, |_| false, |_| 501, |_| None);
         assert!(plan2.is_empty());
         // Nor at or past the fork of a lab this node holds frozen: nothing there is taken.
-        let frozen = super::plan(&answers, |_| true, |_| false, |_| 100, |_| Some(500));
+        let frozen = super::plan(&answers, |_| true, |_| false, |_| 100, |_| Some(400));
         assert!(frozen.is_empty());
+        // (A node's claim below the fork still counts, though it claimed more elsewhere.)
+        let lower = super::plan(&answers, |_| true, |_| false, |_| 100, |_| Some(500));
+        assert_eq!(lower[&lab].len(), 1);
+        assert_eq!(lower[&lab][0].seq, 400);
         let below = super::plan(&answers, |_| true, |_| false, |_| 100, |_| Some(501));
         assert_eq!(below[&lab][0].seq, 500);
     }

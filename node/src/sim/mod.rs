@@ -592,10 +592,9 @@ mod tests {
         outcomes
     }
 
+    /// Seed 2 is the first that found nodes holding different sides of a fork never agreeing
+    /// (before a frozen lab's log ended at its fork); all 100 are regressions now.
     #[test]
-    #[ignore = "52 of seeds 0..100 do not agree after the last heal yet (nodes' heads differ; \
-                no lost acknowledgement, no reproduction failure): not diagnosed, harness or \
-                sync bug; run with --ignored"]
     fn a_hundred_fault_schedules_converge_and_pass_every_check() {
         let outcomes = sweep(0..100);
         // The faults happened: the checks above are not about a quiet network.
