@@ -14,12 +14,15 @@ use rb2_protocol::feed::FeedValidator;
 use rb2_protocol::ids::LabId;
 use rb2_protocol::sync::Heads;
 
-use super::Shared;
+use super::{Shared, Transport};
 use crate::error::{NodeError, NodeResult};
 
 /// After a pull round with `answers`: clears the gate if the peers show this lab's own feed
 /// complete. Returns whether the gate is (still) closed.
-pub(crate) fn after_round(shared: &Shared, answers: &[(LabId, Heads)]) -> NodeResult<bool> {
+pub(crate) fn after_round<N: Transport>(
+    shared: &Shared<N>,
+    answers: &[(LabId, Heads)],
+) -> NodeResult<bool> {
     if !shared.store.own_feed_unconfirmed()? {
         return Ok(false);
     }
