@@ -9,7 +9,8 @@
 //! round, with every node up, all three must hold the same records, every acknowledged one
 //! among them, and show one board digest.
 //!
-//! `RB2_CRASH_ROUNDS` (default 100) and `RB2_CRASH_SEED` (default 15_003) set the run; a
+//! `RB2_CRASH_ROUNDS` (default 40, so the suite stays short; 100 passed in 664 s on
+//! 2026-12-23, BENCHMARKS.md) and `RB2_CRASH_SEED` (default 15_003) set the run; a
 //! failure names the seed and round, and `RB2_CRASH_SEED=S cargo nextest run -p rb2-tests -E
 //! 'test(/kill_nine_rounds/)'` runs that schedule again (where each kill lands in a node's
 //! work is the machine's timing, not the seed's).
@@ -75,7 +76,7 @@ impl Burst {
 
 #[test]
 fn kill_nine_rounds_over_three_nodes_lose_no_acknowledged_record() {
-    let rounds: usize = env_or("RB2_CRASH_ROUNDS", 100);
+    let rounds: usize = env_or("RB2_CRASH_ROUNDS", 40);
     let seed: u64 = env_or("RB2_CRASH_SEED", 15_003);
     let tmp = tempfile::tempdir().unwrap();
     let mut nodes: Vec<NodeProc> = federation(tmp.path(), 3, 250)

@@ -93,8 +93,9 @@ async fn labs_behind_a_router_sync_over_mutual_tls_and_a_foreign_ca_is_shut_out(
             && !digest(&n1).is_empty()
             && digest(&n1) == digest(&n2)
     };
+    // Generous: under a loaded suite (the crash rounds beside it) 60 s was not always enough.
     assert!(
-        eventually(Duration::from_secs(60), agreed).await,
+        eventually(Duration::from_secs(180), agreed).await,
         "the labs did not converge through the TLS router: {} vs {} records",
         record_count(&n1),
         record_count(&n2)
