@@ -68,25 +68,24 @@ fn federation_certs(star: &Star, dir: &Path, labs: usize) -> Vec<TlsSection> {
     pki_with_sans(&dir.join("pki"), "fed", &nodes)
 }
 
-/// Starts `rb2 router` in the router namespace, listening on every address of it.
+/// Starts `rb2 router` in the router namespace, listening on each of its own addresses
+/// (never on all interfaces; multicast scouting is off in `router_config`).
 fn start_router(star: &mut Star, tls: &TlsSection, log: &Path) -> Proc {
-    let listen = format!("tls/0.0.0.0:{ZENOH_PORT}");
-    star.spawn(
-        None,
-        BIN,
-        &[
-            "router",
-            "--listen",
-            &listen,
-            "--tls-ca",
-            tls.ca.to_str().unwrap(),
-            "--tls-cert",
-            tls.certificate.to_str().unwrap(),
-            "--tls-key",
-            tls.key.to_str().unwrap(),
-        ],
-        log,
-    )
+    let mut args: Vec<String> = vec!["router".into()];
+    for addr in star.router_addrs() {
+        args.push("--listen".into());
+        args.push(tls_endpoint(&addr));
+    }
+    for (flag, path) in [
+        ("--tls-ca", &tls.ca),
+        ("--tls-cert", &tls.certificate),
+        ("--tls-key", &tls.key),
+    ] {
+        args.push(flag.into());
+        args.push(path.to_str().unwrap().into());
+    }
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    star.spawn(None, BIN, &args, log)
 }
 
 /// Starts lab `i`'s node (`rb2 node --dir`) in its namespace, once its HTTP port answers.
