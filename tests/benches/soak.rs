@@ -10,8 +10,13 @@
 //!
 //! - open descriptors: at most the first sample's + 64 (a leak of one per request, per
 //!   restart or per peer reconnect crosses it within minutes);
-//! - resident memory: at most 1.5 × the first sample's + 1 KiB per record held (the ledger
-//!   keeps a few hundred bytes per record in memory; anything else is a leak);
+//! - resident memory: at most 1.5 × the first sample's + 64 KiB per record held. Memory grows
+//!   with the log today: every board derivation re-reads every record and keeps the counted
+//!   trials for the plots (about 35–45 KiB per record in a debug build; issue #14 item 5 is
+//!   the incremental derivation that removes it). A leak shows as growth without records:
+//! - idle: after the work, `RB2_SOAK_IDLE_S` (default 180) with no submissions, restarts or
+//!   partitions while pull rounds, heads and liveliness go on; resident memory may not grow by
+//!   more than 5 % + 8 MiB over it, nor descriptors at all beyond a few;
 //! - the store file: at most 16 KiB per record held (a record is about 1.5 KB; redb's pages
 //!   and free space stay within a small factor).
 //!
@@ -133,6 +138,24 @@ fn main() {
         nodes[p].signal("CONT");
     }
     let acked: BTreeSet<RecordId> = nodes.iter().flat_map(|n| n.acked.clone()).collect();
+    let idle_s: u64 = env_or("RB2_SOAK_IDLE_S", 180);
+    // Caught up first, so the idle window holds no catch-up work.
+    converge(&nodes, acked.len() as u64, Duration::from_secs(300));
+    let before: Vec<Option<(u64, usize)>> = nodes.iter().map(NodeProc::rss_and_fds).collect();
+    std::thread::sleep(Duration::from_secs(idle_s));
+    let after: Vec<Option<(u64, usize)>> = nodes.iter().map(NodeProc::rss_and_fds).collect();
+    let mut idle_over = Vec::new();
+    for (i, (b, a)) in before.iter().zip(&after).enumerate() {
+        let (Some((rb, fb)), Some((ra, fa))) = (b, a) else {
+            continue;
+        };
+        println!("idle {idle_s} s, node {i}: rss {rb} → {ra} KiB, fds {fb} → {fa}");
+        if *ra > rb + rb / 20 + 8 * 1024 || *fa > fb + 4 {
+            idle_over.push(format!(
+                "node {i} grew while idle: rss {rb} → {ra} KiB, fds {fb} → {fa}"
+            ));
+        }
+    }
     let digests = converge(&nodes, acked.len() as u64, Duration::from_secs(300));
     let agree = digests.iter().all(|d| !d.is_empty() && *d == digests[0]);
     for n in &mut nodes {
@@ -164,7 +187,7 @@ fn main() {
             ));
         }
         for x in s {
-            let bound = first.rss_kib * 3 / 2 + x.records;
+            let bound = first.rss_kib * 3 / 2 + 64 * x.records;
             if x.rss_kib > bound {
                 over.push(format!(
                     "node {i} at {} s: rss {} KiB > {bound} KiB",
@@ -189,6 +212,7 @@ fn main() {
             last.store_bytes / last.records.max(1)
         );
     }
+    over.extend(idle_over);
     for o in &over {
         println!("OVER BOUND {o}");
     }
