@@ -43,6 +43,14 @@ impl crate::web::BoardSource for NodeBoards {
     fn campaigns(&self) -> Vec<crate::campaigns::CampaignProgress> {
         self.0.campaigns.list()
     }
+
+    fn influence(&self) -> crate::influence::InfluenceState {
+        self.0
+            .influence
+            .read()
+            .map(|s| s.clone())
+            .unwrap_or_default()
+    }
 }
 
 pub async fn serve(

@@ -12,6 +12,7 @@ pub mod campaigns;
 pub mod daemon;
 pub mod error;
 pub mod http;
+pub mod influence;
 pub mod ops;
 pub mod query;
 pub mod refresh;

@@ -104,6 +104,7 @@ async fn open(
         budget: ByteBudget::new(UNVERIFIED_BUDGET / 2),
         state: Mutex::new(State::new(ledger, key, me)),
         board: RwLock::new(Arc::new(DerivedBoard::deriving())),
+        influence: RwLock::new(Default::default()),
         board_cache: Mutex::new(Default::default()),
         board_dirty: Notify::new(),
         sync_now: Notify::new(),
@@ -180,22 +181,30 @@ pub async fn sync(
 
 /// A public mirror (`rb2 mirror`): the sync client kept running, re-deriving the board after
 /// every round that brought something, and serving the node's read-only HTTP surface (the
-/// page, `/api/board`, `/api/heads`, `/api/export`) on `listener`, until `stop`.
+/// page, `/api/board`, `/api/influence`, `/api/heads`, `/api/export`) on `listener` within
+/// `http`'s limits, until `stop`.
 pub async fn mirror(
     store_path: &Path,
     genesis: &SignedRecord,
     client: &Config,
     listener: tokio::net::TcpListener,
     interval: Duration,
-    limits: crate::http::Limits,
+    http: &rb2_store::lab::HttpSection,
     mut stop: tokio::sync::watch::Receiver<bool>,
 ) -> NodeResult<()> {
     let shared = open(store_path, genesis, client, None).await?;
+    let influence = (http.influence_refits > 0).then(|| {
+        tokio::spawn(crate::influence::run(
+            shared.clone(),
+            http.influence_refits,
+            stop.clone(),
+        ))
+    });
     let http = tokio::spawn(crate::http::serve(
         shared.clone(),
         listener,
         stop.clone(),
-        limits,
+        crate::http::Limits::from_config(http),
     ));
     crate::refresh::refresh(&shared).await;
     loop {
@@ -208,6 +217,9 @@ pub async fn mirror(
         }
     }
     let _ = http.await;
+    if let Some(task) = influence {
+        let _ = task.await;
+    }
     let _ = shared.transport.session.close().await;
     Ok(())
 }

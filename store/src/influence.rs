@@ -4,17 +4,19 @@
 //! method's statistical rank change (or the method drop off the board).
 //!
 //! Why here: it is the board derivation run again on subsets of a verified log, as the
-//! ledger sees it (`board::derive_from`); nothing is ranked differently from the real board.
+//! ledger sees it (`board::board_input`, `board::derive_input`); nothing is ranked
+//! differently from the real board. A node runs the same refits in the background for its
+//! board page (`rb2_node::influence`).
 
 use std::collections::BTreeMap;
 
 use rb2_protocol::body::Body;
 use rb2_protocol::ids::LabId;
 use rb2_protocol::record::SignedRecord;
-use rb2_ranker::board::{Board, ScopeBoard};
+use rb2_ranker::board::{Board, BoardInput, LocalCache, ScopeBoard};
 use serde::Serialize;
 
-use crate::board::derive_from;
+use crate::board::{board_input, derive_input};
 use crate::ledger::Ledger;
 
 /// What was left out.
@@ -132,9 +134,9 @@ pub fn compare(full: &Board, refit: &Board) -> Vec<ScopeChange> {
         .collect()
 }
 
-/// Leave-one-lab-out and leave-one-campaign-out refits of the board of `records` (a verified
-/// log, as `ledger` sees it), each compared with `full`.
-pub fn influence(ledger: &Ledger, records: &[SignedRecord], full: &Board) -> Vec<Influence> {
+/// What the refits leave out, in the order they are reported: each lab that ran an
+/// EvalRun, then each (lab, campaign) of the EvalRuns in `records`.
+pub fn units(records: &[SignedRecord], full: &Board) -> Vec<LeftOut> {
     let name_of = |lab: &LabId| {
         full.lab(lab)
             .map(|l| l.name.clone())
@@ -169,30 +171,49 @@ pub fn influence(ledger: &Ledger, records: &[SignedRecord], full: &Board) -> Vec
             }),
     );
     units
+}
+
+/// The records of `records` that a refit without `unit` keeps.
+pub fn kept(records: &[SignedRecord], unit: &LeftOut) -> Vec<SignedRecord> {
+    records
+        .iter()
+        .filter(|r| match (unit, r.body()) {
+            (LeftOut::Lab { lab, .. }, _) => r.header().lab != *lab,
+            (LeftOut::Campaign { lab, campaign, .. }, Body::EvalRun(run)) => {
+                !(r.header().lab == *lab && run.campaign == *campaign)
+            }
+            _ => true,
+        })
+        .cloned()
+        .collect()
+}
+
+/// The board refitted from `input` (the ranker's input of the records `kept` without
+/// `unit`, as `board::board_input` makes it), compared with `full`. `cache` carries the
+/// local rankings from one refit to the next (the same board with or without it).
+pub fn refit(input: &BoardInput, full: &Board, unit: LeftOut, cache: &mut LocalCache) -> Influence {
+    let refitted = derive_input(input, cache);
+    let changes = refitted
+        .board
+        .as_deref()
+        .map(|b| compare(full, b))
+        .unwrap_or_default();
+    Influence {
+        left_out: unit,
+        digest: refitted.error.unwrap_or(refitted.digest),
+        changes,
+    }
+}
+
+/// Leave-one-lab-out and leave-one-campaign-out refits of the board of `records` (a verified
+/// log, as `ledger` sees it), each compared with `full`.
+pub fn influence(ledger: &Ledger, records: &[SignedRecord], full: &Board) -> Vec<Influence> {
+    let mut cache = LocalCache::default();
+    units(records, full)
         .into_iter()
         .map(|unit| {
-            let kept: Vec<SignedRecord> = records
-                .iter()
-                .filter(|r| match (&unit, r.body()) {
-                    (LeftOut::Lab { lab, .. }, _) => r.header().lab != *lab,
-                    (LeftOut::Campaign { lab, campaign, .. }, Body::EvalRun(run)) => {
-                        !(r.header().lab == *lab && run.campaign == *campaign)
-                    }
-                    _ => true,
-                })
-                .cloned()
-                .collect();
-            let refit = derive_from(ledger, kept);
-            let changes = refit
-                .board
-                .as_deref()
-                .map(|b| compare(full, b))
-                .unwrap_or_default();
-            Influence {
-                left_out: unit,
-                digest: refit.error.unwrap_or(refit.digest),
-                changes,
-            }
+            let input = board_input(ledger, kept(records, &unit));
+            refit(&input, full, unit, &mut cache)
         })
         .collect()
 }

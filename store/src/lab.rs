@@ -147,6 +147,12 @@ pub struct HttpSection {
     /// it to half its file-descriptor limit (which it raises at start where allowed).
     #[serde(default = "default_max_connections")]
     pub max_connections: usize,
+    /// Most leave-one-out refits behind the page's "what the ranking hangs on" section
+    /// (each lab, then each campaign; `rb2 influence` does them all offline). The node runs
+    /// them in the background, one at a time, once its board has been still for a while;
+    /// 0 turns the section off.
+    #[serde(default = "default_influence_refits")]
+    pub influence_refits: usize,
 }
 
 impl Default for HttpSection {
@@ -156,6 +162,7 @@ impl Default for HttpSection {
             header_timeout_ms: default_header_timeout(),
             request_timeout_ms: default_request_timeout(),
             max_connections: default_max_connections(),
+            influence_refits: default_influence_refits(),
         }
     }
 }
@@ -168,6 +175,9 @@ fn default_request_timeout() -> u64 {
 }
 fn default_max_connections() -> usize {
     1024
+}
+fn default_influence_refits() -> usize {
+    64
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -85,7 +85,10 @@ fn main() {
                     rss_kib,
                     fds,
                     store_bytes: std::fs::metadata(node.lab.store()).map_or(0, |m| m.len()),
-                    records: node.health_records().unwrap_or(0),
+                    // A paused node does not answer: the bound uses its last known count.
+                    records: node
+                        .health_records()
+                        .unwrap_or_else(|| samples[i].last().map_or(0, |x: &Sample| x.records)),
                 };
                 println!(
                     "t={:>5}s node {i}: rss {:>7} KiB, fds {:>4}, store {:>10} B, records {:>7}",

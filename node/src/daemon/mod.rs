@@ -46,6 +46,8 @@ pub struct Shared<T = Zenoh> {
     pub budget: Arc<ByteBudget>,
     pub state: Mutex<State>,
     pub board: RwLock<Arc<DerivedBoard>>,
+    /// The leave-one-out refits of the served board (`crate::influence`), once begun.
+    pub influence: RwLock<crate::influence::InfluenceState>,
     /// Local rankings memoised across re-derivations.
     pub board_cache: Mutex<rb2_ranker::board::LocalCache>,
     pub board_dirty: Notify,
@@ -260,6 +262,7 @@ impl NodeHandle {
             budget,
             state: Mutex::new(State::new(ledger, key, me)),
             board: RwLock::new(Arc::new(DerivedBoard::deriving())),
+            influence: RwLock::new(Default::default()),
             board_cache: Mutex::new(rb2_ranker::board::LocalCache::default()),
             board_dirty: Notify::new(),
             sync_now: Notify::new(),
@@ -296,6 +299,13 @@ impl NodeHandle {
                     source,
                 })?;
             http_addr = listener.local_addr().ok();
+            if cfg.http.influence_refits > 0 {
+                tasks.push(tokio::spawn(crate::influence::run(
+                    shared.clone(),
+                    cfg.http.influence_refits,
+                    stop_rx.clone(),
+                )));
+            }
             tasks.push(tokio::spawn(crate::http::serve(
                 shared.clone(),
                 listener,

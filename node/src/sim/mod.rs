@@ -172,6 +172,7 @@ fn open_node(
         budget: ByteBudget::new(BUDGET_BYTES / 2),
         state: Mutex::new(State::new(ledger, key.clone(), lab)),
         board: RwLock::new(Arc::new(DerivedBoard::deriving())),
+        influence: RwLock::new(Default::default()),
         board_cache: Mutex::new(Default::default()),
         board_dirty: Notify::new(),
         sync_now: Notify::new(),

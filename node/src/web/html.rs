@@ -12,6 +12,7 @@ use rb2_ranker::board::{
 use super::format::{interval, num, utc};
 use super::plots::{PlotSet, plots, scope_name};
 use crate::campaigns::{CampaignProgress, CampaignState};
+use crate::influence::InfluenceState;
 
 const STYLE: &str = r#"
 :root { --fg:#1d232b; --muted:#5b6673; --line:#d9dee4; --bg:#f6f7f9; --card:#fff;
@@ -289,7 +290,7 @@ fn campaigns(list: &[CampaignProgress]) -> Markup {
 
 /// The whole page, from the board alone (the distribution plots show means and intervals).
 pub fn render_html(board: &Board) -> String {
-    render_page(board, None, &[])
+    render_page(board, None, &[], &InfluenceState::Off)
 }
 
 /// The page before the node's first board is derived: it says so and reloads itself.
@@ -318,11 +319,13 @@ pub fn render_deriving() -> String {
 }
 
 /// The whole page, with the node's running campaigns (if any) above the board, and the
-/// plots, their distributions drawn from `samples` (the trials the board counted).
+/// plots, their distributions drawn from `samples` (the trials the board counted), and the
+/// node's leave-one-out refits (`influence`, if it computes them) below the scopes.
 pub fn render_page(
     board: &Board,
     samples: Option<&Samples>,
     running: &[CampaignProgress],
+    influence: &InfluenceState,
 ) -> String {
     let digest = board.digest();
     let plots = plots(board, samples, None);
@@ -390,6 +393,7 @@ pub fn render_page(
                             }
                         }
                     }
+                    (super::influence::section(influence, &digest))
                     section.card {
                         h2 { "Methods" }
                         table {

@@ -9,6 +9,7 @@
 
 mod format;
 pub mod html;
+mod influence;
 pub mod plots;
 pub mod text;
 
@@ -21,6 +22,7 @@ use axum::response::{Html, IntoResponse, Response};
 use axum::routing::get;
 use rb2_ranker::board::{Board, Samples};
 
+use crate::influence::InfluenceState;
 pub use html::render_html;
 pub use text::render_text;
 
@@ -37,6 +39,11 @@ pub trait BoardSource: Send + Sync + 'static {
     /// Campaigns the node is running for its lab (shown on the page; none by default).
     fn campaigns(&self) -> Vec<crate::campaigns::CampaignProgress> {
         Vec::new()
+    }
+    /// The leave-one-out refits of the board, if this source computes them (none by
+    /// default): the page's "what the ranking hangs on" and `GET /api/influence`.
+    fn influence(&self) -> crate::influence::InfluenceState {
+        crate::influence::InfluenceState::Off
     }
 }
 
@@ -57,6 +64,7 @@ pub fn router(source: Arc<dyn BoardSource>) -> Router {
     Router::new()
         .route("/", get(page))
         .route("/api/board", get(api_board))
+        .route("/api/influence", get(api_influence))
         .with_state(source)
 }
 
@@ -85,6 +93,52 @@ async fn api_board(State(source): State<Source>) -> Response {
         .into_response()
 }
 
+/// The refits for the board now served: `{"digest", "complete", "total", "not_refitted",
+/// "refits"}` (each refit as `rb2 influence --json` prints it); 503 while none is begun for
+/// this board, 404 where the source computes none.
+async fn api_influence(State(source): State<Source>) -> Response {
+    let json = |status: StatusCode, body: String| {
+        (
+            status,
+            [
+                (header::CONTENT_TYPE, "application/json"),
+                (header::CACHE_CONTROL, "no-store"),
+            ],
+            body,
+        )
+            .into_response()
+    };
+    let Some(board) = source.board() else {
+        return json(
+            StatusCode::SERVICE_UNAVAILABLE,
+            serde_json::json!({ "error": DERIVING }).to_string(),
+        );
+    };
+    let digest = board.digest();
+    match source.influence() {
+        InfluenceState::Off => json(
+            StatusCode::NOT_FOUND,
+            serde_json::json!({ "error": "this node computes no influence refits ([http] influence_refits = 0)" })
+                .to_string(),
+        ),
+        InfluenceState::Report(r) if r.digest == digest => {
+            let body = serde_json::json!({
+                "digest": r.digest,
+                "complete": r.complete(),
+                "total": r.total,
+                "not_refitted": r.not_refitted,
+                "refits": r.refits,
+            });
+            json(StatusCode::OK, body.to_string())
+        }
+        _ => json(
+            StatusCode::SERVICE_UNAVAILABLE,
+            serde_json::json!({ "error": "the refits of the current board have not begun yet", "digest": digest })
+                .to_string(),
+        ),
+    }
+}
+
 async fn page(State(source): State<Source>) -> Response {
     let Some((board, samples)) = source.derived() else {
         return (
@@ -103,6 +157,7 @@ async fn page(State(source): State<Source>) -> Response {
             &board,
             samples.as_deref(),
             &source.campaigns(),
+            &source.influence(),
         )),
     )
         .into_response()

@@ -207,3 +207,104 @@ fn the_text_lists_every_task_method_and_lab() {
     let col = ranked[0].find("method").unwrap();
     assert!(ranked[2..].iter().all(|l| l.len() > col));
 }
+
+/// A board source with the node's refits in a given state.
+struct WithInfluence(Arc<Board>, crate::influence::InfluenceState);
+
+impl BoardSource for WithInfluence {
+    fn board(&self) -> Option<Arc<Board>> {
+        Some(self.0.clone())
+    }
+    fn influence(&self) -> crate::influence::InfluenceState {
+        self.1.clone()
+    }
+}
+
+/// The leave-one-lab-out refits of `input(1)`, as the node's task makes them.
+fn report(full: &Board) -> crate::influence::InfluenceReport {
+    let base = input(1);
+    let mut cache = rb2_ranker::board::LocalCache::default();
+    let refits = rb2_store::influence::units(&base.records, full)
+        .into_iter()
+        .map(|unit| {
+            let kept = BoardInput {
+                records: rb2_store::influence::kept(&base.records, &unit),
+                ..input(1)
+            };
+            rb2_store::influence::refit(&kept, full, unit, &mut cache)
+        })
+        .collect::<Vec<_>>();
+    crate::influence::InfluenceReport {
+        digest: full.digest(),
+        total: refits.len(),
+        not_refitted: 0,
+        refits,
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_page_and_the_api_show_the_refits_of_the_board_served_and_no_others() {
+    use crate::influence::InfluenceState;
+    let board = Arc::new(board());
+    let full = report(&board);
+    // Without lab B, the hostile-named method lab A proposed loses its second lab.
+    assert!(
+        full.refits.iter().any(|r| !r.changes.is_empty()),
+        "{full:?}"
+    );
+    let stale = crate::influence::InfluenceReport {
+        digest: "another board".into(),
+        ..full.clone()
+    };
+    let cases = [
+        (InfluenceState::Off, 404, None),
+        (InfluenceState::Waiting, 503, Some("have not begun yet")),
+        (
+            InfluenceState::Report(Arc::new(stale)),
+            503,
+            Some("have not begun yet"),
+        ),
+        (
+            InfluenceState::Report(Arc::new(full.clone())),
+            200,
+            Some("Without lab"),
+        ),
+    ];
+    for (state, code, shown) in cases {
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addr = listener.local_addr().unwrap();
+        let app = router(Arc::new(WithInfluence(board.clone(), state)));
+        let server = tokio::spawn(async move { axum::serve(listener, app).await });
+        let (status, headers, body) = get(addr, "/api/influence").await;
+        assert_eq!(status, code, "{}", String::from_utf8_lossy(&body));
+        assert!(headers.contains("application/json"), "{headers}");
+        let v: serde_json::Value = serde_json::from_slice(&body).unwrap();
+        if code == 200 {
+            assert_eq!(v["digest"], board.digest());
+            assert_eq!(v["complete"], true);
+            assert_eq!(
+                v["refits"],
+                serde_json::to_value(&full.refits).unwrap(),
+                "the API serves the refits as `rb2 influence --json` prints them"
+            );
+        } else {
+            assert!(v["error"].is_string(), "{v}");
+        }
+        let (_, _, page) = get(addr, "/").await;
+        let page = String::from_utf8(page).unwrap();
+        match shown {
+            None => assert!(!page.contains("What the ranking hangs on")),
+            Some(text) => {
+                assert!(page.contains("What the ranking hangs on"));
+                assert!(page.contains(text), "{text}");
+            }
+        }
+        if code == 200 {
+            // The refit names what moves, escaped like every record string.
+            assert!(page.contains("&lt;script&gt;alert(1)&lt;/script&gt;"));
+            assert!(!page.contains("<script>"));
+            assert!(page.contains(&format!("{} refits: ", full.refits.len())));
+        }
+        server.abort();
+    }
+}

@@ -1,6 +1,7 @@
-//! `rb2 influence` (issue #16 item 6, the command): on a log where one lab alone ran the best
-//! method, leaving that lab out takes the method off the board and changes the top; leaving
-//! out another lab does not.
+//! `rb2 influence` (issue #16 item 6): on a log where one lab alone ran the best method,
+//! leaving that lab out takes the method off the board and changes the top; leaving out
+//! another lab does not. The node's page section and `GET /api/influence` show the same
+//! refits.
 
 use std::time::Duration;
 
@@ -90,6 +91,25 @@ async fn leaving_out_the_only_lab_that_ran_the_best_method_changes_the_top() {
             "lab 1 never ran MOReL: {c}"
         );
     }
+    // The node's page section: the same refits, run in the background once the board is
+    // still, served by `GET /api/influence` for the board it serves.
+    let addr = nodes[0].http_addr().unwrap().to_string();
+    let mut served = serde_json::Value::Null;
+    let done = eventually(Duration::from_secs(60), || {
+        let (code, body) = rb2_tests::http_get(&addr, "/api/influence");
+        served = serde_json::from_str(&body).unwrap_or_default();
+        code == 200 && served["complete"] == true
+    })
+    .await;
+    assert!(done, "the node's refits never completed: {served}");
+    assert_eq!(served["digest"], v["digest"]);
+    assert_eq!(
+        served["refits"], v["refits"],
+        "the node's refits are rb2 influence's"
+    );
+    let (_, page) = rb2_tests::http_get(&addr, "/");
+    assert!(page.contains("What the ranking hangs on"));
+    assert!(page.contains("Without lab <strong>lab3</strong>"), "{page}");
     for n in nodes {
         n.shutdown().await;
     }

@@ -102,6 +102,10 @@ pub struct MirrorArgs {
     /// Milliseconds between pull rounds.
     #[arg(long, default_value_t = 2000)]
     pub interval_ms: u64,
+    /// Most leave-one-lab-out and leave-one-campaign-out refits behind the page's "what the
+    /// ranking hangs on" section (run in the background once the board is still; 0: none).
+    #[arg(long, default_value_t = 64)]
+    pub influence_refits: usize,
 }
 
 /// `rb2 mirror`: a keyless node that syncs every feed, re-derives the board and serves the
@@ -124,14 +128,17 @@ pub fn mirror(args: MirrorArgs) -> anyhow::Result<()> {
             let _ = tokio::signal::ctrl_c().await;
             let _ = stop.send(true);
         });
-        let limits = rb2_node::http::Limits::from_config(&Default::default());
+        let http = rb2_store::lab::HttpSection {
+            influence_refits: args.influence_refits,
+            ..Default::default()
+        };
         rb2_node::sync_client::mirror(
             &args.state.join("store.redb"),
             &genesis,
             &rb2_node::sync_client::client_config(&args.connect, args.tls.clone().section()),
             listener,
             Duration::from_millis(args.interval_ms.max(100)),
-            limits,
+            &http,
             stop_rx,
         )
         .await?;
