@@ -11,9 +11,10 @@
 //! - open descriptors: at most the first sample's + 64 (a leak of one per request, per
 //!   restart or per peer reconnect crosses it within minutes);
 //! - resident memory: at most 1.5 × the first sample's + 64 KiB per record held. Memory grows
-//!   with the log today: every board derivation re-reads every record and keeps the counted
-//!   trials for the plots (about 35–45 KiB per record in a debug build; issue #14 item 5 is
-//!   the incremental derivation that removes it). A leak shows as growth without records:
+//!   with the log today: every board derivation re-reads every record, and malloc keeps
+//!   much of those transient peaks (20–28 KiB per record over the hour's run, about half of it
+//!   returned by `malloc_trim`; issue #14 item 5 is the incremental derivation that removes
+//!   it). A leak shows as growth without records:
 //! - idle: after the work, `RB2_SOAK_IDLE_S` (default 180) with no submissions, restarts or
 //!   partitions while pull rounds, heads and liveliness go on; resident memory may not grow by
 //!   more than 5 % + 8 MiB over it, nor descriptors at all beyond a few;
