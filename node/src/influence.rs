@@ -99,7 +99,7 @@ pub async fn run(shared: Arc<Shared>, cap: usize, mut stop: watch::Receiver<bool
         let done = shared
             .influence
             .read()
-            .map(|r| r.for_board(&digest).is_some());
+            .map(|r| r.for_board(&digest).is_some_and(InfluenceReport::complete));
         if done.unwrap_or(false) {
             continue;
         }
