@@ -10,6 +10,7 @@
 pub mod board;
 pub mod global;
 pub mod hsd;
+pub mod kendall;
 pub mod local;
 pub mod plackett_luce;
 pub mod power;
