@@ -127,9 +127,25 @@ pub fn train(
     options: &TrainOptions,
     progress: &mut dyn FnMut(Method, &Progress),
 ) -> Result<Vec<(Method, TrainSummary)>, BaselineError> {
+    train_only(task, root, config, options, &Method::ALL, progress)
+}
+
+/// [`train`] for some of the baselines only: the pose pre-training (which every baseline's
+/// encoder starts from), then those of `methods` in the suite's order.
+pub fn train_only(
+    task: Task,
+    root: &Path,
+    config: &TrainConfig,
+    options: &TrainOptions,
+    methods: &[Method],
+    progress: &mut dyn FnMut(Method, &Progress),
+) -> Result<Vec<(Method, TrainSummary)>, BaselineError> {
     let pose = checkpoint_dir(root, Method::Pose);
     let mut out = Vec::new();
-    for method in Method::ALL {
+    for method in Method::ALL
+        .into_iter()
+        .filter(|m| *m == Method::Pose || methods.contains(m))
+    {
         let o = TrainOptions {
             encoder_from: (method != Method::Pose).then(|| pose.clone()),
             ..options.clone()

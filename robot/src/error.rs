@@ -44,7 +44,7 @@ pub enum RobotError {
         reason: &'static str,
     },
     /// A lab profile name that is not one of the built-in ones.
-    #[error("unknown lab profile {0:?}: expected lab-a, lab-b, lab-c or random:<seed>")]
+    #[error("unknown lab profile {0:?}: expected lab-a, lab-b, lab-c, neutral or random:<seed>")]
     UnknownProfile(String),
     /// A lab profile whose parameters are out of their physical range.
     #[error("invalid lab profile: {0}")]

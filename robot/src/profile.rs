@@ -67,8 +67,11 @@ pub struct LabProfile {
     pub image_noise_std: f64,
 }
 
-/// Names of the built-in profiles.
+/// Names of the built-in lab profiles.
 pub const PROFILE_NAMES: [&str; 3] = ["lab-a", "lab-b", "lab-c"];
+
+/// Name of the neutral profile ([`LabProfile::neutral`]), the reference room of studies.
+pub const NEUTRAL: &str = "neutral";
 
 impl LabProfile {
     /// Lab A: the reference room. Camera over the robot's right shoulder, bright diffuse
@@ -160,9 +163,55 @@ impl LabProfile {
         }
     }
 
-    /// A built-in profile by name (`lab-a`, `lab-b`, `lab-c`) or `random:<seed>`.
+    /// The neutral room: no lab's and every lab's. What `rb2 study validity` takes as the
+    /// ground truth a method's "true" score is measured under, with many episodes.
+    ///
+    /// *Neutral* means the identity where a parameter has one, and otherwise the mean of the
+    /// three built-in labs (so no lab is the reference, and each lab is a shift away from it):
+    /// - identity: white balance (tint 1, 1, 1), object friction and mass scales 1, nominal
+    ///   joint gains (1), no actuation latency, no joint or pixel noise;
+    /// - mean of lab A, B and C: the camera (eye, target, up, field of view), the light's
+    ///   direction, intensity and ambient term, the table and background colours and the table
+    ///   friction.
+    ///
+    /// It is computed from [`Self::lab_a`], [`Self::lab_b`] and [`Self::lab_c`], so it
+    /// follows them if they change (and so does its hash).
+    pub fn neutral() -> LabProfile {
+        let labs = [Self::lab_a(), Self::lab_b(), Self::lab_c()];
+        let mean = |f: &dyn Fn(&LabProfile) -> f64| labs.iter().map(f).sum::<f64>() / 3.0;
+        let mean3 = |f: &dyn Fn(&LabProfile) -> [f64; 3]| {
+            std::array::from_fn(|i| mean(&|p: &LabProfile| f(p)[i]))
+        };
+        LabProfile {
+            name: NEUTRAL.into(),
+            camera: CameraSpec {
+                eye: mean3(&|p| p.camera.eye),
+                target: mean3(&|p| p.camera.target),
+                up: mean3(&|p| p.camera.up),
+                fov_y_deg: mean(&|p| p.camera.fov_y_deg),
+            },
+            lighting: Lighting {
+                direction: mean3(&|p| p.lighting.direction),
+                intensity: mean(&|p| p.lighting.intensity),
+                ambient: mean(&|p| p.lighting.ambient),
+                tint: [1.0, 1.0, 1.0],
+            },
+            table_colour: mean3(&|p| p.table_colour),
+            background: mean3(&|p| p.background),
+            table_friction: mean(&|p| p.table_friction),
+            object_friction_scale: 1.0,
+            object_mass_scale: 1.0,
+            latency_steps: 0,
+            gain_scale: 1.0,
+            joint_noise_std: 0.0,
+            image_noise_std: 0.0,
+        }
+    }
+
+    /// A built-in profile by name (`lab-a`, `lab-b`, `lab-c`, `neutral`) or `random:<seed>`.
     pub fn named(name: &str) -> Result<LabProfile, RobotError> {
         match name {
+            NEUTRAL => Ok(Self::neutral()),
             "lab-a" => Ok(Self::lab_a()),
             "lab-b" => Ok(Self::lab_b()),
             "lab-c" => Ok(Self::lab_c()),
@@ -368,6 +417,40 @@ mod tests {
                 assert_ne!(a.camera.eye, b.camera.eye);
             }
         }
+    }
+
+    #[test]
+    fn the_neutral_profile_is_the_labs_mean_with_identity_errors() {
+        let n = LabProfile::named(NEUTRAL).unwrap();
+        n.validate().unwrap();
+        assert_eq!(n, LabProfile::neutral());
+        let labs: Vec<LabProfile> = PROFILE_NAMES
+            .iter()
+            .map(|p| LabProfile::named(p).unwrap())
+            .collect();
+        for l in &labs {
+            assert_ne!(l.hash(), n.hash());
+        }
+        let mean = |f: fn(&LabProfile) -> f64| labs.iter().map(f).sum::<f64>() / 3.0;
+        assert!((n.table_friction - mean(|p| p.table_friction)).abs() < 1e-12);
+        assert!((n.camera.eye[2] - mean(|p| p.camera.eye[2])).abs() < 1e-12);
+        assert!((n.lighting.intensity - mean(|p| p.lighting.intensity)).abs() < 1e-12);
+        // Inside the labs' range wherever the labs differ.
+        let lo = labs
+            .iter()
+            .map(|p| p.table_friction)
+            .fold(f64::MAX, f64::min);
+        let hi = labs
+            .iter()
+            .map(|p| p.table_friction)
+            .fold(f64::MIN, f64::max);
+        assert!(n.table_friction > lo && n.table_friction < hi);
+        assert_eq!(n.latency_steps, 0);
+        assert_eq!(n.gain_scale, 1.0);
+        assert_eq!(n.object_mass_scale, 1.0);
+        assert_eq!(n.object_friction_scale, 1.0);
+        assert_eq!(n.lighting.tint, [1.0; 3]);
+        assert_eq!((n.joint_noise_std, n.image_noise_std), (0.0, 0.0));
     }
 
     #[test]

@@ -6,7 +6,9 @@
 //! replays one strictly; `submit` turns a results file into the bodies a lab signs; `lab`
 //! is the lab directory (`rb2.toml`, keys, genesis, certificate) and opening it for signing;
 //! `keyfile` the secret key files; `budget` the byte budget for records not yet accepted;
-//! `influence` and `plan` re-rank a verified log's board (leave-one-out refits, power). The daemon (`rb2-node`) and the `rb2` binary build on
+//! `influence` and `plan` re-rank a verified log's board (leave-one-out refits, power);
+//! `seeded` signs results files into an offline federation with seeded keys, which
+//! `validity` ranks for `rb2 study validity`. The daemon (`rb2-node`) and the `rb2` binary build on
 //! this; neither opens a store file any other way.
 
 pub mod admin;
@@ -22,10 +24,12 @@ pub mod keyfile;
 pub mod lab;
 pub mod ledger;
 pub mod plan;
+pub mod seeded;
 pub mod submit;
 pub mod trials;
 pub mod trials_csv;
 pub mod trials_parquet;
+pub mod validity;
 
 pub use db::{Store, StoreError};
 pub use error::LabError;

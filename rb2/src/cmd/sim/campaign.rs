@@ -60,7 +60,7 @@ pub struct PlanArgs {
     /// Campaign id (trials of one campaign are ranked together); default: LAB-TASK-SEED.
     #[arg(long)]
     pub campaign: Option<String>,
-    /// Lab profile of the simulator backend: lab-a, lab-b, lab-c or random:<seed>.
+    /// Lab profile of the simulator backend: lab-a, lab-b, lab-c, neutral or random:<seed>.
     #[arg(long, default_value = "lab-a")]
     pub profile: String,
     /// Seed of the instance sampler, the episode seeds and the schedule.
@@ -196,11 +196,23 @@ impl LabSuite {
         genesis: &rb2_protocol::body::Genesis,
         progress: &mut dyn FnMut(rb2_baselines::Method, &rb2_baselines::Progress),
     ) -> anyhow::Result<Vec<(String, String, f64)>> {
-        let trained = rb2_baselines::suite::train(
+        self.train_baselines_only(preset, genesis, &rb2_baselines::Method::ALL, progress)
+    }
+
+    /// [`Self::train_baselines`] for those of `methods` only (the pose pre-training always).
+    pub fn train_baselines_only(
+        &self,
+        preset: rb2_baselines::Preset,
+        genesis: &rb2_protocol::body::Genesis,
+        methods: &[rb2_baselines::Method],
+        progress: &mut dyn FnMut(rb2_baselines::Method, &rb2_baselines::Progress),
+    ) -> anyhow::Result<Vec<(String, String, f64)>> {
+        let trained = rb2_baselines::suite::train_only(
             self.task,
             &self.root,
             &preset.config(),
             &self.options(),
+            methods,
             progress,
         )?;
         Ok(trained

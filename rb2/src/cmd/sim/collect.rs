@@ -36,7 +36,7 @@ pub struct CollectArgs {
     /// Task: pouring, scooping, zipping or insertion.
     #[arg(long)]
     pub task: Task,
-    /// Lab profile: lab-a, lab-b, lab-c or random:<seed>.
+    /// Lab profile: lab-a, lab-b, lab-c, neutral or random:<seed>.
     #[arg(long, default_value = "lab-a")]
     pub profile: String,
     /// What to record.

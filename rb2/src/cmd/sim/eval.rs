@@ -116,7 +116,7 @@ pub struct EvalArgs {
     /// Task: pouring, scooping, zipping or insertion.
     #[arg(long)]
     pub task: Task,
-    /// Lab profile: lab-a, lab-b, lab-c or random:<seed>.
+    /// Lab profile: lab-a, lab-b, lab-c, neutral or random:<seed>.
     #[arg(long, default_value = "lab-a")]
     pub profile: String,
     /// Policy: `expert`, `replay:DIR` (open-loop replay of a dataset from `rb2 collect`),

@@ -33,7 +33,7 @@ pub struct RenderArgs {
     /// Task: pouring, scooping, zipping or insertion.
     #[arg(long)]
     pub task: Task,
-    /// Lab profile: lab-a, lab-b, lab-c, random:<seed>, or a profile JSON file.
+    /// Lab profile: lab-a, lab-b, lab-c, neutral, random:<seed>, or a profile JSON file.
     #[arg(long, default_value = "lab-a")]
     pub profile: String,
     /// Output PNG file.
