@@ -10,11 +10,14 @@
 //! clock), so two nodes serve identical pages for identical logs. ARCHITECTURE.md says more.
 //!
 //! Each plot is a pure function of the board, plus, for the distributions, the trials the
-//! board's local rankings counted (`rb2_ranker::board::Samples`).
+//! board's local rankings counted (`rb2_ranker::board::Samples`). The validity study's
+//! charts (`study`: true vs board order, raw scores per lab) are drawn from its findings
+//! (`rb2_store::validity::Validity`) with the same helpers.
 
 mod agreement;
 mod metrics;
 mod ranks;
+mod study;
 mod wins;
 
 #[cfg(test)]
@@ -132,6 +135,18 @@ pub fn plots(board: &Board, samples: Option<&Samples>, task: Option<Task>) -> Pl
         let name = t.task.name();
         set.add(format!("metrics-{name}"), metrics::metrics(t, samples));
         set.add(format!("agreement-{name}"), agreement::agreement(t));
+    }
+    set
+}
+
+/// The validity study's plots: per task `study-order-T` (true vs board order) and
+/// `study-scores-T` (raw scores per lab and under the neutral profile).
+pub fn study_plots(v: &rb2_store::validity::Validity) -> PlotSet {
+    let mut set = PlotSet::default();
+    for t in &v.tasks {
+        let name = t.task.name();
+        set.add(format!("study-order-{name}"), study::order(t));
+        set.add(format!("study-scores-{name}"), study::scores(t, &v.labs));
     }
     set
 }

@@ -217,3 +217,124 @@ fn without_a_ranking_the_plots_say_why() {
     assert!(m.contains("trials not at hand"));
     assert!(!m.contains("fill-opacity=\"0.55\""));
 }
+
+/// A study's findings with a known shape: four methods, the board ties the top two and
+/// reverses the last pair, three labs.
+fn study() -> rb2_store::validity::Validity {
+    use rb2_store::validity::{LabScore, MethodRow, TaskValidity, Tau, Validity};
+    let labs = ["lab-a", "lab-b", "lab-<c>"];
+    let rows = [
+        ("best", 0.9, Some(0.7)),
+        ("good", 0.6, Some(0.7)),
+        ("fair\"<x>", 0.3, Some(-0.9)),
+        ("poor", 0.1, Some(-0.5)),
+        ("unranked", 0.05, None),
+    ];
+    let methods = rows
+        .iter()
+        .map(|(m, mean, worth)| MethodRow {
+            method: (*m).into(),
+            label: worth.map(|_| (*m).into()),
+            neutral_trials: 30,
+            neutral_mean: *mean,
+            neutral_ci: (mean - 0.1, mean + 0.1),
+            neutral_rank: 1,
+            labs: labs
+                .iter()
+                .enumerate()
+                .map(|(k, l)| LabScore {
+                    lab: (*l).into(),
+                    trials: 8,
+                    mean: mean * (1.0 - 0.25 * k as f64),
+                    change_vs_neutral: Some(-0.25 * k as f64),
+                })
+                .collect(),
+            lab_spread: Some(0.5),
+            lab_range: (mean * 0.5, *mean),
+            board_rank: worth.map(|_| 1),
+            board_position: None,
+            board_log_worth: *worth,
+        })
+        .collect();
+    let tau = |v| Tau {
+        value: Some(v),
+        undefined: None,
+        n: 4,
+        x: Vec::new(),
+        y: Vec::new(),
+    };
+    Validity {
+        board_digest: "d".into(),
+        labs: labs.iter().map(|l| (*l).to_string()).collect(),
+        tasks: vec![TaskValidity {
+            task: rb2_protocol::task::Task::Pouring,
+            methods,
+            tau_board_worth: tau(0.55),
+            tau_board_rank: tau(0.0),
+            tau_labs: labs.iter().map(|l| ((*l).to_string(), tau(1.0))).collect(),
+            scoring_methods: 4,
+            shifted_methods: 4,
+            max_spread: Some(0.5),
+            labs_needed: None,
+            labs_needed_error: Some("none".into()),
+            not_ranked: vec![("unranked".into(), "pending".into())],
+        }],
+    }
+}
+
+#[test]
+fn the_study_plots_are_well_formed_and_cross_only_where_the_orders_disagree() {
+    let set = super::study_plots(&study());
+    let names: Vec<&str> = set.plots.iter().map(|p| p.name.as_str()).collect();
+    assert_eq!(names, ["study-order-pouring", "study-scores-pouring"]);
+    for p in &set.plots {
+        let (w, h, text) = parse(&p.file_bytes());
+        assert_eq!((w, h), (p.width, p.height), "{}", p.name);
+        assert!(
+            !text.contains("<x>") && text.contains("&lt;x&gt;"),
+            "{}",
+            p.name
+        );
+        assert!(text.contains("lab-&lt;c&gt;") || p.name == "study-order-pouring");
+    }
+    // The order chart: one line per ranked method (not the unranked one), its τ in the title.
+    let order = set
+        .get("study-order-pouring")
+        .unwrap()
+        .inline()
+        .into_string();
+    assert!(order.contains("Kendall τ-b 0.55"), "{order}");
+    assert!(!order.contains("unranked"));
+    let doc_text = String::from_utf8(set.get("study-order-pouring").unwrap().file_bytes()).unwrap();
+    let doc = roxmltree::Document::parse(&doc_text).unwrap();
+    let lines: Vec<(f64, f64)> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("line") && n.attribute("stroke-width") == Some("2"))
+        .map(|n| {
+            let v = |a| n.attribute(a).unwrap().parse::<f64>().unwrap();
+            (v("y1"), v("y2"))
+        })
+        .collect();
+    assert_eq!(lines.len(), 4);
+    let crossings = (0..4)
+        .flat_map(|i| (i + 1..4).map(move |j| (i, j)))
+        .filter(|&(i, j)| (lines[i].0 - lines[j].0) * (lines[i].1 - lines[j].1) < 0.0)
+        .count();
+    // Only fair/poor are reversed; best/good are tied on the board and do not cross.
+    assert_eq!(crossings, 1, "{lines:?}");
+    // One tie band on the board side.
+    assert_eq!(
+        doc.descendants()
+            .filter(|n| n.has_tag_name("rect") && n.attribute("rx") == Some("8"))
+            .count(),
+        1
+    );
+    // The scores chart: every method, a dot per lab, the spread written.
+    let scores = set
+        .get("study-scores-pouring")
+        .unwrap()
+        .inline()
+        .into_string();
+    assert!(scores.contains("unranked") && scores.contains("50 %"));
+    assert_eq!(scores.matches("r=\"4.5\"").count(), 5 * 3);
+}
