@@ -17,7 +17,7 @@
 
 use ed25519_dalek::SigningKey;
 use rb2_protocol::author::{Author, BaselinePreset, CertRequest, genesis_body};
-use rb2_protocol::body::{Body, ReducedTestSet};
+use rb2_protocol::body::{Body, Genesis, ReducedTestSet};
 use rb2_protocol::export::Export;
 use rb2_protocol::keys::PublicKey;
 use rb2_protocol::record::SignedRecord;
@@ -83,6 +83,29 @@ fn key(seed: u64, role: &str, index: usize) -> SigningKey {
     SigningKey::from_bytes(h.finalize().as_bytes())
 }
 
+fn root_keys(seed: u64) -> Vec<SigningKey> {
+    (0..3).map(|i| key(seed, "root", i)).collect()
+}
+
+/// The genesis body of `spec`'s federation (its labs aside): the seed's three root keys
+/// (two make a certificate), the baselines at `spec.preset` and the reduced test sets. What
+/// a campaign plans against before anything is signed.
+pub fn genesis(spec: &SeededSpec) -> Result<Genesis, SeededError> {
+    let pubs: Vec<PublicKey> = root_keys(spec.seed).iter().map(PublicKey::from).collect();
+    let mut genesis = genesis_body(&spec.name, &pubs, 2, spec.preset);
+    let mut reduced = spec.reduced.clone();
+    reduced.sort_by_key(|r| r.task);
+    if let Some(w) = reduced.windows(2).find(|w| w[0].task == w[1].task) {
+        return Err(SeededError::Genesis(format!(
+            "two reduced test sets for {}",
+            w[0].task
+        )));
+    }
+    genesis.reduced_protocol = reduced;
+    genesis.validate().map_err(SeededError::Genesis)?;
+    Ok(genesis)
+}
+
 /// Signs `spec` into an export (its digest that of the board it derives).
 pub fn federation(spec: &SeededSpec) -> Result<Export, SeededError> {
     if spec.labs.is_empty() || spec.labs.len() > MAX_LABS {
@@ -94,13 +117,8 @@ pub fn federation(spec: &SeededSpec) -> Result<Export, SeededError> {
             return Err(SeededError::DuplicateLab(l.name.clone()));
         }
     }
-    let roots: Vec<SigningKey> = (0..3).map(|i| key(spec.seed, "root", i)).collect();
-    let pubs: Vec<PublicKey> = roots.iter().map(PublicKey::from).collect();
-    let mut genesis = genesis_body(&spec.name, &pubs, 2, spec.preset);
-    let mut reduced = spec.reduced.clone();
-    reduced.sort_by_key(|r| r.task);
-    genesis.reduced_protocol = reduced;
-    genesis.validate().map_err(SeededError::Genesis)?;
+    let roots = root_keys(spec.seed);
+    let genesis = genesis(spec)?;
     let genesis_rec = SignedRecord::genesis(genesis.clone(), &roots[0], START_MS)
         .map_err(|e| SeededError::Genesis(e.to_string()))?;
     let federation = genesis_rec.federation();

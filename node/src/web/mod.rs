@@ -7,7 +7,7 @@
 //! decides when to re-derive and hands boards in through `BoardSource`, so the router can be
 //! tested with a fixed board and no store, zenoh or clock.
 
-mod format;
+pub mod format;
 pub mod html;
 pub mod plots;
 pub mod text;

@@ -2,7 +2,7 @@
 //! `sim/` (the bundled simulator, feature `sim`; `rb2 train`, feature `torch`), `lab/` (a lab's keys, admission, submit,
 //! publish), `federation/` (root operations, records, the dev federation and the demo),
 //! `node/` (the daemon, leaderboard, export/import/reproduce, influence, plot, store
-//! maintenance). Each module parses its arguments and calls the libraries; `run` dispatches.
+//! maintenance), `study/` (studies of RB2 itself written as reports: `rb2 study validity`). Each module parses its arguments and calls the libraries; `run` dispatches.
 
 use clap::{Parser, Subcommand};
 
@@ -30,6 +30,7 @@ pub mod rank;
 #[cfg(feature = "sim")]
 pub mod sim;
 pub mod stats;
+pub mod study;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -140,6 +141,10 @@ pub enum Command {
     /// Train a baseline (or the pose pre-training) on collected data.
     #[cfg(feature = "torch")]
     Train(sim::train::TrainArgs),
+    /// Studies of RB2 itself, written as reports: `validity` (do rankings transfer between
+    /// labs where raw scores do not?).
+    #[command(subcommand)]
+    Study(study::StudyCommand),
 }
 
 /// Runs one parsed command line.
@@ -181,6 +186,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Campaign(cmd) => sim::campaign::run(cmd, json),
         #[cfg(feature = "torch")]
         Command::Train(args) => sim::train::run(args, json),
+        Command::Study(cmd) => study::run(cmd, json),
     }
 }
 

@@ -93,12 +93,23 @@ pub(super) fn order(t: &TaskValidity) -> Result<Plot, String> {
         .zip(&labels)
         .map(|(m, l)| format!("{:+.2} {l}", m.board_log_worth.unwrap_or(0.0)))
         .collect();
+    let episodes = rows.iter().map(|m| m.neutral_trials).max().unwrap_or(0);
+    let head_left = [
+        "true order: neutral profile, mean metric".to_string(),
+        format!("{episodes} episodes a method"),
+    ];
+    let head_right = [
+        "board order: Plackett-Luce log-worth".to_string(),
+        format!("from {} labs' local rankings", t.tau_labs.len()),
+    ];
     let lw = left_text
         .iter()
+        .chain(&head_left)
         .map(|s| text_width(s))
         .fold(150.0, f64::max);
     let rw = right_text
         .iter()
+        .chain(&head_right)
         .map(|s| text_width(s))
         .fold(150.0, f64::max);
     let (x0, x1) = (24.0 + lw, 24.0 + lw + 220.0);
@@ -112,12 +123,10 @@ pub(super) fn order(t: &TaskValidity) -> Result<Plot, String> {
     );
     let body = html! {
         g font-size="11" fill=(MUTED) {
-            text x=(px(x0)) y="46" text-anchor="end" { "true order: neutral profile, mean metric" }
-            text x=(px(x1)) y="46" { "board order: Plackett-Luce log-worth" }
-            text x=(px(x0)) y="62" text-anchor="end" {
-                (rows.iter().map(|m| m.neutral_trials).max().unwrap_or(0)) " episodes a method"
-            }
-            text x=(px(x1)) y="62" { "from " (t.tau_labs.len()) " labs' local rankings" }
+            text x=(px(x0)) y="46" text-anchor="end" { (head_left[0]) }
+            text x=(px(x1)) y="46" { (head_right[0]) }
+            text x=(px(x0)) y="62" text-anchor="end" { (head_left[1]) }
+            text x=(px(x1)) y="62" { (head_right[1]) }
         }
         g stroke=(LINE) {
             line x1=(px(x0)) y1=(px(top - 6.0)) x2=(px(x0)) y2=(px(h - 34.0)) {}
@@ -183,7 +192,7 @@ pub(super) fn scores(t: &TaskValidity, labs: &[String]) -> Result<Plot, String> 
     let legend: Vec<String> = labs.iter().map(|l| clean(l, LABEL_CHARS)).collect();
     let legend_w = 28.0 + legend.iter().map(|l| text_width(l)).fold(120.0, f64::max);
     let w = legend_x + legend_w;
-    let row = 28.0;
+    let row = 30.0;
     let top = 62.0;
     let plot_h = n as f64 * row;
     let legend_h = (legend.len() + 2) as f64 * 16.0;
@@ -219,7 +228,10 @@ pub(super) fn scores(t: &TaskValidity, labs: &[String]) -> Result<Plot, String> 
                 line x1=(px(x(m.lab_range.0))) y1=(px(yc)) x2=(px(x(m.lab_range.1))) y2=(px(yc))
                     stroke=(MUTED) stroke-width="3" stroke-opacity="0.5" {}
                 @for (k, s) in m.labs.iter().enumerate() {
-                    circle cx=(px(x(s.mean))) cy=(px(yc)) r="4.5" fill=(colour(k)) fill-opacity="0.85" {}
+                    // Each lab a little above or below the line, so equal means stay visible.
+                    @let lane = k as f64 - (m.labs.len() as f64 - 1.0) / 2.0;
+                    circle cx=(px(x(s.mean))) cy=(px(yc + lane * 5.0)) r="4.5" fill=(colour(k))
+                        fill-opacity="0.85" {}
                 }
                 @let cx = x(m.neutral_mean);
                 path d={ "M" (px(cx)) " " (px(yc - 7.0)) " L" (px(cx + 7.0)) " " (px(yc)) " L"
