@@ -66,6 +66,136 @@ fn check_tau(t: &Value, what: &str) -> Option<f64> {
     }
 }
 
+/// Checks one design's findings, its export and its charts against the report.
+fn check_design(d: &Value, out: &std::path::Path, md: &str) {
+    let design = d["design"].as_str().unwrap();
+    let v = &d["validity"];
+    let labs: Vec<&str> = v["labs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| l.as_str().unwrap())
+        .collect();
+    assert_eq!(labs, ["lab-a", "lab-b", "lab-c"]);
+    let tasks = v["tasks"].as_array().unwrap();
+    assert_eq!(tasks.len(), 1);
+    let t = &tasks[0];
+    assert_eq!(t["task"], "pouring");
+    let methods = t["methods"].as_array().unwrap();
+    let names: Vec<&str> = methods
+        .iter()
+        .map(|m| m["method"].as_str().unwrap())
+        .collect();
+    assert_eq!(names.len(), 3, "{design}: {names:?}");
+    for m in ["BC-Open", "NDP", "expert"] {
+        assert!(names.contains(&m), "{design}: {names:?}");
+    }
+    // Every number came from episodes: 4 neutral episodes and 2 per lab for each method.
+    for m in methods {
+        assert_eq!(m["neutral_trials"], 4);
+        let scores = m["labs"].as_array().unwrap();
+        assert_eq!(scores.len(), 3);
+        for sc in scores {
+            assert_eq!(sc["trials"], 2);
+            let mean = sc["mean"].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&mean));
+        }
+    }
+    // The true order is sorted by the neutral means, and τ's numbers are the table's.
+    let truth: Vec<f64> = methods
+        .iter()
+        .map(|m| m["neutral_mean"].as_f64().unwrap())
+        .collect();
+    assert!(truth.windows(2).all(|w| w[0] >= w[1]), "{truth:?}");
+    let ranked: Vec<&Value> = methods
+        .iter()
+        .filter(|m| !m["board_log_worth"].is_null())
+        .collect();
+    assert_eq!(ranked.len(), 3, "{design}: every method is on the board");
+    let worth = &t["tau_board_worth"];
+    assert_eq!(floats(&worth["x"]), truth);
+    assert_eq!(
+        floats(&worth["y"]),
+        ranked
+            .iter()
+            .map(|m| m["board_log_worth"].as_f64().unwrap())
+            .collect::<Vec<_>>()
+    );
+    check_tau(worth, "board worth");
+    check_tau(&t["tau_board_rank"], "board rank");
+    for (k, pair) in t["tau_labs"].as_array().unwrap().iter().enumerate() {
+        let lab = pair[0].as_str().unwrap();
+        assert_eq!(lab, labs[k]);
+        let y: Vec<f64> = methods
+            .iter()
+            .map(|m| m["labs"][k]["mean"].as_f64().unwrap())
+            .collect();
+        assert_eq!(floats(&pair[1]["y"]), y, "{lab}");
+        check_tau(&pair[1], lab);
+    }
+    // The scripted expert is the true top method.
+    assert_eq!(names[0], "expert");
+    // The labs-needed figure: the board's power analysis for the true top two.
+    let ln = &t["labs_needed"];
+    assert_eq!(ln["top"], names[0]);
+    assert_eq!(ln["runner_up"], names[1]);
+    assert_eq!(ln["labs_now"], 3);
+    let rows = ln["power"].as_array().unwrap();
+    let labs: Vec<u64> = rows.iter().map(|r| r["labs"].as_u64().unwrap()).collect();
+    assert_eq!(labs, [3, 4, 5]);
+    for r in rows {
+        let (ahead, either) = (
+            r["top_ahead"].as_f64().unwrap(),
+            r["separated"].as_f64().unwrap(),
+        );
+        assert!((0.0..=1.0).contains(&either) && ahead <= either, "{r}");
+    }
+    match ln["labs_needed"].as_u64() {
+        Some(n) => assert!(
+            rows.iter()
+                .any(|r| r["labs"] == n && r["top_ahead"].as_f64().unwrap() >= 0.8)
+        ),
+        None => assert!(rows.iter().all(|r| r["top_ahead"].as_f64().unwrap() < 0.8)),
+    }
+
+    // The federation reproduces offline to the digest the study reports.
+    let digest = v["board_digest"].as_str().unwrap();
+    assert_eq!(digest.len(), 64);
+    let export = out.join(d["export"].as_str().unwrap());
+    let rep = ok(&["reproduce", s(&export)]);
+    assert!(rep.contains(&format!("board digest {digest}")), "{rep}");
+    assert!(md.contains(digest), "the report names {design}'s digest");
+
+    // The charts: well-formed SVG of the size they declare, referenced by the report.
+    for name in [
+        format!("study-order-pouring-{design}.svg"),
+        format!("study-scores-pouring-{design}.svg"),
+    ] {
+        assert!(
+            md.contains(&format!("]({name})")),
+            "{name} not in the report"
+        );
+        let text = std::fs::read_to_string(out.join(&name)).unwrap();
+        let doc = roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let root = doc.root_element();
+        assert_eq!(root.tag_name().name(), "svg");
+        assert_eq!(
+            root.tag_name().namespace(),
+            Some("http://www.w3.org/2000/svg")
+        );
+        let w: f64 = root.attribute("width").unwrap().parse().unwrap();
+        let h: f64 = root.attribute("height").unwrap().parse().unwrap();
+        assert!(w >= 300.0 && h >= 120.0, "{name}: {w} x {h}");
+        assert_eq!(
+            root.attribute("viewBox"),
+            Some(format!("0 0 {w:.1} {h:.1}").as_str())
+        );
+        for m in &names {
+            assert!(text.contains(m), "{name} does not show {m}");
+        }
+    }
+}
+
 #[test]
 fn the_tiny_validity_study_writes_a_consistent_report_and_resumes_from_its_cache() {
     let tmp = tempfile::tempdir().unwrap();
@@ -93,113 +223,24 @@ fn the_tiny_validity_study_writes_a_consistent_report_and_resumes_from_its_cache
     );
     let json_bytes = std::fs::read(out.join("validity.json")).unwrap();
     let j: Value = serde_json::from_slice(&json_bytes).unwrap();
-    let v = &j["validity"];
     assert_eq!(j["meta"]["size"], "tiny");
-    let labs: Vec<&str> = v["labs"]
-        .as_array()
-        .unwrap()
+    let designs = j["designs"].as_array().unwrap();
+    let names: Vec<&str> = designs
         .iter()
-        .map(|l| l.as_str().unwrap())
+        .map(|d| d["design"].as_str().unwrap())
         .collect();
-    assert_eq!(labs, ["lab-a", "lab-b", "lab-c"]);
-    let tasks = v["tasks"].as_array().unwrap();
-    assert_eq!(tasks.len(), 1);
-    let t = &tasks[0];
-    assert_eq!(t["task"], "pouring");
-    let methods = t["methods"].as_array().unwrap();
-    let names: Vec<&str> = methods
-        .iter()
-        .map(|m| m["method"].as_str().unwrap())
-        .collect();
-    assert_eq!(names.len(), 3, "{names:?}");
-    for m in ["BC-Open", "NDP", "expert"] {
-        assert!(names.contains(&m), "{names:?}");
+    assert_eq!(names, ["own", "shared"]);
+    for d in designs {
+        check_design(d, &out, &md);
     }
-    // Every number came from episodes: 4 neutral episodes and 2 per lab for each method.
-    for m in methods {
-        assert_eq!(m["neutral_trials"], 4);
-        let scores = m["labs"].as_array().unwrap();
-        assert_eq!(scores.len(), 3);
-        for sc in scores {
-            assert_eq!(sc["trials"], 2);
-            let mean = sc["mean"].as_f64().unwrap();
-            assert!((0.0..=1.0).contains(&mean));
-        }
-    }
-    // The true order is sorted by the neutral means, and τ's numbers are the table's.
-    let truth: Vec<f64> = methods
-        .iter()
-        .map(|m| m["neutral_mean"].as_f64().unwrap())
-        .collect();
-    assert!(truth.windows(2).all(|w| w[0] >= w[1]), "{truth:?}");
-    let ranked: Vec<&Value> = methods
-        .iter()
-        .filter(|m| !m["board_log_worth"].is_null())
-        .collect();
-    assert_eq!(ranked.len(), 3, "every method is on the board");
-    let worth = &t["tau_board_worth"];
-    assert_eq!(floats(&worth["x"]), truth);
-    assert_eq!(
-        floats(&worth["y"]),
-        ranked
-            .iter()
-            .map(|m| m["board_log_worth"].as_f64().unwrap())
-            .collect::<Vec<_>>()
+    // Both designs rank against the same true scores; under `shared` every lab ran the
+    // neutral room's checkpoints, under `own` its own (other weights, the same methods).
+    let truth = |d: &Value| d["validity"]["tasks"][0]["tau_board_worth"]["x"].clone();
+    assert_eq!(truth(&designs[0]), truth(&designs[1]));
+    assert_ne!(
+        designs[0]["validity"]["board_digest"],
+        designs[1]["validity"]["board_digest"]
     );
-    check_tau(worth, "board worth");
-    check_tau(&t["tau_board_rank"], "board rank");
-    for (k, pair) in t["tau_labs"].as_array().unwrap().iter().enumerate() {
-        let lab = pair[0].as_str().unwrap();
-        assert_eq!(lab, labs[k]);
-        let y: Vec<f64> = methods
-            .iter()
-            .map(|m| m["labs"][k]["mean"].as_f64().unwrap())
-            .collect();
-        assert_eq!(floats(&pair[1]["y"]), y, "{lab}");
-        check_tau(&pair[1], lab);
-    }
-    // The scripted expert succeeds where the two learned methods barely move.
-    assert_eq!(names[0], "expert");
-    // The labs-needed figure is a power analysis of the board's own top two.
-    let ln = &t["labs_needed"];
-    assert_eq!(ln["labs_now"], 3);
-    assert_eq!(ln["power"].as_array().unwrap().len(), 3);
-    for p in ln["power"].as_array().unwrap() {
-        let power = p[1].as_f64().unwrap();
-        assert!((0.0..=1.0).contains(&power));
-    }
-
-    // The federation reproduces offline to the digest the study reports.
-    let digest = v["board_digest"].as_str().unwrap();
-    assert_eq!(digest.len(), 64);
-    let rep = ok(&["reproduce", s(&out.join("validity.rb2"))]);
-    assert!(rep.contains(&format!("board digest {digest}")), "{rep}");
-
-    // The charts: well-formed SVG of the size they declare, referenced by the report.
-    for name in ["study-order-pouring.svg", "study-scores-pouring.svg"] {
-        assert!(
-            md.contains(&format!("]({name})")),
-            "{name} not in the report"
-        );
-        let text = std::fs::read_to_string(out.join(name)).unwrap();
-        let doc = roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("{name}: {e}"));
-        let root = doc.root_element();
-        assert_eq!(root.tag_name().name(), "svg");
-        assert_eq!(
-            root.tag_name().namespace(),
-            Some("http://www.w3.org/2000/svg")
-        );
-        let w: f64 = root.attribute("width").unwrap().parse().unwrap();
-        let h: f64 = root.attribute("height").unwrap().parse().unwrap();
-        assert!(w >= 300.0 && h >= 120.0, "{name}: {w} x {h}");
-        assert_eq!(
-            root.attribute("viewBox"),
-            Some(format!("0 0 {w:.1} {h:.1}").as_str())
-        );
-        for m in &names {
-            assert!(text.contains(m), "{name} does not show {m}");
-        }
-    }
 
     // Again on the same folder: everything from the cache, the same numbers and files.
     let second = ok(&[
@@ -212,7 +253,7 @@ fn the_tiny_validity_study_writes_a_consistent_report_and_resumes_from_its_cache
         s(&out),
     ]);
     assert!(
-        second.contains("campaigns run (0 episodes now, 30 in all)"),
+        second.contains("campaigns run (0 episodes now, 48 in all)"),
         "{second}"
     );
     assert_eq!(

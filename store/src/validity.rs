@@ -18,8 +18,8 @@
 //!   ties), (b) the board's significance ranks (ties where it cannot separate), (c) each lab's
 //!   own raw-score order;
 //! - **labs needed**: the board's power analysis ([`crate::plan`], the `rb2 plan` code) for the
-//!   board's top method against its runner-up, with no added trials and more labs: the
-//!   fewest labs at which the top method is separated with power 0.8.
+//!   true top method against the true runner-up, with no added trials and more labs: the
+//!   fewest labs at which the board separates them, the true top ahead, with power 0.8.
 //!
 //! Everything here is a pure function of its input (the power analysis is seeded), so one
 //! input gives one [`Validity`], bit for bit.
@@ -146,24 +146,46 @@ pub struct MethodRow {
     pub board_log_worth: Option<f64>,
 }
 
-/// The board's top method against its runner-up, and the labs needed to separate them.
+/// One point of the labs-needed power analysis.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PowerRow {
+    /// Labs on the simulated boards (the current ones and the added copies).
+    pub labs: usize,
+    /// Share of simulated boards that separate the two methods, either way round.
+    pub separated: f64,
+    /// Share that separate them with the true top method ahead: the power that counts.
+    pub top_ahead: f64,
+    /// Monte-Carlo standard error of `top_ahead`.
+    pub mc_se: f64,
+    pub simulations: usize,
+}
+
+/// The true top method against the true runner-up: does the board separate them, and how
+/// many labs would it take?
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LabsNeeded {
+    /// The true order's first two methods (neutral means).
     pub top: String,
     pub runner_up: String,
-    /// The true order's top method (neutral mean).
-    pub true_top: String,
+    /// The two share a neutral HSD rank: even the neutral runs do not separate them.
+    pub true_tie: bool,
+    /// The board's first method(s) by worth (more than one when tied).
+    pub board_top: Vec<String>,
     pub labs_now: usize,
+    /// The board now separates the two (Holm-Wald), and which is ahead on it (None: equal
+    /// worths).
     pub separated_now: bool,
-    /// Fewest added labs with power ≥ 0.8 (None: not within the grid).
-    pub added_labs: Option<usize>,
-    /// `labs_now + added_labs`.
+    pub ahead_now: Option<String>,
+    /// Fewest labs at which the board separates them with the true top ahead with power
+    /// [`TARGET_POWER`] (None: not within the grid).
     pub labs_needed: Option<usize>,
-    /// (added labs, power, Monte-Carlo SE), ascending.
-    pub power: Vec<(usize, f64, f64)>,
-    pub simulations: usize,
+    /// Ascending in labs.
+    pub power: Vec<PowerRow>,
     pub alpha: f64,
 }
+
+/// The power the labs-needed figure asks for.
+pub const TARGET_POWER: f64 = 0.8;
 
 /// A task's findings.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -427,7 +449,7 @@ pub fn analyse(input: &ValidityInput) -> Result<Validity, ValidityError> {
     })
 }
 
-/// The board's top method (by position, then log-worth) against its runner-up.
+/// The true top method against the true runner-up, by the board's own power analysis.
 fn labs_needed(
     ledger: &crate::Ledger,
     records: &[rb2_protocol::record::SignedRecord],
@@ -437,27 +459,21 @@ fn labs_needed(
     labs_now: usize,
     power: &PowerSettings,
 ) -> Result<LabsNeeded, String> {
-    let mut ranked: Vec<&MethodRow> = methods
-        .iter()
-        .filter(|m| m.board_log_worth.is_some())
-        .collect();
-    ranked.sort_by(|a, b| {
-        b.board_log_worth
-            .unwrap_or(f64::MIN)
-            .total_cmp(&a.board_log_worth.unwrap_or(f64::MIN))
-            .then_with(|| a.method.cmp(&b.method))
-    });
-    let (Some(top), Some(second)) = (ranked.first(), ranked.get(1)) else {
-        return Err(format!("the {task} board ranks fewer than two methods"));
+    let (Some(top), Some(second)) = (methods.first(), methods.get(1)) else {
+        return Err(format!("fewer than two methods on {task}"));
     };
-    let label = |m: &MethodRow| m.label.clone().unwrap_or_else(|| m.method.clone());
+    let label = |m: &MethodRow| {
+        m.label
+            .clone()
+            .ok_or_else(|| format!("{} is not ranked on the {task} board", m.method))
+    };
     let req = PlanRequest {
         task,
-        a: label(top),
-        b: label(second),
+        a: label(top)?,
+        b: label(second)?,
         alpha: None,
         options: PowerOptions {
-            power: 0.8,
+            power: TARGET_POWER,
             simulations: power.simulations,
             added_trials: vec![0],
             added_labs: power.added_labs.clone(),
@@ -465,25 +481,50 @@ fn labs_needed(
         },
     };
     let p = plan(ledger, records, board, &req).map_err(|e| e.to_string())?;
-    let true_top = methods
-        .first()
+    let best = methods
+        .iter()
+        .filter_map(|m| m.board_log_worth)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let board_top = methods
+        .iter()
+        .filter(|m| m.board_log_worth == Some(best))
         .map(|m| m.method.clone())
-        .unwrap_or_default();
+        .collect();
+    let rows: Vec<PowerRow> = p
+        .plan
+        .points
+        .iter()
+        .map(|x| {
+            let n = x.simulations.max(1) as f64;
+            let ahead = x.a_ahead as f64 / n;
+            PowerRow {
+                labs: labs_now + x.added_labs,
+                separated: x.power,
+                top_ahead: ahead,
+                mc_se: (ahead * (1.0 - ahead) / n).sqrt(),
+                simulations: x.simulations,
+            }
+        })
+        .collect();
+    let labs_needed = rows
+        .iter()
+        .find(|r| r.top_ahead >= TARGET_POWER)
+        .map(|r| r.labs);
+    let ahead_now = match top.board_log_worth.partial_cmp(&second.board_log_worth) {
+        Some(std::cmp::Ordering::Greater) => Some(top.method.clone()),
+        Some(std::cmp::Ordering::Less) => Some(second.method.clone()),
+        _ => None,
+    };
     Ok(LabsNeeded {
         top: top.method.clone(),
         runner_up: second.method.clone(),
-        true_top,
+        true_tie: top.neutral_rank == second.neutral_rank,
+        board_top,
         labs_now,
         separated_now: p.plan.current.separated,
-        added_labs: p.plan.labs_only,
-        labs_needed: p.plan.labs_only.map(|a| a + labs_now),
-        power: p
-            .plan
-            .points
-            .iter()
-            .map(|x| (x.added_labs, x.power, x.mc_se))
-            .collect(),
-        simulations: p.plan.simulations,
+        ahead_now,
+        labs_needed,
+        power: rows,
         alpha: p.plan.alpha,
     })
 }

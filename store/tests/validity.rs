@@ -144,17 +144,25 @@ fn shifted_labs_keep_the_true_order_on_the_board() {
     assert!(t.max_spread.unwrap() >= 0.2);
     let lab3 = &best.labs[2];
     assert!(lab3.change_vs_neutral.unwrap() < -0.5, "{lab3:?}");
-    // The labs-needed figure names the board's top two.
+    // The labs-needed figure is about the true top two, which the board ties now.
     let ln = t.labs_needed.as_ref().expect("a labs-needed figure");
     assert_eq!(
         (ln.top.as_str(), ln.runner_up.as_str()),
         ("m-best", "m-good")
     );
-    assert_eq!(ln.true_top, "m-best");
+    assert_eq!(ln.board_top, ["m-best", "m-good"]);
+    assert!(!ln.separated_now && ln.ahead_now.is_none());
     assert_eq!(ln.labs_now, 3);
-    assert_eq!(ln.power.len(), 4);
+    let labs: Vec<usize> = ln.power.iter().map(|r| r.labs).collect();
+    assert_eq!(labs, [3, 4, 5, 7]);
+    for r in &ln.power {
+        assert!(r.top_ahead <= r.separated && (0.0..=1.0).contains(&r.separated));
+    }
+    assert_eq!(ln.power[0].top_ahead, 0.0);
     if let Some(n) = ln.labs_needed {
-        assert!(n >= 3);
+        assert!(n > 3);
+        let row = ln.power.iter().find(|r| r.labs == n).unwrap();
+        assert!(row.top_ahead >= 0.8);
     }
     // τ is recomputable from the numbers it carries.
     assert_eq!(t.tau_board_worth.x.len(), 4);

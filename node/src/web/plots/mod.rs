@@ -139,14 +139,21 @@ pub fn plots(board: &Board, samples: Option<&Samples>, task: Option<Task>) -> Pl
     set
 }
 
-/// The validity study's plots: per task `study-order-T` (true vs board order) and
-/// `study-scores-T` (raw scores per lab and under the neutral profile).
-pub fn study_plots(v: &rb2_store::validity::Validity) -> PlotSet {
+/// The validity study's plots of one design (`own`, `shared`: a fixed word, never a record's
+/// string): per task `study-order-T-DESIGN` (true vs board order) and `study-scores-T-DESIGN`
+/// (raw scores per lab and under the neutral profile).
+pub fn study_plots(v: &rb2_store::validity::Validity, design: &'static str) -> PlotSet {
     let mut set = PlotSet::default();
     for t in &v.tasks {
         let name = t.task.name();
-        set.add(format!("study-order-{name}"), study::order(t));
-        set.add(format!("study-scores-{name}"), study::scores(t, &v.labs));
+        set.add(
+            format!("study-order-{name}-{design}"),
+            study::order(t, design),
+        );
+        set.add(
+            format!("study-scores-{name}-{design}"),
+            study::scores(t, &v.labs, design),
+        );
     }
     set
 }

@@ -1,12 +1,15 @@
 //! The validity study's two charts (`rb2 study validity`, `rb2_store::validity`), drawn with
 //! the board plots' helpers so they look and escape the same:
 //!
-//! - `study-order-T`: the true order (neutral profile, many episodes) on the left and the
+//! Both exist per task T and design (`own`: each lab trains its methods; `shared`: every lab
+//! evaluates one set of checkpoints).
+//!
+//! - `study-order-T-DESIGN`: the true order (neutral profile, many episodes) on the left and the
 //!   board's order by estimated worth on the right, one line per method between its two
 //!   rows. Tied methods (equal means, or equal worths because no lab could separate them) sit
 //!   in a grey band and are ordered by the other side, so two lines cross exactly when the
 //!   orders disagree on that pair (a discordant pair of Kendall's τ).
-//! - `study-scores-T`: each method's raw mean metric at each lab (a dot in the lab's colour)
+//! - `study-scores-T-DESIGN`: each method's raw mean metric at each lab (a dot in the lab's colour)
 //!   and under the neutral profile (a hollow diamond), with the spread between labs drawn as
 //!   a bar and written as `(max − min) / max`: how far the same method's score moves from
 //!   one room to the next.
@@ -60,7 +63,7 @@ fn tau_text(v: Option<f64>) -> String {
 }
 
 /// True order against the board's order by worth (methods the board ranks).
-pub(super) fn order(t: &TaskValidity) -> Result<Plot, String> {
+pub(super) fn order(t: &TaskValidity, design: &str) -> Result<Plot, String> {
     let task = t.task.name();
     let rows: Vec<&MethodRow> = t
         .methods
@@ -118,7 +121,7 @@ pub(super) fn order(t: &TaskValidity) -> Result<Plot, String> {
     let h = top + n as f64 * row_h + 40.0;
     let colour = |k: usize| PALETTE.get(k % PALETTE.len()).copied().unwrap_or(FG);
     let title = format!(
-        "True vs board order · {task} · Kendall τ-b {}",
+        "True vs board order · {task} · {design} · Kendall τ-b {}",
         tau_text(t.tau_board_worth.value)
     );
     let body = html! {
@@ -161,11 +164,17 @@ pub(super) fn order(t: &TaskValidity) -> Result<Plot, String> {
             "crossing lines: pairs the two orders disagree on; grey bands: ties"
         }
     };
-    Ok(Plot::new(format!("study-order-{task}"), title, w, h, body))
+    Ok(Plot::new(
+        format!("study-order-{task}-{design}"),
+        title,
+        w,
+        h,
+        body,
+    ))
 }
 
 /// Each method's raw score at each lab and under the neutral profile.
-pub(super) fn scores(t: &TaskValidity, labs: &[String]) -> Result<Plot, String> {
+pub(super) fn scores(t: &TaskValidity, labs: &[String], design: &str) -> Result<Plot, String> {
     let task = t.task.name();
     if t.methods.is_empty() {
         return Err(format!("no methods on {task}"));
@@ -205,7 +214,7 @@ pub(super) fn scores(t: &TaskValidity, labs: &[String]) -> Result<Plot, String> 
         .collect();
     let colour = |k: usize| PALETTE.get(k % PALETTE.len()).copied().unwrap_or(FG);
     let title = format!(
-        "Raw scores per lab · {task} · {} of {} scoring methods shift ≥ 20 % between labs",
+        "Raw scores per lab · {task} · {design} · {} of {} scoring methods shift ≥ 20 % between labs",
         t.shifted_methods, t.scoring_methods
     );
     let body = html! {
@@ -252,5 +261,11 @@ pub(super) fn scores(t: &TaskValidity, labs: &[String]) -> Result<Plot, String> 
             }
         }
     };
-    Ok(Plot::new(format!("study-scores-{task}"), title, w, h, body))
+    Ok(Plot::new(
+        format!("study-scores-{task}-{design}"),
+        title,
+        w,
+        h,
+        body,
+    ))
 }

@@ -284,9 +284,12 @@ fn study() -> rb2_store::validity::Validity {
 
 #[test]
 fn the_study_plots_are_well_formed_and_cross_only_where_the_orders_disagree() {
-    let set = super::study_plots(&study());
+    let set = super::study_plots(&study(), "own");
     let names: Vec<&str> = set.plots.iter().map(|p| p.name.as_str()).collect();
-    assert_eq!(names, ["study-order-pouring", "study-scores-pouring"]);
+    assert_eq!(
+        names,
+        ["study-order-pouring-own", "study-scores-pouring-own"]
+    );
     for p in &set.plots {
         let (w, h, text) = parse(&p.file_bytes());
         assert_eq!((w, h), (p.width, p.height), "{}", p.name);
@@ -295,17 +298,21 @@ fn the_study_plots_are_well_formed_and_cross_only_where_the_orders_disagree() {
             "{}",
             p.name
         );
-        assert!(text.contains("lab-&lt;c&gt;") || p.name == "study-order-pouring");
+        assert!(text.contains("lab-&lt;c&gt;") || p.name == "study-order-pouring-own");
     }
     // The order chart: one line per ranked method (not the unranked one), its τ in the title.
     let order = set
-        .get("study-order-pouring")
+        .get("study-order-pouring-own")
         .unwrap()
         .inline()
         .into_string();
-    assert!(order.contains("Kendall τ-b 0.55"), "{order}");
+    assert!(
+        order.contains("pouring · own · Kendall τ-b 0.55"),
+        "{order}"
+    );
     assert!(!order.contains("unranked"));
-    let doc_text = String::from_utf8(set.get("study-order-pouring").unwrap().file_bytes()).unwrap();
+    let doc_text =
+        String::from_utf8(set.get("study-order-pouring-own").unwrap().file_bytes()).unwrap();
     let doc = roxmltree::Document::parse(&doc_text).unwrap();
     let lines: Vec<(f64, f64)> = doc
         .descendants()
@@ -331,7 +338,7 @@ fn the_study_plots_are_well_formed_and_cross_only_where_the_orders_disagree() {
     );
     // The scores chart: every method, a dot per lab, the spread written.
     let scores = set
-        .get("study-scores-pouring")
+        .get("study-scores-pouring-own")
         .unwrap()
         .inline()
         .into_string();

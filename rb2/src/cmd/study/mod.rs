@@ -12,17 +12,21 @@ pub enum StudyCommand {
     /// Ranking validity: does the board, pooled from labs whose raw scores differ, recover
     /// the true order of the methods?
     ///
-    /// Trains the methods once per task on the neutral profile (cached under
-    /// OUT/cache, resumable), runs each lab's campaign under its own profile (lab-a, lab-b,
-    /// lab-c: every method on the lab's test set, journaled) and a many-episode campaign
-    /// under the neutral profile (the true scores); signs the labs' results into a seeded
-    /// federation and derives its board with the node's own code (local Tukey HSD per lab,
-    /// Plackett-Luce over them); then measures the raw-score shift between labs, Kendall's
-    /// τ-b between the true order and the board's (and each lab's raw order), and, with the
-    /// power analysis of `rb2 plan`, how many labs the board needs before its top method is
-    /// separated from the runner-up. Writes OUT/validity.md, validity.json (every number,
-    /// for recomputation), validity.rb2 (the federation's export: `rb2 reproduce`, `rb2
-    /// plan`, `rb2 plot` read it) and the SVG charts.
+    /// Trains the methods per task in four rooms — the neutral profile and each lab's
+    /// (lab-a, lab-b, lab-c) — and runs the neutral room's checkpoints for many episodes under
+    /// the neutral profile: the true order. Each lab then runs a campaign (every method on the
+    /// federation's test set, journaled) under its profile in two designs: `own`, RB2's
+    /// protocol, with the checkpoints it trained itself, and `shared`, with the neutral
+    /// room's, so that the room is all that differs. Per design, the labs' results are signed
+    /// into a seeded federation whose board the node's own code derives (local Tukey HSD per
+    /// lab, Plackett-Luce over them); the study measures the raw-score shift between labs,
+    /// Kendall's τ-b between the true order and the board's (and each lab's raw order), and,
+    /// with the power analysis of `rb2 plan`, how many labs the board needs before it
+    /// separates the true top method from the runner-up. Data, checkpoints and journals are
+    /// cached under OUT/cache (resumable). Writes OUT/validity.md, validity.json (every
+    /// number, for recomputation), validity-own.rb2 and validity-shared.rb2 (the
+    /// federations' exports: `rb2 reproduce`, `rb2 plan`, `rb2 plot` read them) and the SVG
+    /// charts.
     ///
     /// Deterministic for a seed: the data, training (one libtorch thread), episodes, keys,
     /// record times and power simulation are all seeded, so the same seed and size give the

@@ -1,21 +1,22 @@
 //! `rb2 study validity`: the ranking validity study, from training to the report.
 //!
 //! The pipeline is the one labs and `rb2 demo` run, only organised as a study:
-//! 1. per task, the data and the methods' training under the neutral profile
-//!    (`cmd::sim::campaign::LabSuite`, as `rb2 campaign plan --train` and the demo), once:
-//!    every lab evaluates the same checkpoints, so the only thing that differs between labs
-//!    is the room (the profile), and "the true order" is that of these very policies;
-//! 2. per task, each lab's campaign under its profile on the federation's (reduced) test
-//!    set, and a many-episode campaign under the neutral profile — `CampaignPlan` and
-//!    `run_plan`, journaled, so a killed study resumes where it stopped;
-//! 3. the analysis, `rb2_store::validity` (a seeded federation, the board, τ, shifts, the
-//!    power analysis), then the report (`super::report`) and the charts
+//! 1. per task, the data and the methods' training in four rooms: the neutral profile and
+//!    each lab's (`cmd::sim::campaign::LabSuite`, as `rb2 campaign plan --train` and the
+//!    demo);
+//! 2. per task, a many-episode campaign of the neutral room's checkpoints under the neutral
+//!    profile (the true scores), and each lab's campaign on the federation's (reduced) test
+//!    set under its profile, in two designs: `own` (RB2's protocol: the lab's own
+//!    checkpoints) and `shared` (the neutral room's checkpoints, so only the room differs) —
+//!    `CampaignPlan` and `run_plan`, journaled, so a killed study resumes where it stopped;
+//! 3. per design, the analysis (`rb2_store::validity`: a seeded federation, its board, τ,
+//!    shifts, the power analysis), then the report (`super::report`) and the charts
 //!    (`rb2_node::web::plots::study_plots`).
 //!
 //! Everything is cached under `OUT/cache/` (ignored by git through `OUT/.gitignore`):
-//! training data and checkpoints per (seed, data size), campaign files and journals per
-//! (seed, size). A cached campaign file that differs from the plan this run would make is an
-//! error rather than silently reused.
+//! training data and checkpoints per (seed, data size, room), campaign files and journals per
+//! (seed, size, design). A cached campaign file that differs from the plan this run would
+//! make is an error rather than silently reused.
 
 use std::path::PathBuf;
 
@@ -33,8 +34,9 @@ pub struct ValidityArgs {
     /// data, checkpoints and campaign journals goes under OUT/cache).
     #[arg(long, default_value = DEFAULT_OUT)]
     pub out: PathBuf,
-    /// A smaller study: half a test position per lab campaign and two test positions of
-    /// neutral episodes, with the same training (minutes, not an hour, on two cores).
+    /// A smaller study: two test positions per lab campaign (every object twice) and four
+    /// of neutral episodes, with the same training (about a quarter of an hour on two cores,
+    /// not half an hour).
     #[arg(long, conflicts_with = "tiny")]
     pub quick: bool,
     /// The test suite's size: three methods (the scripted expert among them) trained on
@@ -89,26 +91,37 @@ impl Size {
         }
     }
 
-    /// Test instances of a lab's campaign on `task` (the federation's reduced test set): one
-    /// test position (every object once), as `rb2 demo` runs; half of it for `quick`.
+    /// Test instances of a lab's campaign on `task` (the federation's reduced test set,
+    /// position by position): four test positions of every object; two for `quick`.
     pub fn lab_trials(self, task: Task) -> u32 {
         let objects = task.protocol().all_objects().count() as u32;
         match self {
-            Size::Full => objects,
-            Size::Quick => objects.div_ceil(2),
+            Size::Full => 4 * objects,
+            Size::Quick => 2 * objects,
             Size::Tiny => 2,
         }
     }
 
-    /// Neutral episodes per method: the whole test set (every test position), two test
-    /// positions for `quick`.
+    /// Neutral episodes per method, position by position: the whole test set (every test
+    /// position of every object), four test positions for `quick`; always twice a lab's.
     pub fn neutral_trials(self, task: Task) -> usize {
         let p = task.protocol();
         let objects = p.all_objects().count();
         match self {
             Size::Full => usize::from(p.test_positions) * objects,
-            Size::Quick => 2 * objects,
+            Size::Quick => 4 * objects,
             Size::Tiny => 4,
+        }
+    }
+
+    /// The neutral runs' protocol: the first `neutral_trials` test instances position by
+    /// position (the order a lab's reduced test set takes them in), or the whole test set.
+    pub fn neutral_protocol(self, task: Task) -> rb2_protocol::task::TaskProtocol {
+        let n = self.neutral_trials(task);
+        let full = task.protocol();
+        match u32::try_from(n) {
+            Ok(n) if (n as usize) < full.test_trials() => full.clone().reduced(n).unwrap_or(full),
+            _ => full,
         }
     }
 
@@ -154,6 +167,26 @@ pub fn run(args: ValidityArgs, json: bool) -> anyhow::Result<()> {
     }
 }
 
+/// The two ways the labs get their methods; the study runs both.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Design {
+    /// RB2's protocol: each lab trains the methods on data from its own room.
+    Own,
+    /// One training under the neutral profile; every lab evaluates those checkpoints.
+    Shared,
+}
+
+impl Design {
+    pub const ALL: [Design; 2] = [Design::Own, Design::Shared];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Design::Own => "own",
+            Design::Shared => "shared",
+        }
+    }
+}
+
 #[cfg(feature = "torch")]
 mod real {
     use super::*;
@@ -166,9 +199,11 @@ mod real {
     use rb2_protocol::body::ReducedTestSet;
     use rb2_protocol::results::EvalResults;
     use rb2_robot::lab_campaign::plan::CampaignPlan;
+    use rb2_robot::profile::{LabProfile, NEUTRAL};
     use rb2_store::seeded::{SeededLab, SeededSpec};
-    use rb2_store::validity::{PowerSettings, ValidityInput, analyse};
+    use rb2_store::validity::{PowerSettings, Validity, ValidityInput, analyse};
 
+    use super::super::report;
     use crate::cmd::federation::demo::parallel;
     use crate::cmd::sim::campaign::{
         LabSuite, finished_results, journal_path, plan_methods, read_plan, run_plan,
@@ -179,7 +214,7 @@ mod real {
     /// The genesis baselines' recipe (`rb2 demo`'s).
     const PRESET: BaselinePreset = BaselinePreset::Tiny;
 
-    /// One lab's methods for one task: `(name, --policy)`.
+    /// One trainer's methods for one task: `(name, --policy)`.
     type Methods = Vec<(String, String)>;
 
     /// What is trained, on how much data.
@@ -224,12 +259,18 @@ mod real {
         }
     }
 
-    /// What this run did, for the report's "Run" line.
-    pub struct RunFacts {
-        pub seconds: f64,
-        pub trained_now: usize,
-        pub episodes_now: usize,
-        pub episodes: usize,
+    /// Who trains: the neutral room (None) or lab i.
+    type Trainer = Option<usize>;
+
+    /// One campaign: the neutral runs, or lab i under `design`.
+    #[derive(Debug, Clone, Copy)]
+    enum Job {
+        Neutral,
+        Lab(usize, Design),
+    }
+
+    fn profile_of(trainer: Trainer) -> &'static str {
+        trainer.map_or(NEUTRAL, |i| LABS[i].2)
     }
 
     pub fn run(args: ValidityArgs, json: bool) -> anyhow::Result<()> {
@@ -255,14 +296,14 @@ mod real {
                 test_instances: size.lab_trials(*t),
             })
             .collect();
-        let mut spec = SeededSpec {
+        let base = SeededSpec {
             name: "rb2-validity-study".into(),
             seed: args.seed,
             preset: PRESET,
             reduced,
             labs: Vec::new(),
         };
-        let genesis = rb2_store::seeded::genesis(&spec)?;
+        let genesis = rb2_store::seeded::genesis(&base)?;
         outln!(
             "rb2 study validity ({} size, seed {}): tasks {}, labs {}, {} worker(s); cache {}",
             size.name(),
@@ -277,29 +318,49 @@ mod real {
             cache.display()
         );
 
-        // 1. Training, once per task, under the neutral profile.
+        // 1. Training per task: the neutral room, and each lab in its own room.
+        let trainers: Vec<(Task, Trainer)> = args
+            .tasks
+            .iter()
+            .flat_map(|t| {
+                std::iter::once((*t, None)).chain((0..LABS.len()).map(move |i| (*t, Some(i))))
+            })
+            .collect();
         let trained_before = count_checkpoints(&cache);
-        let trained: Vec<Methods> = parallel(args.tasks.clone(), workers, &|task| {
-            train_task(&cache, task, &train, args.seed, &genesis)
+        let trained: Vec<Methods> = parallel(trainers.clone(), workers, &|(task, trainer)| {
+            train_task(&cache, task, trainer, &train, args.seed, &genesis)
         })?;
         let trained_now = count_checkpoints(&cache).saturating_sub(trained_before);
         outln!(
             "  trained: {:.0} s since the start",
             started.elapsed().as_secs_f64()
         );
+        let methods_of = |task: Task, trainer: Trainer| -> Methods {
+            trainers
+                .iter()
+                .zip(&trained)
+                .find(|((t, w), _)| *t == task && *w == trainer)
+                .map(|(_, m)| m.clone())
+                .unwrap_or_default()
+        };
 
-        // 2. Campaigns: each lab, and the neutral runs.
-        let mut jobs: Vec<(Task, Option<usize>, Methods)> = Vec::new();
-        for (task, methods) in args.tasks.iter().zip(&trained) {
-            // The neutral campaign first: it is the longest.
-            jobs.push((*task, None, methods.clone()));
-            for lab in 0..LABS.len() {
-                jobs.push((*task, Some(lab), methods.clone()));
+        // 2. Campaigns: the neutral runs (the longest, first), then each lab under each design.
+        let mut jobs: Vec<(Task, Job, Methods)> = Vec::new();
+        for task in &args.tasks {
+            jobs.push((*task, Job::Neutral, methods_of(*task, None)));
+            for design in Design::ALL {
+                for i in 0..LABS.len() {
+                    let trainer = match design {
+                        Design::Own => Some(i),
+                        Design::Shared => None,
+                    };
+                    jobs.push((*task, Job::Lab(i, design), methods_of(*task, trainer)));
+                }
             }
         }
         let ran: Vec<(Vec<EvalResults>, usize, usize)> =
-            parallel(jobs.clone(), workers, &|(task, lab, methods)| {
-                campaign(&cache, size, args.seed, &genesis, task, lab, methods)
+            parallel(jobs.clone(), workers, &|(task, job, methods)| {
+                campaign(&cache, size, args.seed, &genesis, task, job, methods)
             })?;
         let episodes_now: usize = ran.iter().map(|r| r.1).sum();
         let episodes: usize = ran.iter().map(|r| r.2).sum();
@@ -308,77 +369,95 @@ mod real {
             started.elapsed().as_secs_f64()
         );
 
-        // 3. The analysis.
+        // 3. The analysis, once per design, against the same neutral runs.
         let mut neutral = Vec::new();
-        let mut by_lab: Vec<Vec<EvalResults>> = vec![Vec::new(); LABS.len()];
-        for ((_, lab, _), (results, _, _)) in jobs.iter().zip(ran) {
-            match lab {
-                None => neutral.extend(results),
-                Some(i) => by_lab[*i].extend(results),
+        let mut by_lab: Vec<(Design, usize, Vec<EvalResults>)> = Vec::new();
+        for ((_, job, _), (results, _, _)) in jobs.iter().zip(ran) {
+            match job {
+                Job::Neutral => neutral.extend(results),
+                Job::Lab(i, d) => match by_lab.iter_mut().find(|(x, j, _)| x == d && j == i) {
+                    Some(entry) => entry.2.extend(results),
+                    None => by_lab.push((*d, *i, results)),
+                },
             }
         }
-        spec.labs = LABS
-            .iter()
-            .zip(by_lab)
-            .map(|((name, org, _), results)| SeededLab {
-                name: (*name).into(),
-                org: (*org).into(),
-                results,
-            })
-            .collect();
         let (simulations, added_labs) = size.power();
-        let input = ValidityInput {
-            federation: spec,
-            neutral,
-            power: PowerSettings {
-                simulations,
-                added_labs,
-                seed: args.seed,
-            },
-        };
-        let validity = analyse(&input)?;
-        let export = rb2_store::seeded::federation(&input.federation)?;
-        let facts = RunFacts {
+        let mut designs: Vec<(Design, Validity, rb2_protocol::export::Export)> = Vec::new();
+        for design in Design::ALL {
+            let mut spec = base.clone();
+            spec.labs = LABS
+                .iter()
+                .enumerate()
+                .map(|(i, (name, org, _))| SeededLab {
+                    name: (*name).into(),
+                    org: (*org).into(),
+                    results: by_lab
+                        .iter()
+                        .find(|(d, j, _)| *d == design && *j == i)
+                        .map(|(_, _, r)| r.clone())
+                        .unwrap_or_default(),
+                })
+                .collect();
+            let input = ValidityInput {
+                federation: spec,
+                neutral: neutral.clone(),
+                power: PowerSettings {
+                    simulations,
+                    added_labs: added_labs.clone(),
+                    seed: args.seed,
+                },
+            };
+            let validity = analyse(&input)
+                .with_context(|| format!("analysing the {} design", design.name()))?;
+            let export = rb2_store::seeded::federation(&input.federation)?;
+            designs.push((design, validity, export));
+        }
+        let facts = report::RunFacts {
             seconds: started.elapsed().as_secs_f64(),
             trained_now,
             episodes_now,
             episodes,
         };
-        let written = write_outputs(
-            &out,
-            &args,
-            size,
-            &train_summary(&train),
-            &validity,
-            &export,
-            &facts,
-        )?;
+        let meta = meta(&args, size, &train);
+        let written = write_outputs(&out, &meta, &designs, &facts)?;
         if json {
             return crate::cmd::print_json(&serde_json::json!({
                 "size": size.name(),
                 "seed": args.seed,
                 "written": written,
-                "validity": validity,
+                "designs": designs.iter().map(|(d, v, _)| serde_json::json!({
+                    "design": d.name(), "validity": v,
+                })).collect::<Vec<_>>(),
             }));
         }
-        for t in &validity.tasks {
-            let tau = |v: Option<f64>| v.map_or_else(|| "undefined".into(), |x| format!("{x:.3}"));
-            outln!(
-                "  {}: τ-b(true, board) {}; τ-b(true, lab raw) {}; {} of {} scoring methods shift ≥ 20 %; labs needed for the top method: {}",
-                t.task,
-                tau(t.tau_board_worth.value),
-                t.tau_labs
-                    .iter()
-                    .map(|(l, x)| format!("{l} {}", tau(x.value)))
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                t.shifted_methods,
-                t.scoring_methods,
-                t.labs_needed
-                    .as_ref()
-                    .and_then(|l| l.labs_needed)
-                    .map_or_else(|| "not within the grid".into(), |n| n.to_string())
-            );
+        for (design, v, _) in &designs {
+            for t in &v.tasks {
+                let tau =
+                    |v: Option<f64>| v.map_or_else(|| "undefined".into(), |x| format!("{x:.3}"));
+                outln!(
+                    "  {} ({}): τ-b(true, board) {}; τ-b(true, lab raw) {}; {} of {} scoring methods shift ≥ 20 %; labs needed: {}",
+                    t.task,
+                    design.name(),
+                    tau(t.tau_board_worth.value),
+                    t.tau_labs
+                        .iter()
+                        .map(|(l, x)| format!("{l} {}", tau(x.value)))
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                    t.shifted_methods,
+                    t.scoring_methods,
+                    t.labs_needed.as_ref().map_or_else(
+                        || "no figure".to_string(),
+                        |l| format!(
+                            "{} over {}: {}",
+                            l.top,
+                            l.runner_up,
+                            l.labs_needed
+                                .map_or_else(|| "not within the grid".into(), |n| n.to_string())
+                        )
+                    )
+                );
+            }
         }
         for w in &written {
             outln!("  wrote {}", w.display());
@@ -390,28 +469,64 @@ mod real {
         Ok(())
     }
 
-    /// A line for the report on what was trained.
-    fn train_summary(t: &Training) -> super::super::report::Training {
-        super::super::report::Training {
-            methods: t
-                .baselines
+    /// The study's settings for the report and the JSON.
+    fn meta(args: &ValidityArgs, size: Size, t: &Training) -> report::Meta {
+        report::Meta {
+            size: size.name().to_string(),
+            command: format!(
+                "rb2 study validity{} --seed {} --tasks {}",
+                size.flag(),
+                args.seed,
+                args.tasks
+                    .iter()
+                    .map(|t| t.name())
+                    .collect::<Vec<_>>()
+                    .join(",")
+            ),
+            seed: args.seed,
+            labs: LABS
                 .iter()
-                .map(|m| {
-                    rb2_baselines::identity::genesis_name(*m)
-                        .unwrap_or(m.name())
-                        .to_string()
+                .map(|(name, org, profile)| report::LabMeta {
+                    name: (*name).into(),
+                    org: (*org).into(),
+                    profile: (*profile).into(),
+                    profile_hash: LabProfile::named(profile)
+                        .map(|p| p.hash_hex())
+                        .unwrap_or_default(),
                 })
-                .chain(t.variant.then(|| "BC-Open/cpu".to_string()))
-                .chain(t.expert.then(|| "expert".to_string()))
                 .collect(),
-            demos: t.data.demos,
-            pose_pairs: t.data.pose_pairs,
-            noise: t.data.noise.clone(),
-            random_episodes: t.data.random_episodes,
-            image: IMAGE,
-            preset: PRESET.name().to_string(),
-            variant: t.variant,
-            expert: t.expert,
+            neutral_profile_hash: LabProfile::neutral().hash_hex(),
+            training: report::Training {
+                methods: t
+                    .baselines
+                    .iter()
+                    .map(|m| {
+                        rb2_baselines::identity::genesis_name(*m)
+                            .unwrap_or(m.name())
+                            .to_string()
+                    })
+                    .chain(t.variant.then(|| "BC-Open/cpu".to_string()))
+                    .chain(t.expert.then(|| "expert".to_string()))
+                    .collect(),
+                demos: t.data.demos,
+                pose_pairs: t.data.pose_pairs,
+                noise: t.data.noise.clone(),
+                random_episodes: t.data.random_episodes,
+                image: IMAGE,
+                preset: PRESET.name().to_string(),
+                variant: t.variant,
+                expert: t.expert,
+            },
+            lab_trials: args
+                .tasks
+                .iter()
+                .map(|t| (t.name().to_string(), size.lab_trials(*t)))
+                .collect(),
+            neutral_trials: args
+                .tasks
+                .iter()
+                .map(|t| (t.name().to_string(), size.neutral_trials(*t)))
+                .collect(),
         }
     }
 
@@ -433,22 +548,25 @@ mod real {
         n
     }
 
-    /// The task's data and methods, trained under the neutral profile (or found trained).
+    /// The task's data and methods, trained in `trainer`'s room (or found trained).
     fn train_task(
         cache: &Path,
         task: Task,
+        trainer: Trainer,
         train: &Training,
         seed: u64,
         genesis: &rb2_protocol::body::Genesis,
     ) -> anyhow::Result<Methods> {
         let t = Instant::now();
+        let profile = profile_of(trainer);
+        let dir = match trainer {
+            None => task.name().to_string(),
+            Some(i) => format!("{task}-{}", LABS[i].0),
+        };
         let suite = LabSuite {
             task,
-            profile: rb2_robot::profile::LabProfile::neutral(),
-            root: cache
-                .join(format!("seed-{seed}"))
-                .join(train.key)
-                .join(task.name()),
+            profile: LabProfile::named(profile)?,
+            root: cache.join(format!("seed-{seed}")).join(train.key).join(dir),
             image: IMAGE,
             data: train.data.clone(),
             device: rb2_baselines::DeviceChoice::Auto,
@@ -474,22 +592,22 @@ mod real {
             methods.push(("expert".into(), "expert".into()));
         }
         outln!(
-            "  {task}: data and {} methods ready in {:.0} s",
+            "  {task}, trained under {profile}: data and {} methods ready in {:.0} s",
             methods.len(),
             t.elapsed().as_secs_f64()
         );
         Ok(methods)
     }
 
-    /// Plans (or finds planned) and runs one campaign: lab `lab` on the federation's test
-    /// set, or (None) the neutral runs. Returns the results, the episodes run now and in all.
+    /// Plans (or finds planned) and runs one campaign. Returns the results, the episodes run
+    /// now and in all.
     fn campaign(
         cache: &Path,
         size: Size,
         seed: u64,
         genesis: &rb2_protocol::body::Genesis,
         task: Task,
-        lab: Option<usize>,
+        job: Job,
         methods: Methods,
     ) -> anyhow::Result<(Vec<EvalResults>, usize, usize)> {
         let t = Instant::now();
@@ -502,28 +620,25 @@ mod real {
             genesis,
             env!("CARGO_PKG_VERSION"),
         )?;
-        let (name, profile, protocol, instances) = match lab {
-            Some(i) => {
+        // Every campaign samples the test positions with the study's seed, so the labs run
+        // the same instances (the room, and under `own` the room's training, is all that
+        // differs between them) and the neutral runs cover those and more: the first
+        // instances position by position are the same in both.
+        let dir = cache.join(format!("seed-{seed}")).join(size.name());
+        let (name, profile, protocol, file) = match job {
+            Job::Lab(i, design) => {
                 let (lab, _, profile) = LABS[i];
-                (
-                    format!("{lab}-{task}"),
-                    profile,
-                    genesis.protocol(task),
-                    None,
-                )
+                let name = format!("{lab}-{task}");
+                let file = dir.join(design.name()).join(format!("{name}.json"));
+                (name, profile, genesis.protocol(task), file)
             }
-            None => (
-                format!("neutral-{task}"),
-                rb2_robot::profile::NEUTRAL,
-                task.protocol(),
-                Some(size.neutral_trials(task)),
-            ),
+            Job::Neutral => {
+                let name = format!("neutral-{task}");
+                let file = dir.join(format!("{name}.json"));
+                (name, NEUTRAL, size.neutral_protocol(task), file)
+            }
         };
-        let plan = CampaignPlan::new(&protocol, &name, profile, seed, IMAGE, planned, instances)?;
-        let file = cache
-            .join(format!("seed-{seed}"))
-            .join(size.name())
-            .join(format!("{name}.json"));
+        let plan = CampaignPlan::new(&protocol, &name, profile, seed, IMAGE, planned, None)?;
         if file.exists() {
             let cached = read_plan(&file)?;
             if cached != plan {
@@ -555,8 +670,12 @@ mod real {
             .iter()
             .map(|r| format!("{} {:.3}", r.method.name, r.mean_metric()))
             .collect();
+        let label = match job {
+            Job::Neutral => name.clone(),
+            Job::Lab(_, d) => format!("{name} ({})", d.name()),
+        };
         outln!(
-            "  {name}: {} trials ({} now) in {:.0} s; mean metric {}",
+            "  {label}: {} trials ({} now) in {:.0} s; mean metric {}",
             st.total,
             st.done.saturating_sub(before),
             t.elapsed().as_secs_f64(),
@@ -565,17 +684,13 @@ mod real {
         Ok((results, st.done.saturating_sub(before), st.total))
     }
 
-    /// Writes the JSON, the export, the SVGs and the report; returns the files written.
+    /// Writes the JSON, the exports, the SVGs and the report; returns the files written.
     fn write_outputs(
         out: &Path,
-        args: &ValidityArgs,
-        size: Size,
-        training: &super::super::report::Training,
-        validity: &rb2_store::validity::Validity,
-        export: &rb2_protocol::export::Export,
-        facts: &RunFacts,
+        meta: &report::Meta,
+        designs: &[(Design, Validity, rb2_protocol::export::Export)],
+        facts: &report::RunFacts,
     ) -> anyhow::Result<Vec<PathBuf>> {
-        use super::super::report;
         let mut written = Vec::new();
         let mut write = |name: &str, bytes: &[u8]| -> anyhow::Result<()> {
             let path = out.join(name);
@@ -584,66 +699,31 @@ mod real {
             written.push(path);
             Ok(())
         };
-        let meta = report::Meta {
-            size: size.name().to_string(),
-            command: format!(
-                "rb2 study validity{} --seed {} --tasks {}",
-                size.flag(),
-                args.seed,
-                args.tasks
-                    .iter()
-                    .map(|t| t.name())
-                    .collect::<Vec<_>>()
-                    .join(",")
-            ),
-            seed: args.seed,
-            labs: LABS
-                .iter()
-                .map(|(name, org, profile)| report::LabMeta {
-                    name: (*name).into(),
-                    org: (*org).into(),
-                    profile: (*profile).into(),
-                    profile_hash: rb2_robot::profile::LabProfile::named(profile)
-                        .map(|p| p.hash_hex())
-                        .unwrap_or_default(),
-                })
-                .collect(),
-            neutral_profile_hash: rb2_robot::profile::LabProfile::neutral().hash_hex(),
-            training: training.clone(),
-            lab_trials: args
-                .tasks
-                .iter()
-                .map(|t| (t.name().to_string(), size.lab_trials(*t)))
-                .collect(),
-            neutral_trials: args
-                .tasks
-                .iter()
-                .map(|t| (t.name().to_string(), size.neutral_trials(*t)))
-                .collect(),
-        };
+        let json = serde_json::json!({
+            "meta": meta,
+            "designs": designs.iter().map(|(d, v, _)| serde_json::json!({
+                "design": d.name(),
+                "export": format!("validity-{}.rb2", d.name()),
+                "validity": v,
+            })).collect::<Vec<_>>(),
+        });
         write(
             "validity.json",
-            format!(
-                "{}\n",
-                serde_json::to_string_pretty(&serde_json::json!({
-                    "meta": meta,
-                    "validity": validity,
-                }))?
-            )
-            .as_bytes(),
+            format!("{}\n", serde_json::to_string_pretty(&json)?).as_bytes(),
         )?;
-        write("validity.rb2", &export.to_bytes())?;
-        let plots = rb2_node::web::plots::study_plots(validity);
-        for p in &plots.plots {
-            write(&p.file_name(), &p.file_bytes())?;
+        let mut sections = Vec::new();
+        for (design, validity, export) in designs {
+            write(
+                &format!("validity-{}.rb2", design.name()),
+                &export.to_bytes(),
+            )?;
+            let plots = rb2_node::web::plots::study_plots(validity, design.name());
+            for p in &plots.plots {
+                write(&p.file_name(), &p.file_bytes())?;
+            }
+            sections.push((*design, validity, plots));
         }
-        let run = report::RunLine::now(
-            facts.seconds,
-            facts.trained_now,
-            facts.episodes_now,
-            facts.episodes,
-        );
-        let md = report::markdown(&meta, validity, &plots, &run);
+        let md = report::markdown(meta, &sections, &report::RunLine::now(facts));
         write("validity.md", md.as_bytes())?;
         Ok(written)
     }
