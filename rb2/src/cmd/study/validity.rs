@@ -35,8 +35,8 @@ pub struct ValidityArgs {
     #[arg(long, default_value = DEFAULT_OUT)]
     pub out: PathBuf,
     /// A smaller study: two test positions per lab campaign (every object twice) and four
-    /// of neutral episodes, with the same training (about a quarter of an hour on two cores,
-    /// not half an hour).
+    /// of neutral episodes, with the same training: half the episodes (the full study took
+    /// 14 minutes on two cores, BENCHMARKS.md).
     #[arg(long, conflicts_with = "tiny")]
     pub quick: bool,
     /// The test suite's size: three methods (the scripted expert among them) trained on
