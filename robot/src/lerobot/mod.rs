@@ -197,4 +197,74 @@ mod tests {
         let _ = import(&root, &dir.join("flip"), &ImportOptions::default());
         std::fs::remove_dir_all(&dir).unwrap();
     }
+
+    /// A dataset is a download from anywhere: seeded corruptions of each of its Parquet files
+    /// (bytes changed, runs zeroed, the file cut) give an import or a typed error, never a
+    /// panic or an allocation the file's size does not justify.
+    #[test]
+    fn corrupted_parquet_files_are_refused_without_a_panic() {
+        use rand_chacha::ChaCha8Rng;
+        use rand_core::{RngCore, SeedableRng};
+        let dir = std::env::temp_dir().join(format!("rb2-lerobot-fuzz-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let src = dir.join("src");
+        let info = DatasetInfo::new(Task::Zipping, "lab-a", "00ff", (2, 3));
+        let mut w = DatasetWriter::create(&src, info).unwrap();
+        for e in [episode(0, 4), episode(1, 2)] {
+            w.append(&e).unwrap();
+        }
+        let root = dir.join("root");
+        export(&src, &root).unwrap();
+        let files = [
+            chunk_file("data", 0, 0),
+            chunk_file("meta/episodes", 0, 0),
+            "meta/tasks.parquet".to_string(),
+        ];
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (mut imported, mut refused) = (0, 0);
+        for file in &files {
+            let path = root.join(file);
+            let good = std::fs::read(&path).unwrap_or_else(|e| panic!("{file}: {e}"));
+            for round in 0..150 {
+                let mut bad = good.clone();
+                let at = |rng: &mut ChaCha8Rng, n: usize| rng.next_u32() as usize % n.max(1);
+                match round % 3 {
+                    0 => {
+                        for _ in 0..1 + at(&mut rng, 8) {
+                            let i = at(&mut rng, bad.len());
+                            bad[i] = rng.next_u32() as u8;
+                        }
+                    }
+                    1 => {
+                        // Zeroes or all-ones over a run, often in the footer's lengths.
+                        let i = if round % 2 == 0 {
+                            bad.len().saturating_sub(1 + at(&mut rng, 64))
+                        } else {
+                            at(&mut rng, bad.len())
+                        };
+                        let fill = if round % 4 == 1 { 0xff } else { 0 };
+                        let end = (i + 1 + at(&mut rng, 8)).min(bad.len());
+                        bad[i..end].fill(fill);
+                    }
+                    _ => bad.truncate(at(&mut rng, bad.len())),
+                }
+                std::fs::write(&path, &bad).unwrap();
+                let out = dir.join(format!("out-{round}"));
+                match import(&root, &out, &ImportOptions::default()) {
+                    Ok(_) => imported += 1,
+                    Err(e) => {
+                        assert!(!e.to_string().is_empty());
+                        refused += 1;
+                    }
+                }
+                let _ = std::fs::remove_dir_all(&out);
+            }
+            std::fs::write(&path, &good).unwrap();
+        }
+        assert!(
+            refused > 0,
+            "no corruption was noticed ({imported} imported)"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
