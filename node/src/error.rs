@@ -21,7 +21,7 @@ pub enum NodeError {
         why: String,
     },
     #[error(
-        "[zenoh.tls] is set, so every link must be mutual TLS: {endpoint:?} in {list} is not a tls/ endpoint"
+        "[zenoh.tls] is set, so every link must be mutual TLS: {endpoint:?} in {list} is not a tls/ or quic/ endpoint"
     )]
     NotTls {
         list: &'static str,

@@ -164,16 +164,21 @@ pub fn zenoh_config(cfg: &Config) -> NodeResult<zenoh::Config> {
     Ok(z)
 }
 
-/// Mutual TLS on every link: only `tls/` endpoints, the only protocol accepted, the
-/// federation's link CA as the one root both ways, this node's certificate for both sides,
-/// and a link closed when the peer's certificate expires.
+/// Mutual TLS on every link: only `tls/` (TLS over TCP) and `quic/` (QUIC, TLS 1.3 inside)
+/// endpoints, the only protocols accepted, the federation's link CA as the one root both
+/// ways, this node's certificate for both sides, and a link closed when the peer's
+/// certificate expires. Zenoh's QUIC link reads the same `transport/link/tls` settings, so
+/// one `[zenoh.tls]` section covers both.
 fn mutual_tls(
     z: &mut zenoh::Config,
     section: &rb2_store::lab::ZenohSection,
     tls: &rb2_store::lab::TlsSection,
 ) -> NodeResult<()> {
     for (list, endpoints) in [("listen", &section.listen), ("connect", &section.connect)] {
-        if let Some(e) = endpoints.iter().find(|e| !e.starts_with("tls/")) {
+        if let Some(e) = endpoints
+            .iter()
+            .find(|e| !e.starts_with("tls/") && !e.starts_with("quic/"))
+        {
             return Err(NodeError::NotTls {
                 list,
                 endpoint: e.clone(),
@@ -210,7 +215,7 @@ fn mutual_tls(
             why: e.to_string(),
         })
     };
-    set(z, "transport/link/protocols", r#"["tls"]"#.into())?;
+    set(z, "transport/link/protocols", r#"["tls", "quic"]"#.into())?;
     set(z, "transport/link/tls/root_ca_certificate", path(&tls.ca)?)?;
     set(
         z,

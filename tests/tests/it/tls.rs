@@ -26,6 +26,15 @@ fn free_tls_endpoint() -> String {
     format!("tls/127.0.0.1:{port}")
 }
 
+fn free_quic_endpoint() -> String {
+    let port = std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    format!("quic/127.0.0.1:{port}")
+}
+
 /// The nodes that answer a heads query from a client session configured by `cfg` (0 when
 /// it cannot open a link at all).
 async fn heads_answers(cfg: &Config, fed: &rb2_protocol::ids::FederationId) -> usize {
@@ -115,6 +124,15 @@ async fn labs_behind_a_router_sync_over_mutual_tls_and_a_foreign_ca_is_shut_out(
         0,
         "a certificate from another CA opened a link"
     );
+    let impostor = TlsSection {
+        ca: certs[3].ca.clone(),
+        ..foreign[0].clone()
+    };
+    assert_eq!(
+        heads_answers(&client(&impostor), &fed).await,
+        0,
+        "the router took a client certificate from another CA"
+    );
 
     // The keyless commands reach the TLS-only federation with link certificates of its CA
     // (`--tls-ca/--tls-cert/--tls-key`), and with another CA's get nothing.
@@ -185,12 +203,82 @@ async fn labs_behind_a_router_sync_over_mutual_tls_and_a_foreign_ca_is_shut_out(
     let mut bad = labs[0].load_config().unwrap();
     bad.zenoh.connect = vec!["tcp/127.0.0.1:1".into()];
     let e = zenoh_config(&bad).unwrap_err().to_string();
-    assert!(e.contains("not a tls/ endpoint"), "{e}");
+    assert!(e.contains("not a tls/ or quic/ endpoint"), "{e}");
     let mut missing = labs[0].load_config().unwrap();
     missing.zenoh.tls.as_mut().unwrap().key = tmp.path().join("no-such.key");
     let e = zenoh_config(&missing).unwrap_err().to_string();
     assert!(e.contains("[zenoh.tls] key"), "{e}");
 
+    n1.shutdown().await;
+    n2.shutdown().await;
+    router.close().await;
+}
+
+/// The same federation over QUIC (TLS 1.3 inside UDP): one `[zenoh.tls]` section, `quic/`
+/// endpoints, the router and both labs on QUIC only; the labs converge through it, a client
+/// with a federation certificate hears both, one from another CA opens no link.
+#[cfg_attr(
+    rb2_no_openssl,
+    ignore = "no openssl found at build time (deploy/tls/*.sh need it)"
+)]
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn labs_sync_over_mutual_tls_quic_and_a_foreign_ca_is_shut_out() {
+    assert!(openssl_available(), "openssl is needed for deploy/tls/*.sh");
+    let tmp = tempfile::tempdir().unwrap();
+    let pki_dir = tmp.path().join("pki");
+    let certs = pki(&pki_dir, "fed", &["router", "lab1", "lab2", "reader"]);
+    let foreign = pki(&pki_dir, "other", &["intruder"]);
+    let endpoint = free_quic_endpoint();
+    let router = Router::start(
+        router_config(std::slice::from_ref(&endpoint), &[], Some(certs[0].clone())).unwrap(),
+    )
+    .await
+    .unwrap();
+    let labs = federation(&tmp.path().join("fed"), 2, 300);
+    for (lab, tls) in labs.iter().zip(&certs[1..3]) {
+        let mut cfg = lab.load_config().unwrap();
+        cfg.zenoh.mode = "client".into();
+        cfg.zenoh.listen.clear();
+        cfg.zenoh.connect = vec![endpoint.clone()];
+        cfg.zenoh.tls = Some(tls.clone());
+        lab.write_config(&cfg).unwrap();
+    }
+    let (n1, n2) = (start(&labs[0]).await, start(&labs[1]).await);
+    let r = results(Task::Pouring, "BC-Open", 0.6, 1, "c1");
+    n1.author(submission(&n1, &r)).await.unwrap();
+    let agreed = || {
+        record_count(&n1) == record_count(&n2)
+            && record_count(&n1) == 3
+            && !digest(&n1).is_empty()
+            && digest(&n1) == digest(&n2)
+    };
+    assert!(
+        eventually(Duration::from_secs(180), agreed).await,
+        "the labs did not converge through the QUIC router: {} vs {} records",
+        record_count(&n1),
+        record_count(&n2)
+    );
+    let fed = n1.shared.state.lock().unwrap().ledger.federation();
+    let client = |tls: &TlsSection| {
+        rb2_node::sync_client::client_config(std::slice::from_ref(&endpoint), Some(tls.clone()))
+    };
+    assert_eq!(heads_answers(&client(&certs[3]), &fed).await, 2);
+    assert_eq!(
+        heads_answers(&client(&foreign[0]), &fed).await,
+        0,
+        "a certificate from another CA opened a QUIC link"
+    );
+    // The router checks the client too (mutual TLS): trusting the federation's CA but
+    // presenting another CA's certificate opens no link either.
+    let impostor = TlsSection {
+        ca: certs[3].ca.clone(),
+        ..foreign[0].clone()
+    };
+    assert_eq!(
+        heads_answers(&client(&impostor), &fed).await,
+        0,
+        "the router took a client certificate from another CA over QUIC"
+    );
     n1.shutdown().await;
     n2.shutdown().await;
     router.close().await;
