@@ -65,30 +65,32 @@ async fn heads_answers(cfg: &Config, fed: &rb2_protocol::ids::FederationId) -> u
     n
 }
 
-#[cfg_attr(
-    rb2_no_openssl,
-    ignore = "no openssl found at build time (deploy/tls/*.sh need it)"
-)]
-#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn labs_behind_a_router_sync_over_mutual_tls_and_a_foreign_ca_is_shut_out() {
-    assert!(openssl_available(), "openssl is needed for deploy/tls/*.sh");
-    let tmp = tempfile::tempdir().unwrap();
-    let pki_dir = tmp.path().join("pki");
+/// Two labs in client mode behind a router listening on `endpoint` (tls/ or quic/), every
+/// link mutual TLS with the federation CA's certificates, one submission made and agreed
+/// on; the CA also issued `reader`, another CA `intruder`.
+struct Story {
+    certs: Vec<TlsSection>,
+    foreign: Vec<TlsSection>,
+    router: Router,
+    labs: Vec<rb2_store::lab::LabDir>,
+    n1: rb2_node::daemon::NodeHandle,
+    n2: rb2_node::daemon::NodeHandle,
+}
+
+async fn two_labs_through_a_router(tmp: &std::path::Path, endpoint: &str) -> Story {
+    let pki_dir = tmp.join("pki");
     let certs = pki(&pki_dir, "fed", &["router", "lab1", "lab2", "reader"]);
     let foreign = pki(&pki_dir, "other", &["intruder"]);
-    let endpoint = free_tls_endpoint();
-    let router = Router::start(
-        router_config(std::slice::from_ref(&endpoint), &[], Some(certs[0].clone())).unwrap(),
-    )
-    .await
-    .unwrap();
-
-    let labs = federation(&tmp.path().join("fed"), 2, 300);
+    let router =
+        Router::start(router_config(&[endpoint.to_owned()], &[], Some(certs[0].clone())).unwrap())
+            .await
+            .unwrap();
+    let labs = federation(&tmp.join("fed"), 2, 300);
     for (lab, tls) in labs.iter().zip(&certs[1..3]) {
         let mut cfg = lab.load_config().unwrap();
         cfg.zenoh.mode = "client".into();
         cfg.zenoh.listen.clear();
-        cfg.zenoh.connect = vec![endpoint.clone()];
+        cfg.zenoh.connect = vec![endpoint.to_owned()];
         cfg.zenoh.tls = Some(tls.clone());
         lab.write_config(&cfg).unwrap();
     }
@@ -105,10 +107,54 @@ async fn labs_behind_a_router_sync_over_mutual_tls_and_a_foreign_ca_is_shut_out(
     // Generous: under a loaded suite (the crash rounds beside it) 60 s was not always enough.
     assert!(
         eventually(Duration::from_secs(180), agreed).await,
-        "the labs did not converge through the TLS router: {} vs {} records",
+        "the labs did not converge through the {endpoint} router: {} vs {} records",
         record_count(&n1),
         record_count(&n2)
     );
+    Story {
+        certs,
+        foreign,
+        router,
+        labs,
+        n1,
+        n2,
+    }
+}
+
+impl Story {
+    async fn close(self) {
+        self.n1.shutdown().await;
+        self.n2.shutdown().await;
+        self.router.close().await;
+    }
+}
+
+/// A client that trusts the federation's CA but presents another CA's certificate: the
+/// router must refuse it (the client side alone would accept the link).
+fn impostor(s: &Story) -> TlsSection {
+    TlsSection {
+        ca: s.certs[3].ca.clone(),
+        ..s.foreign[0].clone()
+    }
+}
+
+#[cfg_attr(
+    rb2_no_openssl,
+    ignore = "no openssl found at build time (deploy/tls/*.sh need it)"
+)]
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn labs_behind_a_router_sync_over_mutual_tls_and_a_foreign_ca_is_shut_out() {
+    assert!(openssl_available(), "openssl is needed for deploy/tls/*.sh");
+    let tmp = tempfile::tempdir().unwrap();
+    let endpoint = free_tls_endpoint();
+    let story = two_labs_through_a_router(tmp.path(), &endpoint).await;
+    let Story {
+        certs,
+        foreign,
+        labs,
+        n1,
+        ..
+    } = &story;
 
     let fed = n1.shared.state.lock().unwrap().ledger.federation();
     let client = |tls: &TlsSection| {
@@ -124,12 +170,8 @@ async fn labs_behind_a_router_sync_over_mutual_tls_and_a_foreign_ca_is_shut_out(
         0,
         "a certificate from another CA opened a link"
     );
-    let impostor = TlsSection {
-        ca: certs[3].ca.clone(),
-        ..foreign[0].clone()
-    };
     assert_eq!(
-        heads_answers(&client(&impostor), &fed).await,
+        heads_answers(&client(&impostor(&story)), &fed).await,
         0,
         "the router took a client certificate from another CA"
     );
@@ -168,13 +210,13 @@ async fn labs_behind_a_router_sync_over_mutual_tls_and_a_foreign_ca_is_shut_out(
         serde_json::from_str(&out).unwrap()
     };
     let synced = json(cli(BIN, &keyless("sync", &certs[3], "reader")).await);
-    assert_eq!(synced["records"], record_count(&n1), "{synced}");
+    assert_eq!(synced["records"], record_count(n1), "{synced}");
     assert_eq!(synced["caught_up"], true, "{synced}");
-    assert_eq!(synced["digest"].as_str(), Some(digest(&n1).as_str()));
+    assert_eq!(synced["digest"].as_str(), Some(digest(n1).as_str()));
     let lb = json(cli(BIN, &keyless("leaderboard", &certs[3], "lb")).await);
     assert_eq!(lb["agree"], true, "{lb}");
     assert_eq!(lb["peers"].as_array().map(Vec::len), Some(2), "{lb}");
-    assert_eq!(lb["digest"].as_str(), Some(digest(&n1).as_str()));
+    assert_eq!(lb["digest"].as_str(), Some(digest(n1).as_str()));
     // Another CA's certificate opens no link: the sync fails at its limit, naming where it
     // tried, and writes no export.
     let (ok, _, err) = cli(BIN, &keyless("sync", &foreign[0], "intruder")).await;
@@ -209,9 +251,7 @@ async fn labs_behind_a_router_sync_over_mutual_tls_and_a_foreign_ca_is_shut_out(
     let e = zenoh_config(&missing).unwrap_err().to_string();
     assert!(e.contains("[zenoh.tls] key"), "{e}");
 
-    n1.shutdown().await;
-    n2.shutdown().await;
-    router.close().await;
+    story.close().await;
 }
 
 /// The same federation over QUIC (TLS 1.3 inside UDP): one `[zenoh.tls]` section, `quic/`
@@ -225,39 +265,11 @@ async fn labs_behind_a_router_sync_over_mutual_tls_and_a_foreign_ca_is_shut_out(
 async fn labs_sync_over_mutual_tls_quic_and_a_foreign_ca_is_shut_out() {
     assert!(openssl_available(), "openssl is needed for deploy/tls/*.sh");
     let tmp = tempfile::tempdir().unwrap();
-    let pki_dir = tmp.path().join("pki");
-    let certs = pki(&pki_dir, "fed", &["router", "lab1", "lab2", "reader"]);
-    let foreign = pki(&pki_dir, "other", &["intruder"]);
     let endpoint = free_quic_endpoint();
-    let router = Router::start(
-        router_config(std::slice::from_ref(&endpoint), &[], Some(certs[0].clone())).unwrap(),
-    )
-    .await
-    .unwrap();
-    let labs = federation(&tmp.path().join("fed"), 2, 300);
-    for (lab, tls) in labs.iter().zip(&certs[1..3]) {
-        let mut cfg = lab.load_config().unwrap();
-        cfg.zenoh.mode = "client".into();
-        cfg.zenoh.listen.clear();
-        cfg.zenoh.connect = vec![endpoint.clone()];
-        cfg.zenoh.tls = Some(tls.clone());
-        lab.write_config(&cfg).unwrap();
-    }
-    let (n1, n2) = (start(&labs[0]).await, start(&labs[1]).await);
-    let r = results(Task::Pouring, "BC-Open", 0.6, 1, "c1");
-    n1.author(submission(&n1, &r)).await.unwrap();
-    let agreed = || {
-        record_count(&n1) == record_count(&n2)
-            && record_count(&n1) == 3
-            && !digest(&n1).is_empty()
-            && digest(&n1) == digest(&n2)
-    };
-    assert!(
-        eventually(Duration::from_secs(180), agreed).await,
-        "the labs did not converge through the QUIC router: {} vs {} records",
-        record_count(&n1),
-        record_count(&n2)
-    );
+    let story = two_labs_through_a_router(tmp.path(), &endpoint).await;
+    let Story {
+        certs, foreign, n1, ..
+    } = &story;
     let fed = n1.shared.state.lock().unwrap().ledger.federation();
     let client = |tls: &TlsSection| {
         rb2_node::sync_client::client_config(std::slice::from_ref(&endpoint), Some(tls.clone()))
@@ -270,16 +282,10 @@ async fn labs_sync_over_mutual_tls_quic_and_a_foreign_ca_is_shut_out() {
     );
     // The router checks the client too (mutual TLS): trusting the federation's CA but
     // presenting another CA's certificate opens no link either.
-    let impostor = TlsSection {
-        ca: certs[3].ca.clone(),
-        ..foreign[0].clone()
-    };
     assert_eq!(
-        heads_answers(&client(&impostor), &fed).await,
+        heads_answers(&client(&impostor(&story)), &fed).await,
         0,
         "the router took a client certificate from another CA over QUIC"
     );
-    n1.shutdown().await;
-    n2.shutdown().await;
-    router.close().await;
+    story.close().await;
 }
