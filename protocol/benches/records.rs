@@ -17,7 +17,7 @@ use rb2_protocol::body::{Body, Canonical};
 use rb2_protocol::keys::PublicKey;
 use rb2_protocol::record::SignedRecord;
 use rb2_protocol::sample::{SampleFederation, T0, eval_run, method};
-use rb2_protocol::verify::{strict_only, verify_records};
+use rb2_protocol::verify::{strict_only, verify_records, verify_records_on};
 
 fn main() {
     divan::main();
@@ -117,6 +117,20 @@ fn batch_256(b: Bencher) {
     b.counter(divan::counter::ItemsCount::new(256usize))
         .bench(|| {
             let r = verify_records(black_box(&items));
+            assert!(r.iter().all(Result::is_ok));
+            r
+        });
+}
+
+/// The same 256 records on one thread and on two (a catch-up chunk split between the
+/// cores; `verify_records` takes as many as the process may use).
+#[divan::bench(sample_count = 20, args = [1, 2])]
+fn batch_256_threads(b: Bencher, threads: usize) {
+    let (recs, keys) = records();
+    let items: Vec<(&SignedRecord, &PublicKey)> = recs.iter().zip(&keys).collect();
+    b.counter(divan::counter::ItemsCount::new(256usize))
+        .bench(|| {
+            let r = verify_records_on(black_box(&items), threads);
             assert!(r.iter().all(Result::is_ok));
             r
         });

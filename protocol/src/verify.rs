@@ -20,8 +20,72 @@ use crate::record::SignedRecord;
 /// Records per batch equation. Larger chunks amortise better but cost more on a failure.
 pub const CHUNK: usize = 256;
 
-/// Verifies each `(record, key)` pair; the result has one entry per pair, in order.
+/// The fewest records a thread takes: below this a batch equation amortises too little to
+/// be worth a thread.
+pub const MIN_PER_THREAD: usize = 64;
+
+/// Verifies each `(record, key)` pair; the result has one entry per pair, in order. Spread
+/// over the cores this process may use (a node's catch-up ingests a 256-record chunk at a
+/// time, so one chunk is split too); the answer is the same on any number of threads, since
+/// each record's result is its own signature's.
 pub fn verify_records(items: &[(&SignedRecord, &PublicKey)]) -> Vec<Result<(), SignatureInvalid>> {
+    verify_records_on(items, cores())
+}
+
+/// [`verify_records`] on at most `threads` threads.
+pub fn verify_records_on(
+    items: &[(&SignedRecord, &PublicKey)],
+    threads: usize,
+) -> Vec<Result<(), SignatureInvalid>> {
+    spread(items, threads, verify_part)
+}
+
+/// Strict verification of every pair, no batching, spread over the cores like
+/// [`verify_records`].
+pub fn strict_only(items: &[(&SignedRecord, &PublicKey)]) -> Vec<Result<(), SignatureInvalid>> {
+    spread(items, cores(), strict_part)
+}
+
+type Results = Vec<Result<(), SignatureInvalid>>;
+
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
+}
+
+/// `check` over `items` on at most `threads` threads (scoped, this one among them), each on
+/// a contiguous part of at least [`MIN_PER_THREAD`] records; results in order.
+fn spread(
+    items: &[(&SignedRecord, &PublicKey)],
+    threads: usize,
+    check: fn(&[(&SignedRecord, &PublicKey)]) -> Results,
+) -> Results {
+    let threads = threads.min(items.len() / MIN_PER_THREAD).max(1);
+    if threads == 1 {
+        return check(items);
+    }
+    let per = items.len().div_ceil(threads);
+    std::thread::scope(|s| {
+        let mut parts = items.chunks(per);
+        let first = parts.next().unwrap_or_default();
+        let spawned: Vec<_> = parts
+            .map(|part| (part, s.spawn(move || check(part))))
+            .collect();
+        let mut out = check(first);
+        out.reserve(items.len().saturating_sub(out.len()));
+        for (part, handle) in spawned {
+            // A thread that died (it cannot: nothing here panics) is redone here, strictly.
+            out.extend(handle.join().unwrap_or_else(|_| strict_part(part)));
+        }
+        out
+    })
+}
+
+fn strict_part(items: &[(&SignedRecord, &PublicKey)]) -> Results {
+    items.iter().map(|(r, k)| r.verify_strict(k)).collect()
+}
+
+/// One thread's share: batch equations of up to [`CHUNK`] records, strict on a failure.
+fn verify_part(items: &[(&SignedRecord, &PublicKey)]) -> Results {
     let mut out = Vec::with_capacity(items.len());
     for chunk in items.chunks(CHUNK) {
         if batch_ok(chunk) {
@@ -31,11 +95,6 @@ pub fn verify_records(items: &[(&SignedRecord, &PublicKey)]) -> Vec<Result<(), S
         }
     }
     out
-}
-
-/// Strict verification of every pair, no batching.
-pub fn strict_only(items: &[(&SignedRecord, &PublicKey)]) -> Vec<Result<(), SignatureInvalid>> {
-    items.iter().map(|(r, k)| r.verify_strict(k)).collect()
 }
 
 fn batch_ok(chunk: &[(&SignedRecord, &PublicKey)]) -> bool {
