@@ -22,6 +22,7 @@ pub mod lerobot;
 pub mod policy;
 pub mod profile;
 pub mod render;
+pub mod ros2;
 pub mod scene;
 pub mod sim;
 pub mod tasks;
