@@ -200,15 +200,18 @@ fn check_design(d: &Value, out: &std::path::Path, md: &str) {
 fn the_tiny_validity_study_writes_a_consistent_report_and_resumes_from_its_cache() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("study");
-    let first = ok(&[
-        "study",
-        "validity",
-        "--tiny",
-        "--seed",
-        "3",
-        "--out",
-        s(&out),
-    ]);
+    let study = || {
+        ok(&[
+            "study",
+            "validity",
+            "--tiny",
+            "--seed",
+            "3",
+            "--out",
+            s(&out),
+        ])
+    };
+    let first = study();
     assert!(first.contains("(tiny size, seed 3)"), "{first}");
 
     let md = std::fs::read_to_string(out.join("validity.md")).unwrap();
@@ -243,15 +246,7 @@ fn the_tiny_validity_study_writes_a_consistent_report_and_resumes_from_its_cache
     );
 
     // Again on the same folder: everything from the cache, the same numbers and files.
-    let second = ok(&[
-        "study",
-        "validity",
-        "--tiny",
-        "--seed",
-        "3",
-        "--out",
-        s(&out),
-    ]);
+    let second = study();
     assert!(
         second.contains("campaigns run (0 episodes now, 48 in all)"),
         "{second}"
