@@ -3,9 +3,9 @@
 
 Run with PyPI's ROS 2 Jazzy wheels (no ROS install needed):
 
-    python3 -m venv /tmp/ros && /tmp/ros/bin/pip install "ros-jazzy-rclpy[fastrtps]==7.1.6" \
+    python3 -m venv ros-venv && ros-venv/bin/pip install "ros-jazzy-rclpy[fastrtps]==7.1.6" \
         ros-jazzy-sensor-msgs ros-jazzy-trajectory-msgs
-    /tmp/ros/bin/python robot/tests/golden/ros2/make_cdr.py
+    ros-venv/bin/python robot/tests/golden/ros2/make_cdr.py
 
 1. Writes rclpy_<msg>.hex: rclpy's serialization of the messages below (the decoder's test
    input: rclpy leaves non-zero padding and may add trailing bytes, which a decoder must
