@@ -26,6 +26,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
+use rb2_protocol::export::Export;
 use rb2_protocol::results::EvalResults;
 use rb2_protocol::task::Task;
 use rb2_ranker::kendall;
@@ -250,11 +251,16 @@ fn pooled<'a>(
     out
 }
 
-/// Runs the analysis.
+/// Runs the analysis: signs the labs' federation, then [`analyse_export`].
 pub fn analyse(input: &ValidityInput) -> Result<Validity, ValidityError> {
-    let export = federation(&input.federation)?;
+    analyse_export(input, &federation(&input.federation)?)
+}
+
+/// The analysis of `export`, the federation [`federation`] signed from
+/// `input.federation` (for a caller that also writes the export, so it is signed once).
+pub fn analyse_export(input: &ValidityInput, export: &Export) -> Result<Validity, ValidityError> {
     let (ledger, derived) =
-        crate::export::reproduce(&export).map_err(|e| ValidityError::Reproduce(e.to_string()))?;
+        crate::export::reproduce(export).map_err(|e| ValidityError::Reproduce(e.to_string()))?;
     let board = derived
         .board
         .clone()

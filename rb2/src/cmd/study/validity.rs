@@ -168,7 +168,7 @@ pub fn run(args: ValidityArgs, json: bool) -> anyhow::Result<()> {
 }
 
 /// The two ways the labs get their methods; the study runs both.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Design {
     /// RB2's protocol: each lab trains the methods on data from its own room.
     Own,
@@ -190,6 +190,7 @@ impl Design {
 #[cfg(feature = "torch")]
 mod real {
     use super::*;
+    use std::collections::BTreeMap;
     use std::path::Path;
     use std::time::Instant;
 
@@ -201,7 +202,7 @@ mod real {
     use rb2_robot::lab_campaign::plan::CampaignPlan;
     use rb2_robot::profile::{LabProfile, NEUTRAL};
     use rb2_store::seeded::{SeededLab, SeededSpec};
-    use rb2_store::validity::{PowerSettings, Validity, ValidityInput, analyse};
+    use rb2_store::validity::{PowerSettings, Validity, ValidityInput, analyse_export};
 
     use super::super::report;
     use crate::cmd::federation::demo::parallel;
@@ -335,13 +336,10 @@ mod real {
             "  trained: {:.0} s since the start",
             started.elapsed().as_secs_f64()
         );
+        let trained: BTreeMap<(Task, Trainer), Methods> =
+            trainers.into_iter().zip(trained).collect();
         let methods_of = |task: Task, trainer: Trainer| -> Methods {
-            trainers
-                .iter()
-                .zip(&trained)
-                .find(|((t, w), _)| *t == task && *w == trainer)
-                .map(|(_, m)| m.clone())
-                .unwrap_or_default()
+            trained.get(&(task, trainer)).cloned().unwrap_or_default()
         };
 
         // 2. Campaigns: the neutral runs (the longest, first), then each lab under each design.
@@ -371,14 +369,11 @@ mod real {
 
         // 3. The analysis, once per design, against the same neutral runs.
         let mut neutral = Vec::new();
-        let mut by_lab: Vec<(Design, usize, Vec<EvalResults>)> = Vec::new();
+        let mut by_lab: BTreeMap<(Design, usize), Vec<EvalResults>> = BTreeMap::new();
         for ((_, job, _), (results, _, _)) in jobs.iter().zip(ran) {
             match job {
                 Job::Neutral => neutral.extend(results),
-                Job::Lab(i, d) => match by_lab.iter_mut().find(|(x, j, _)| x == d && j == i) {
-                    Some(entry) => entry.2.extend(results),
-                    None => by_lab.push((*d, *i, results)),
-                },
+                Job::Lab(i, d) => by_lab.entry((*d, *i)).or_default().extend(results),
             }
         }
         let (simulations, added_labs) = size.power();
@@ -391,11 +386,7 @@ mod real {
                 .map(|(i, (name, org, _))| SeededLab {
                     name: (*name).into(),
                     org: (*org).into(),
-                    results: by_lab
-                        .iter()
-                        .find(|(d, j, _)| *d == design && *j == i)
-                        .map(|(_, _, r)| r.clone())
-                        .unwrap_or_default(),
+                    results: by_lab.remove(&(design, i)).unwrap_or_default(),
                 })
                 .collect();
             let input = ValidityInput {
@@ -407,9 +398,9 @@ mod real {
                     seed: args.seed,
                 },
             };
-            let validity = analyse(&input)
-                .with_context(|| format!("analysing the {} design", design.name()))?;
             let export = rb2_store::seeded::federation(&input.federation)?;
+            let validity = analyse_export(&input, &export)
+                .with_context(|| format!("analysing the {} design", design.name()))?;
             designs.push((design, validity, export));
         }
         let facts = report::RunFacts {
