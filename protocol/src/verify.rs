@@ -48,8 +48,11 @@ pub fn strict_only(items: &[(&SignedRecord, &PublicKey)]) -> Vec<Result<(), Sign
 
 type Results = Vec<Result<(), SignatureInvalid>>;
 
+/// The cores this process may use, read once (`available_parallelism` reads the cgroup's
+/// quota files on every call, which a per-chunk path should not).
 fn cores() -> usize {
-    std::thread::available_parallelism().map_or(1, std::num::NonZero::get)
+    static CORES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *CORES.get_or_init(|| std::thread::available_parallelism().map_or(1, std::num::NonZero::get))
 }
 
 /// `check` over `items` on at most `threads` threads (scoped, this one among them), each on
