@@ -139,14 +139,13 @@ pub fn encode<T: Serialize>(msg: &T) -> Result<Vec<u8>, CdrError> {
 /// A message from an encapsulated CDR payload of either byte order (bytes after the message
 /// are ignored).
 pub fn decode<T: DeserializeOwned>(payload: &[u8]) -> Result<T, CdrError> {
-    let (Some(head), Some(body)) = (payload.get(..4), payload.get(4..)) else {
+    let Some((head, body)) = payload.split_first_chunk::<4>() else {
         return Err(CdrError::Short(payload.len()));
     };
-    let decoded = match head {
+    let decoded = match *head {
         [0, 1, _, _] => cdr_encoding::from_bytes::<T, LittleEndian>(body),
         [0, 0, _, _] => cdr_encoding::from_bytes::<T, BigEndian>(body),
-        [a, b, ..] => return Err(CdrError::Encapsulation(*a, *b)),
-        _ => return Err(CdrError::Short(payload.len())),
+        [a, b, _, _] => return Err(CdrError::Encapsulation(a, b)),
     };
     decoded
         .map(|(msg, _consumed)| msg)
