@@ -128,9 +128,31 @@ pub fn admission_request(data: &[u8]) {
     }
 }
 
-/// A researcher's trials CSV (`rb2 rank local`): parse, then every local ranking, as the
-/// command does.
+/// A researcher's trials CSV (`rb2 rank local`), the decoder alone: a table that parses
+/// holds only finite test-split metrics under non-empty lab, task, campaign and method
+/// names, and no empty group.
 pub fn trials_csv(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    let Ok(trials) = rb2_store::trials_csv::parse(text) else {
+        return;
+    };
+    for ((lab, task, campaign), methods) in &trials {
+        assert!(!lab.is_empty() && !task.is_empty() && !campaign.is_empty());
+        assert!(!methods.is_empty(), "a campaign without methods");
+        for (method, metrics) in methods {
+            assert!(!method.is_empty(), "a method without a name");
+            assert!(!metrics.is_empty(), "a method without trials");
+            assert!(metrics.iter().all(|m| m.is_finite()), "a metric that is not finite");
+        }
+    }
+}
+
+/// The trials CSV through every local ranking, as `rb2 rank local` does (a deep target:
+/// each input that parses is ranked with Tukey HSD, whose studentized-range integrals make
+/// it hundreds of times slower per input than the decoder).
+pub fn trials_rank(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };

@@ -1,0 +1,17 @@
+//! rb2 on a real Franka: backends behind [`rb2_robot::backend::RobotBackend`] that talk to a
+//! robot over the network, so every policy, campaign and episode format runs unchanged on
+//! hardware. `rb2-robot` stays free of sockets (the simulator and the message codecs are
+//! pure); this crate holds the sessions.
+//!
+//! - [`ros2`]: franka_ros2 (Jazzy, FR3) over Zenoh, through rmw_zenoh's router or
+//!   zenoh-bridge-ros2dds: `/joint_states` and a camera image topic in, single-point
+//!   `JointTrajectory` targets out at the control rate, with the safety checks of [`safety`].
+//! - [`safety`]: what every target must pass before it leaves for a robot (joint limits with
+//!   a margin, a maximum step per control period, a workspace box for the TCP), the same for
+//!   every backend.
+
+pub mod ros2;
+pub mod safety;
+
+pub use ros2::{Ros2Backend, Ros2Config};
+pub use safety::{Safety, SafetyError};
