@@ -9,7 +9,10 @@
 //! - [`safety`]: what every target must pass before it leaves for a robot (joint limits with
 //!   a margin, a maximum step per control period, a workspace box for the TCP), the same for
 //!   every backend.
+//! - `fake` (feature `fake-robot`, tests only): a fake FR3 behind a loopback router.
 
+#[cfg(feature = "fake-robot")]
+pub mod fake;
 pub mod ros2;
 pub mod safety;
 

@@ -384,11 +384,14 @@ impl Ros2Backend {
         Ok(())
     }
 
-    /// Stops: the measured position becomes the last target (the controller holds it), and
-    /// nothing more is sent until `reset`.
+    /// Stops: if this backend has sent targets, the measured position becomes the last one
+    /// (the controller holds it there); nothing more is sent until `reset`. A backend that
+    /// never commanded the robot sends nothing (`rb2 robot check --no-move` stays read-only).
     pub fn stop(&mut self, why: &str) {
         if self.stopped.is_none() {
-            if let Ok(r) = self.fresh_state() {
+            if self.last_target.is_some()
+                && let Ok(r) = self.fresh_state()
+            {
                 let _ = self.send(&r.positions);
             }
             self.stopped = Some(why.to_string());
@@ -471,8 +474,8 @@ impl Ros2Backend {
         }
     }
 
-    /// The latest camera frame as an observation of `width`×`height`.
-    pub fn frame(&self, width: u32, height: u32) -> Result<Image, Ros2Error> {
+    /// The latest camera frame as it arrived (checked, at most `image_timeout` old).
+    pub fn latest_image(&self) -> Result<msg::Image, Ros2Error> {
         let Some(topic) = &self.cfg.camera else {
             return Err(Ros2Error::NoCamera);
         };
@@ -490,7 +493,12 @@ impl Ros2Backend {
                 limit_ms: self.cfg.image_timeout.as_millis(),
             });
         }
-        Ok(camera::observation(image, width, height)?)
+        Ok(image.clone())
+    }
+
+    /// The latest camera frame as an observation of `width`×`height`.
+    pub fn frame(&self, width: u32, height: u32) -> Result<Image, Ros2Error> {
+        Ok(camera::observation(&self.latest_image()?, width, height)?)
     }
 
     /// The Zenoh session (its id names this backend's publisher).

@@ -7,17 +7,16 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::disallowed_methods)] // fixtures
 
 use std::net::TcpListener;
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use rb2_franka::fake::{FakeFr3, FakeSetup, Received};
 use rb2_franka::ros2::Ros2Error;
 use rb2_franka::{Ros2Backend, Ros2Config};
 use rb2_protocol::task::{Task, TaskInstance};
 use rb2_robot::backend::RobotBackend;
 use rb2_robot::franka::{DOF, HOME};
-use rb2_robot::ros2::msg::{self, JointState, JointTrajectory};
+use rb2_robot::ros2::msg::{self, JointState};
 use rb2_robot::ros2::rmw::{Attachment, KeyMapping};
-use zenoh::Wait;
 
 fn golden(name: &str) -> String {
     let path = format!(
@@ -42,122 +41,15 @@ fn free_port() -> u16 {
         .expect("a free port")
 }
 
-/// One received trajectory sample: key, attachment, decoded message.
-type Received = (String, Option<Vec<u8>>, JointTrajectory);
-
-struct FakeRobot {
-    session: zenoh::Session,
-    endpoint: String,
-    /// The joint positions it reports (moved to each received target).
-    q: Arc<Mutex<[f64; DOF]>>,
-    received: Arc<Mutex<Vec<Received>>>,
-    publishing: Arc<Mutex<bool>>,
-    _sub: zenoh::pubsub::Subscriber<()>,
-}
-
-impl FakeRobot {
-    /// A router on loopback; the "driver" publishes `/joint_states` every 10 ms on `state_key`
-    /// (with an attachment when `attach`) and hears `command_key`.
-    fn start(state_key: String, command_key: String, attach: bool, q0: [f64; DOF]) -> FakeRobot {
-        let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-        let mut c = zenoh::Config::default();
-        for (k, v) in [
-            ("mode", r#""router""#.to_string()),
-            ("listen/endpoints", format!(r#"["{endpoint}"]"#)),
-            ("scouting/multicast/enabled", "false".into()),
-        ] {
-            c.insert_json5(k, &v).expect("config");
-        }
-        let session = zenoh::open(c).wait().expect("router session");
-        let q = Arc::new(Mutex::new(q0));
-        let received = Arc::new(Mutex::new(Vec::new()));
-        let sub = {
-            let (q, received) = (q.clone(), received.clone());
-            session
-                .declare_subscriber(command_key)
-                .callback(move |s| {
-                    let traj: JointTrajectory =
-                        msg::decode(&s.payload().to_bytes()).expect("trajectory decodes");
-                    if let Some(p) = traj.points.first()
-                        && let Ok(target) = <[f64; DOF]>::try_from(p.positions.as_slice())
-                    {
-                        *q.lock().unwrap() = target;
-                    }
-                    received.lock().unwrap().push((
-                        s.key_expr().to_string(),
-                        s.attachment().map(|a| a.to_bytes().to_vec()),
-                        traj,
-                    ));
-                })
-                .wait()
-                .expect("subscriber")
-        };
-        let publishing = Arc::new(Mutex::new(true));
-        {
-            let (session, q, publishing) = (session.clone(), q.clone(), publishing.clone());
-            std::thread::spawn(move || {
-                let template: JointState =
-                    msg::decode(&hex::decode(golden("rclpy_joint_state.hex").trim()).expect("hex"))
-                        .expect("rclpy's joint state decodes");
-                let mut seq = 0i64;
-                loop {
-                    std::thread::sleep(Duration::from_millis(10));
-                    match *publishing.lock().unwrap() {
-                        true => {}
-                        false if Arc::strong_count(&publishing) == 1 => return,
-                        false => continue,
-                    }
-                    let mut m = template.clone();
-                    // franka_ros2 merges the gripper's fingers into the arm's message.
-                    m.name.push("fr3_finger_joint1".into());
-                    m.position = q.lock().unwrap().to_vec();
-                    m.position.push(0.04);
-                    m.velocity = vec![0.0; DOF + 1];
-                    let bytes = msg::encode(&m).expect("encode");
-                    let put = session.put(&state_key, bytes);
-                    seq += 1;
-                    let put = if attach {
-                        put.attachment(
-                            Attachment {
-                                sequence_number: seq,
-                                source_timestamp_ns: seq * 10_000_000,
-                                source_gid: [7; 16],
-                            }
-                            .encode()
-                            .to_vec(),
-                        )
-                    } else {
-                        put
-                    };
-                    if put.wait().is_err() {
-                        return;
-                    }
-                }
-            });
-        }
-        FakeRobot {
-            session,
-            endpoint,
-            q,
-            received,
-            publishing,
-            _sub: sub,
-        }
-    }
-
-    fn received(&self) -> Vec<Received> {
-        self.received.lock().unwrap().clone()
-    }
-
-    fn set_publishing(&self, on: bool) {
-        *self.publishing.lock().unwrap() = on;
-    }
-}
-
-impl Drop for FakeRobot {
-    fn drop(&mut self) {
-        self.set_publishing(false);
-    }
+/// The fake FR3 publishing on `state_key` and hearing `command_key`.
+fn fake(state_key: String, command_key: String, attach: bool, start: [f64; DOF]) -> FakeFr3 {
+    FakeFr3::start(FakeSetup {
+        state_key,
+        command_key,
+        attach,
+        start,
+    })
+    .expect("the fake robot starts")
 }
 
 fn rmw_keys() -> (String, String) {
@@ -188,7 +80,7 @@ fn near_home() -> [f64; DOF] {
 #[test]
 fn an_episode_over_rmw_zenoh_homes_tracks_targets_and_speaks_rmw_zenohs_wire() {
     let (state_key, command_key) = rmw_keys();
-    let robot = FakeRobot::start(state_key, command_key.clone(), true, near_home());
+    let robot = fake(state_key, command_key.clone(), true, near_home());
     let mut backend =
         Ros2Backend::connect(Ros2Config::fr3(vec![robot.endpoint.clone()])).expect("connects");
     assert_eq!(backend.control_hz(), 30);
@@ -203,7 +95,7 @@ fn an_episode_over_rmw_zenoh_homes_tracks_targets_and_speaks_rmw_zenohs_wire() {
     let started = Instant::now();
     backend.reset(&instance(), 0).expect("homes");
     let homed_in = started.elapsed();
-    let q = *robot.q.lock().unwrap();
+    let q = robot.joints();
     assert!(
         q.iter().zip(&HOME).all(|(a, b)| (a - b).abs() <= 0.01),
         "{q:?}"
@@ -237,6 +129,7 @@ fn an_episode_over_rmw_zenoh_homes_tracks_targets_and_speaks_rmw_zenohs_wire() {
     // The wire: rmw_zenoh's key with the wheels' hash, its attachment, rclpy-readable CDR.
     let mut last_seq = 0;
     for (key, attachment, traj) in &got {
+        let traj = traj.as_ref().expect("the trajectory decodes");
         assert_eq!(key, &command_key);
         let a = Attachment::decode(attachment.as_deref().expect("an attachment")).unwrap();
         assert_eq!(
@@ -258,7 +151,7 @@ fn an_episode_over_rmw_zenoh_homes_tracks_targets_and_speaks_rmw_zenohs_wire() {
     }
     let (key, _, last) = got.last().unwrap();
     assert_eq!(key, &command_key);
-    assert_eq!(last.points[0].positions, target.to_vec());
+    assert_eq!(last.as_ref().unwrap().points[0].positions, target.to_vec());
     assert_eq!(backend.dropped().0, 0);
 }
 
@@ -271,7 +164,7 @@ fn got_gid(got: &[Received]) -> [u8; 16] {
 #[test]
 fn unsafe_targets_are_never_sent_and_the_backend_holds_its_position() {
     let (state_key, command_key) = rmw_keys();
-    let robot = FakeRobot::start(state_key, command_key, true, HOME);
+    let robot = fake(state_key, command_key, true, HOME);
     let mut cfg = Ros2Config::fr3(vec![robot.endpoint.clone()]);
     // A box of ±3 cm around the start pose's TCP: turning the base 0.2 rad leaves it.
     let p = rb2_robot::franka::fk_tcp(&HOME).translation.vector;
@@ -288,6 +181,9 @@ fn unsafe_targets_are_never_sent_and_the_backend_holds_its_position() {
     ];
     for (words, joint, value) in cases {
         backend.reset(&instance(), 0).expect("homes again");
+        // The episode's first, good target; then the bad one.
+        backend.apply(&HOME).expect("a safe target is sent");
+        std::thread::sleep(Duration::from_millis(60));
         let sent = robot.received().len();
         let mut bad = HOME;
         bad[joint] = value;
@@ -297,7 +193,10 @@ fn unsafe_targets_are_never_sent_and_the_backend_holds_its_position() {
         let got = robot.received();
         // Only the hold was sent: the measured position, never the bad target.
         assert_eq!(got.len(), sent + 1, "{words}");
-        assert_eq!(got.last().unwrap().2.points[0].positions, HOME.to_vec());
+        assert_eq!(
+            got.last().unwrap().2.as_ref().unwrap().points[0].positions,
+            HOME.to_vec()
+        );
         let again = backend.apply(&HOME).unwrap_err().to_string();
         assert!(
             again.contains("stopped") && again.contains("reset"),
@@ -309,7 +208,7 @@ fn unsafe_targets_are_never_sent_and_the_backend_holds_its_position() {
 #[test]
 fn a_lost_link_stops_the_backend_and_reset_waits_for_it() {
     let (state_key, command_key) = rmw_keys();
-    let robot = FakeRobot::start(state_key, command_key, true, HOME);
+    let robot = fake(state_key, command_key, true, HOME);
     let mut cfg = Ros2Config::fr3(vec![robot.endpoint.clone()]);
     cfg.connect_timeout = Duration::from_millis(600);
     let mut backend = Ros2Backend::connect(cfg).expect("connects");
@@ -334,12 +233,21 @@ fn a_lost_link_stops_the_backend_and_reset_waits_for_it() {
         .reset(&instance(), 0)
         .expect("moves once the readings are back");
     backend.apply(&HOME).expect("and takes targets again");
+
+    // A backend that never commanded the robot sends nothing when it closes.
+    let idle = Ros2Backend::connect(Ros2Config::fr3(vec![robot.endpoint.clone()])).unwrap();
+    idle.wait_for_state(Duration::from_secs(5)).unwrap();
+    std::thread::sleep(Duration::from_millis(60));
+    let sent = robot.received().len();
+    drop(idle);
+    std::thread::sleep(Duration::from_millis(100));
+    assert_eq!(robot.received().len(), sent);
 }
 
 #[test]
 fn bad_samples_are_counted_and_dropped_never_used() {
     let (state_key, command_key) = rmw_keys();
-    let robot = FakeRobot::start(state_key.clone(), command_key, true, HOME);
+    let robot = fake(state_key.clone(), command_key, true, HOME);
     robot.set_publishing(false);
     let backend =
         Ros2Backend::connect(Ros2Config::fr3(vec![robot.endpoint.clone()])).expect("connects");
@@ -361,7 +269,7 @@ fn bad_samples_are_counted_and_dropped_never_used() {
         vec![0, 1, 0, 0, 9],
         b"not cdr".to_vec(),
     ] {
-        robot.session.put(&state_key, payload).wait().unwrap();
+        robot.put(&state_key, payload).unwrap();
     }
     let until = Instant::now() + Duration::from_secs(5);
     while backend.dropped().0 < 5 && Instant::now() < until {
@@ -377,7 +285,7 @@ fn bad_samples_are_counted_and_dropped_never_used() {
 
 #[test]
 fn the_bridge_mapping_uses_plain_topic_keys_without_attachments() {
-    let robot = FakeRobot::start(
+    let robot = fake(
         "joint_states".into(),
         "fr3_arm_controller/joint_trajectory".into(),
         false,
@@ -415,7 +323,7 @@ fn no_router_is_a_clear_error_not_a_hang() {
 #[test]
 fn the_camera_topic_becomes_a_120x160_observation() {
     let (state_key, command_key) = rmw_keys();
-    let robot = FakeRobot::start(state_key, command_key, true, HOME);
+    let robot = fake(state_key, command_key, true, HOME);
     let mut cfg = Ros2Config::fr3(vec![robot.endpoint.clone()]);
     let mut no_camera = Ros2Backend::connect(cfg.clone()).expect("connects");
     let err = no_camera.capture().unwrap_err().to_string();
@@ -437,7 +345,7 @@ fn the_camera_topic_becomes_a_120x160_observation() {
     let bytes = hex::decode(golden("rclpy_image.hex").trim()).unwrap();
     let until = Instant::now() + Duration::from_secs(5);
     let image = loop {
-        robot.session.put(&key, bytes.clone()).wait().unwrap();
+        robot.put(&key, bytes.clone()).unwrap();
         std::thread::sleep(Duration::from_millis(20));
         match backend.capture() {
             Ok(image) => break image,

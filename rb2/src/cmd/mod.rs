@@ -2,7 +2,7 @@
 //! `sim/` (the bundled simulator, feature `sim`; `rb2 train`, feature `torch`), `lab/` (a lab's keys, admission, submit,
 //! publish), `federation/` (root operations, records, the dev federation and the demo),
 //! `node/` (the daemon, leaderboard, export/import/reproduce, influence, plot, store
-//! maintenance), `study/` (studies of RB2 itself written as reports: `rb2 study validity`). Each module parses its arguments and calls the libraries; `run` dispatches.
+//! maintenance), `robot` (a real Franka, feature `robot`: `rb2 robot check`), `study/` (studies of RB2 itself written as reports: `rb2 study validity`). Each module parses its arguments and calls the libraries; `run` dispatches.
 
 use clap::{Parser, Subcommand};
 
@@ -27,6 +27,8 @@ pub mod federation;
 pub mod lab;
 pub mod node;
 pub mod rank;
+#[cfg(feature = "robot")]
+pub mod robot;
 #[cfg(feature = "sim")]
 pub mod sim;
 pub mod stats;
@@ -141,6 +143,10 @@ pub enum Command {
     /// Train a baseline (or the pose pre-training) on collected data.
     #[cfg(feature = "torch")]
     Train(sim::train::TrainArgs),
+    /// A real Franka: `check` (connectivity, limits, a slow home move, one camera frame).
+    #[cfg(feature = "robot")]
+    #[command(subcommand)]
+    Robot(robot::RobotCommand),
     /// Studies of RB2 itself, written as reports: `validity` (do rankings transfer between
     /// labs where raw scores do not?).
     #[command(subcommand)]
@@ -186,6 +192,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Campaign(cmd) => sim::campaign::run(cmd, json),
         #[cfg(feature = "torch")]
         Command::Train(args) => sim::train::run(args, json),
+        #[cfg(feature = "robot")]
+        Command::Robot(cmd) => robot::run(cmd, json),
         Command::Study(cmd) => study::run(cmd, json),
     }
 }

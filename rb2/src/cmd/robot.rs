@@ -1,0 +1,252 @@
+//! `rb2 robot check`: what a lab runs on its first day with a real Franka, before any
+//! policy moves it. Step by step — connect to the robot, read its joints, check the pose
+//! against the safety limits every target will face, a slow move to the ready pose (unless
+//! `--no-move`), one camera frame saved as PNG — each printed as it passes, and the first that
+//! fails ends the check with its reason and a non-zero exit.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use clap::{Args, Subcommand, ValueEnum};
+use rb2_franka::ros2::Ros2Error;
+use rb2_franka::{Ros2Backend, Ros2Config};
+use rb2_robot::franka::{self, DOF};
+use rb2_robot::render::{DEFAULT_HEIGHT, DEFAULT_WIDTH};
+use rb2_robot::ros2::camera;
+use rb2_robot::ros2::rmw::KeyMapping;
+use serde_json::json;
+
+#[derive(Debug, Subcommand)]
+pub enum RobotCommand {
+    /// Day one on a real robot: connectivity, joint reading, limits, a slow home move, one
+    /// camera frame saved as PNG.
+    Check(CheckArgs),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Backend {
+    /// Direct FCI (libfranka's protocol): not built yet.
+    Fci,
+    /// franka_ros2 (Jazzy) over Zenoh.
+    Ros2,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Mapping {
+    /// rmw_zenoh (an `rmw_zenohd` router; type hashes and attachments on the wire).
+    RmwZenoh,
+    /// zenoh-bridge-ros2dds in front of a DDS graph (plain topic keys).
+    Bridge,
+}
+
+#[derive(Debug, Args)]
+pub struct CheckArgs {
+    #[arg(long, value_enum)]
+    pub backend: Backend,
+    /// The Zenoh router's endpoint (repeatable), e.g. tcp/192.168.1.10:7447.
+    #[arg(long = "connect", value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    #[arg(long, value_enum, default_value = "rmw-zenoh")]
+    pub mapping: Mapping,
+    /// The ROS_DOMAIN_ID of the robot's graph (rmw_zenoh only).
+    #[arg(long, default_value_t = 0)]
+    pub domain: u32,
+    #[arg(long, default_value = "/joint_states")]
+    pub joint_states: String,
+    /// The joint trajectory controller's topic.
+    #[arg(long, default_value = "/fr3_arm_controller/joint_trajectory")]
+    pub command_topic: String,
+    /// The camera's image topic (sensor_msgs/Image); without it the camera step is skipped.
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// Where the camera frame is written (PNG, the camera's own size).
+    #[arg(long, default_value = "robot-check.png")]
+    pub frame: PathBuf,
+    /// Read only: skip the home move (nothing is sent to the robot).
+    #[arg(long)]
+    pub no_move: bool,
+    /// The share of each joint's rated speed the home move may use, in (0, 1].
+    #[arg(long, default_value_t = 0.25)]
+    pub speed_fraction: f64,
+    /// How long to wait for the first joint reading and camera frame (seconds).
+    #[arg(long, default_value_t = 5.0)]
+    pub wait_s: f64,
+}
+
+fn fmt_q(q: &[f64; DOF]) -> String {
+    let parts: Vec<String> = q.iter().map(|v| format!("{v:.3}")).collect();
+    format!("[{}]", parts.join(", "))
+}
+
+pub fn run(cmd: RobotCommand, json_out: bool) -> anyhow::Result<()> {
+    match cmd {
+        RobotCommand::Check(args) => check(args, json_out),
+    }
+}
+
+fn check(args: CheckArgs, json_out: bool) -> anyhow::Result<()> {
+    if args.backend == Backend::Fci {
+        bail!(
+            "the FCI backend is not built yet; a robot running franka_ros2 can be checked \
+             with --backend ros2 --connect tcp/HOST:7447"
+        );
+    }
+    if args.connect.is_empty() {
+        bail!("--backend ros2 needs --connect ENDPOINT (the rmw_zenohd or bridge router)");
+    }
+    if !(args.wait_s.is_finite() && args.wait_s > 0.0 && args.wait_s <= 600.0) {
+        bail!("--wait-s {} is not in (0, 600]", args.wait_s);
+    }
+    let wait = Duration::from_secs_f64(args.wait_s);
+    let mut cfg = Ros2Config::fr3(args.connect.clone());
+    cfg.mapping = match args.mapping {
+        Mapping::RmwZenoh => KeyMapping::RmwZenoh {
+            domain: args.domain,
+        },
+        Mapping::Bridge => KeyMapping::Bridge,
+    };
+    cfg.joint_states = args.joint_states.clone();
+    cfg.command = args.command_topic.clone();
+    cfg.camera = args.camera.clone();
+    cfg.safety.speed_fraction = args.speed_fraction;
+    cfg.connect_timeout = wait;
+    let mut report = serde_json::Map::new();
+    let mut say = |step: &str, line: String, value: serde_json::Value| -> anyhow::Result<()> {
+        if !json_out {
+            outln!("ok  {step:<12} {line}");
+        }
+        report.insert(step.to_string(), value);
+        Ok(())
+    };
+
+    let started = Instant::now();
+    let mut backend = Ros2Backend::connect(cfg).context("step connect")?;
+    let mapping = match args.mapping {
+        Mapping::RmwZenoh => format!("rmw_zenoh, domain {}", args.domain),
+        Mapping::Bridge => "zenoh-bridge-ros2dds".to_string(),
+    };
+    say(
+        "connect",
+        format!(
+            "{} ({mapping}) in {} ms",
+            args.connect.join(", "),
+            started.elapsed().as_millis()
+        ),
+        json!({"endpoints": args.connect, "mapping": mapping,
+               "ms": started.elapsed().as_millis() as u64}),
+    )?;
+
+    let state = backend
+        .wait_for_state(wait)
+        .context("step joints: no joint reading")?;
+    say(
+        "joints",
+        format!("{} q = {} rad", args.joint_states, fmt_q(&state.positions)),
+        json!({"topic": args.joint_states, "positions": state.positions,
+               "velocities": state.velocities}),
+    )?;
+
+    let safety = backend.config().safety.clone();
+    safety.check_pose(&state.positions).context(
+        "step limits: the robot stands outside the safe range; move it by hand (guiding mode) \
+         before any policy runs",
+    )?;
+    let tcp = franka::fk_tcp(&state.positions).translation.vector;
+    let hz = backend.config().control_hz;
+    let steps: Vec<f64> = (0..DOF).map(|j| safety.max_step(j, hz)).collect();
+    say(
+        "limits",
+        format!(
+            "every joint ≥ {} rad from its end stops; TCP at ({:.3}, {:.3}, {:.3}) m inside the \
+             workspace box; targets move ≤ {:.4} rad per {hz} Hz period (joint 1)",
+            safety.joint_margin_rad,
+            tcp.x,
+            tcp.y,
+            tcp.z,
+            steps.first().copied().unwrap_or(0.0)
+        ),
+        json!({"joint_margin_rad": safety.joint_margin_rad, "tcp_m": [tcp.x, tcp.y, tcp.z],
+               "workspace_m": safety.workspace, "max_step_rad": steps, "control_hz": hz}),
+    )?;
+
+    if args.no_move {
+        say(
+            "home",
+            "skipped (--no-move)".into(),
+            json!({"moved": false}),
+        )?;
+    } else {
+        let t = Instant::now();
+        backend
+            .move_to(&franka::HOME)
+            .context("step home: the slow move to the ready pose")?;
+        let now = backend.wait_for_state(wait).context("step home")?;
+        let off = now
+            .positions
+            .iter()
+            .zip(&franka::HOME)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        say(
+            "home",
+            format!(
+                "at the ready pose in {:.1} s (largest joint error {off:.4} rad)",
+                t.elapsed().as_secs_f64()
+            ),
+            json!({"moved": true, "seconds": t.elapsed().as_secs_f64(), "max_error_rad": off}),
+        )?;
+    }
+
+    match &args.camera {
+        None => say(
+            "camera",
+            "skipped (no --camera topic)".into(),
+            serde_json::Value::Null,
+        )?,
+        Some(topic) => {
+            let until = Instant::now() + wait;
+            let image = loop {
+                match backend.latest_image() {
+                    Ok(image) => break image,
+                    Err(Ros2Error::NoReading { .. }) if Instant::now() < until => {
+                        std::thread::sleep(Duration::from_millis(20));
+                    }
+                    Err(e) => return Err(e).context("step camera"),
+                }
+            };
+            let full =
+                camera::observation(&image, image.width, image.height).context("step camera")?;
+            let png = full.to_png().context("step camera: PNG")?;
+            std::fs::write(&args.frame, png)
+                .with_context(|| format!("step camera: writing {}", args.frame.display()))?;
+            say(
+                "camera",
+                format!(
+                    "{topic}: {}×{} {} → {} (policies see it at {DEFAULT_WIDTH}×{DEFAULT_HEIGHT})",
+                    image.width,
+                    image.height,
+                    image.encoding,
+                    args.frame.display()
+                ),
+                json!({"topic": topic, "width": image.width, "height": image.height,
+                       "encoding": image.encoding, "png": args.frame}),
+            )?;
+        }
+    }
+    let (dropped, last) = backend.dropped();
+    report.insert(
+        "dropped_samples".into(),
+        json!({"count": dropped, "last": last}),
+    );
+    if json_out {
+        super::print_json(&report)?;
+    } else if dropped > 0 {
+        outln!(
+            "note: {dropped} sample(s) from the robot did not check out and were dropped; the \
+             last: {}",
+            last.unwrap_or_default()
+        );
+    }
+    Ok(())
+}
