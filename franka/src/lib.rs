@@ -17,4 +17,4 @@ pub mod ros2;
 pub mod safety;
 
 pub use ros2::{Ros2Backend, Ros2Config};
-pub use safety::{Safety, SafetyError};
+pub use safety::{Arm, Safety, SafetyError};

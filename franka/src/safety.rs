@@ -7,11 +7,38 @@
 //! target, and the tool centre point inside a box around the table. A target that fails is
 //! never sent; the backend stops (holds its measured position) and reports which rule broke.
 
-use rb2_robot::franka::{self, DOF, DQ_MAX, Q_MAX, Q_MIN};
+use rb2_robot::franka::{self, DOF};
+
+/// Which arm: the joint ranges and rated speeds differ (the kinematics do not).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Arm {
+    /// Franka Research 3 (FCI v10, franka_ros2).
+    Fr3,
+    /// Franka Emika Panda / FER (FCI v5).
+    Panda,
+}
+
+impl Arm {
+    /// (lower, upper) joint position limits and rated joint speeds.
+    pub fn limits(
+        self,
+    ) -> (
+        &'static [f64; DOF],
+        &'static [f64; DOF],
+        &'static [f64; DOF],
+    ) {
+        match self {
+            Arm::Fr3 => (&franka::FR3_Q_MIN, &franka::FR3_Q_MAX, &franka::FR3_DQ_MAX),
+            Arm::Panda => (&franka::Q_MIN, &franka::Q_MAX, &franka::DQ_MAX),
+        }
+    }
+}
 
 /// The limits a backend enforces on every target.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Safety {
+    /// The arm whose joint ranges and speeds apply.
+    pub arm: Arm,
     /// Kept clear of each end of a joint's mechanical range (rad).
     pub joint_margin_rad: f64,
     /// The fraction of each joint's rated speed a target may ask for: one control period's
@@ -22,11 +49,12 @@ pub struct Safety {
 }
 
 impl Default for Safety {
-    /// Conservative for a first day on a robot: 0.05 rad from every end stop, a quarter of
+    /// Conservative for a first day on an FR3: 0.05 rad from every end stop, a quarter of
     /// the rated joint speed, and a box of 1.7 m × 1.7 m × 1.2 m around the base, above the
     /// table plane (z ≥ 0.02 m).
     fn default() -> Self {
         Safety {
+            arm: Arm::Fr3,
             joint_margin_rad: 0.05,
             speed_fraction: 0.25,
             workspace: [[-0.85, 0.85], [-0.85, 0.85], [0.02, 1.2]],
@@ -86,7 +114,8 @@ impl Safety {
 
     /// The largest step of `joint` in one period at `hz`.
     pub fn max_step(&self, joint: usize, hz: u32) -> f64 {
-        DQ_MAX.get(joint).copied().unwrap_or(0.0) * self.speed_fraction / f64::from(hz.max(1))
+        let (_, _, dq_max) = self.arm.limits();
+        dq_max.get(joint).copied().unwrap_or(0.0) * self.speed_fraction / f64::from(hz.max(1))
     }
 
     /// Checks `target`, `from` the previous target (or the measured position), at `hz`.
@@ -115,12 +144,13 @@ impl Safety {
 
     /// The checks that need no previous target: finite, joint range, workspace box.
     pub fn check_pose(&self, target: &[f64; DOF]) -> Result<(), SafetyError> {
+        let (q_min, q_max, _) = self.arm.limits();
         for (joint, &value) in target.iter().enumerate() {
             if !value.is_finite() {
                 return Err(SafetyError::NonFinite { joint, value });
             }
-            let min = Q_MIN.get(joint).copied().unwrap_or(0.0) + self.joint_margin_rad;
-            let max = Q_MAX.get(joint).copied().unwrap_or(0.0) - self.joint_margin_rad;
+            let min = q_min.get(joint).copied().unwrap_or(0.0) + self.joint_margin_rad;
+            let max = q_max.get(joint).copied().unwrap_or(0.0) - self.joint_margin_rad;
             if !(min..=max).contains(&value) {
                 return Err(SafetyError::JointLimit {
                     joint,

@@ -100,7 +100,7 @@ fn an_episode_over_rmw_zenoh_homes_tracks_targets_and_speaks_rmw_zenohs_wire() {
         q.iter().zip(&HOME).all(|(a, b)| (a - b).abs() <= 0.01),
         "{q:?}"
     );
-    // 0.1 rad at a quarter of 2.175 rad/s takes ≥ 0.18 s: the move was not one jump.
+    // 0.1 rad at a quarter of the FR3's 2.62 rad/s takes five 30 Hz periods: not one jump.
     assert!(homed_in >= Duration::from_millis(150), "{homed_in:?}");
 
     // An episode: small steps from the start pose, paced at 30 Hz.
@@ -172,9 +172,11 @@ fn unsafe_targets_are_never_sent_and_the_backend_holds_its_position() {
     let mut backend = Ros2Backend::connect(cfg).expect("connects");
     backend.wait_for_state(Duration::from_secs(5)).unwrap();
 
-    let cases: [(&str, usize, f64); 4] = [
+    let cases: [(&str, usize, f64); 5] = [
         ("not finite", 2, f64::NAN),
         ("outside", 3, -0.01),
+        // Inside a Panda's joint-6 range, below an FR3's (0.5445 rad).
+        ("outside", 5, 0.3),
         // The flange's own turn: the TCP stays put, the step is too large.
         ("moves", 6, HOME[6] + 0.2),
         ("workspace", 0, HOME[0] + 0.2),

@@ -89,6 +89,15 @@ pub const Q_MIN: [f64; DOF] = [
 pub const Q_MAX: [f64; DOF] = [2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973];
 /// Joint velocity limits (rad/s).
 pub const DQ_MAX: [f64; DOF] = [2.1750, 2.1750, 2.1750, 2.1750, 2.6100, 2.6100, 2.6100];
+/// Franka Research 3 joint position limits (rad), from Franka's "Limits for Franka Research
+/// 3" (control_parameters, the FR3 datasheet): the same kinematics as the Panda above, but
+/// a narrower range on most joints and joint 6's range moved up (0.5445–4.5169). A backend
+/// driving an FR3 checks these, not the Panda's.
+pub const FR3_Q_MIN: [f64; DOF] = [-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159];
+/// Franka Research 3 upper joint position limits (rad).
+pub const FR3_Q_MAX: [f64; DOF] = [2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159];
+/// Franka Research 3 joint velocity limits (rad/s).
+pub const FR3_DQ_MAX: [f64; DOF] = [2.62, 2.62, 2.62, 2.62, 5.26, 4.18, 5.26];
 /// Joint torque limits (N·m).
 pub const TAU_MAX: [f64; DOF] = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0];
 
