@@ -11,6 +11,7 @@
 
 pub fn main() {
     lerobot();
+    franka_sim();
     println!("cargo:rerun-if-env-changed=DEP_TCH_LIBTORCH_LIB");
     if let Ok(lib) = std::env::var("DEP_TCH_LIBTORCH_LIB") {
         println!("cargo:rustc-link-arg=-Wl,-rpath={lib}");
@@ -20,26 +21,43 @@ pub fn main() {
 }
 
 /// The Python of `.venv-lerobot` (scripts/lerobot-venv.sh) for the LeRobot tests
-/// (`tests/cli_datasets.rs`): `$RB2_LEROBOT_PYTHON`, else the workspace's venv once its
-/// install finished (`rb2-ready`). Without one, the cfg `rb2_no_lerobot` compiles those
-/// tests as ignored, so they are reported skipped with the reason. Only the variable is
-/// watched (scripts/test sets it), never the venv's files, so this script does not rerun on
-/// every build of a machine without it.
+/// (`tests/cli_datasets.rs`); without it, the cfg `rb2_no_lerobot`.
 pub fn lerobot() {
-    println!("cargo::rustc-check-cfg=cfg(rb2_no_lerobot)");
-    println!("cargo:rerun-if-env-changed=RB2_LEROBOT_PYTHON");
-    let python = std::env::var_os("RB2_LEROBOT_PYTHON")
+    venv_python("RB2_LEROBOT_PYTHON", ".venv-lerobot", "rb2_no_lerobot");
+}
+
+/// The Python of `.venv-franka-sim` (scripts/franka-sim-venv.sh) for the tests that drive
+/// PyPI's franka-sim (`franka/tests/fci_sim.rs`, `rb2 robot check --backend fci` in
+/// `tests/cli_robot.rs`); without it, the cfg `rb2_no_franka_sim`. `franka/build.rs`
+/// includes this file for it.
+pub fn franka_sim() {
+    venv_python(
+        "RB2_FRANKA_SIM_PYTHON",
+        ".venv-franka-sim",
+        "rb2_no_franka_sim",
+    );
+}
+
+/// A project venv's Python for the tests that need it: `$VAR`, else the workspace's `VENV`
+/// once its install script finished (`rb2-ready`), passed on as the env var `VAR`. Without
+/// one, the cfg `CFG` compiles those tests as ignored, so they are reported skipped with the
+/// reason. Only the variable is watched (scripts/test sets it), never the venv's files, so
+/// this script does not rerun on every build of a machine without it.
+fn venv_python(var: &str, venv: &str, cfg: &str) {
+    println!("cargo::rustc-check-cfg=cfg({cfg})");
+    println!("cargo:rerun-if-env-changed={var}");
+    let python = std::env::var_os(var)
         .map(std::path::PathBuf::from)
         .or_else(|| {
             let root = std::path::PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR")?).join("..");
-            let venv = root.join(".venv-lerobot");
+            let venv = root.join(venv);
             venv.join("rb2-ready")
                 .is_file()
                 .then(|| venv.join("bin/python"))
         })
         .filter(|p| p.is_file());
     match python {
-        Some(p) => println!("cargo:rustc-env=RB2_LEROBOT_PYTHON={}", p.display()),
-        None => println!("cargo:rustc-cfg=rb2_no_lerobot"),
+        Some(p) => println!("cargo:rustc-env={var}={}", p.display()),
+        None => println!("cargo:rustc-cfg={cfg}"),
     }
 }

@@ -9,8 +9,8 @@
 use std::net::TcpListener;
 use std::time::{Duration, Instant};
 
+use rb2_franka::BackendError;
 use rb2_franka::fake::{FakeFr3, FakeSetup, Received};
-use rb2_franka::ros2::Ros2Error;
 use rb2_franka::{Ros2Backend, Ros2Config};
 use rb2_protocol::task::{Task, TaskInstance};
 use rb2_robot::backend::RobotBackend;
@@ -168,7 +168,7 @@ fn unsafe_targets_are_never_sent_and_the_backend_holds_its_position() {
     let mut cfg = Ros2Config::fr3(vec![robot.endpoint.clone()]);
     // A box of ±3 cm around the start pose's TCP: turning the base 0.2 rad leaves it.
     let p = rb2_robot::franka::fk_tcp(&HOME).translation.vector;
-    cfg.safety.workspace = [p.x, p.y, p.z].map(|c| [c - 0.03, c + 0.03]);
+    cfg.motion.safety.workspace = [p.x, p.y, p.z].map(|c| [c - 0.03, c + 0.03]);
     let mut backend = Ros2Backend::connect(cfg).expect("connects");
     backend.wait_for_state(Duration::from_secs(5)).unwrap();
 
@@ -213,6 +213,7 @@ fn a_lost_link_stops_the_backend_and_reset_waits_for_it() {
     let robot = fake(state_key, command_key, true, HOME);
     let mut cfg = Ros2Config::fr3(vec![robot.endpoint.clone()]);
     cfg.connect_timeout = Duration::from_millis(600);
+    cfg.motion.first_reading = Duration::from_millis(600);
     let mut backend = Ros2Backend::connect(cfg).expect("connects");
     backend.wait_for_state(Duration::from_secs(5)).unwrap();
     backend.apply(&HOME).expect("sent");
@@ -281,7 +282,7 @@ fn bad_samples_are_counted_and_dropped_never_used() {
     assert_eq!(dropped, 5, "{last:?}");
     assert!(matches!(
         backend.wait_for_state(Duration::from_millis(100)),
-        Err(Ros2Error::NoReading { .. })
+        Err(BackendError::NoReading { .. })
     ));
 }
 
@@ -329,7 +330,7 @@ fn the_camera_topic_becomes_a_120x160_observation() {
     let mut cfg = Ros2Config::fr3(vec![robot.endpoint.clone()]);
     let mut no_camera = Ros2Backend::connect(cfg.clone()).expect("connects");
     let err = no_camera.capture().unwrap_err().to_string();
-    assert!(err.contains("no camera topic"), "{err}");
+    assert!(err.contains("no camera configured"), "{err}");
     cfg.camera = Some("/camera/color/image_raw".into());
     let mut backend = Ros2Backend::connect(cfg).expect("connects");
     assert!(

@@ -8,6 +8,7 @@
 use std::process::Command;
 use std::time::Duration;
 
+use rb2_franka::fake::fci_sim::{FciSim, python};
 use rb2_franka::fake::{FakeFr3, FakeSetup};
 use rb2_robot::franka::{DOF, HOME};
 use rb2_robot::ros2::msg::{self, Header, Image};
@@ -180,5 +181,31 @@ fn read_only_check_sends_nothing_and_failures_name_their_step() {
     );
     let (ok, _, err) = rb2(&["robot", "check", "--backend", "fci"]);
     assert!(!ok);
-    assert!(err.contains("FCI backend is not built yet"), "{err}");
+    assert!(err.contains("needs --robot"), "{err}");
+}
+
+#[test]
+#[cfg_attr(
+    rb2_no_franka_sim,
+    ignore = "franka-sim is not installed (scripts/franka-sim-venv.sh)"
+)]
+fn day_one_check_over_fci_homes_the_simulated_fr3() {
+    let sim = FciSim::start(&python().unwrap(), true).unwrap();
+    let (ok, out, err) = rb2(&[
+        "--json",
+        "robot",
+        "check",
+        "--backend",
+        "fci",
+        "--robot",
+        &sim.address,
+        "--no-realtime",
+    ]);
+    assert!(ok, "{err}\n{}", sim.log());
+    let report: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(report["connect"]["fci_version"], "V10");
+    assert!(report["joints"]["source"].as_str().unwrap().contains("FCI"));
+    assert_eq!(report["home"]["moved"], true);
+    assert!(report["home"]["max_error_rad"].as_f64().unwrap() <= 0.01);
+    assert!(report["camera"].is_null());
 }

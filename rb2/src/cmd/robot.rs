@@ -1,5 +1,6 @@
 //! `rb2 robot check`: what a lab runs on its first day with a real Franka, before any
-//! policy moves it. Step by step — connect to the robot, read its joints, check the pose
+//! policy moves it, over FCI (`--backend fci --robot ADDRESS`) or ROS 2 (`--backend ros2
+//! --connect ENDPOINT`). Step by step — connect to the robot, read its joints, check the pose
 //! against the safety limits every target will face, a slow move to the ready pose (unless
 //! `--no-move`), one camera frame saved as PNG — each printed as it passes, and the first that
 //! fails ends the check with its reason and a non-zero exit.
@@ -9,8 +10,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand, ValueEnum};
-use rb2_franka::ros2::Ros2Error;
-use rb2_franka::{Ros2Backend, Ros2Config};
+use rb2_franka::{
+    BackendError, Driver, FciBackend, FciConfig, Link, Motion, Ros2Backend, Ros2Config,
+};
 use rb2_robot::franka::{self, DOF};
 use rb2_robot::render::{DEFAULT_HEIGHT, DEFAULT_WIDTH};
 use rb2_robot::ros2::camera;
@@ -26,7 +28,7 @@ pub enum RobotCommand {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Backend {
-    /// Direct FCI (libfranka's protocol): not built yet.
+    /// Direct to the robot's controller over FCI (FR3 over v10, Panda over v5).
     Fci,
     /// franka_ros2 (Jazzy) over Zenoh.
     Ros2,
@@ -44,7 +46,13 @@ pub enum Mapping {
 pub struct CheckArgs {
     #[arg(long, value_enum)]
     pub backend: Backend,
-    /// The Zenoh router's endpoint (repeatable), e.g. tcp/192.168.1.10:7447.
+    /// FCI: the robot's address, HOST or HOST:PORT (the control box's FCI IP, port 1337).
+    #[arg(long, value_name = "ADDRESS")]
+    pub robot: Option<String>,
+    /// FCI: run on a kernel without realtime scheduling (a simulator; never a real robot).
+    #[arg(long)]
+    pub no_realtime: bool,
+    /// ROS 2: the Zenoh router's endpoint (repeatable), e.g. tcp/192.168.1.10:7447.
     #[arg(long = "connect", value_name = "ENDPOINT")]
     pub connect: Vec<String>,
     #[arg(long, value_enum, default_value = "rmw-zenoh")]
@@ -86,76 +94,142 @@ pub fn run(cmd: RobotCommand, json_out: bool) -> anyhow::Result<()> {
 }
 
 fn check(args: CheckArgs, json_out: bool) -> anyhow::Result<()> {
-    if args.backend == Backend::Fci {
-        bail!(
-            "the FCI backend is not built yet; a robot running franka_ros2 can be checked \
-             with --backend ros2 --connect tcp/HOST:7447"
-        );
-    }
-    if args.connect.is_empty() {
-        bail!("--backend ros2 needs --connect ENDPOINT (the rmw_zenohd or bridge router)");
-    }
     if !(args.wait_s.is_finite() && args.wait_s > 0.0 && args.wait_s <= 600.0) {
         bail!("--wait-s {} is not in (0, 600]", args.wait_s);
     }
     let wait = Duration::from_secs_f64(args.wait_s);
-    let mut cfg = Ros2Config::fr3(args.connect.clone());
-    cfg.mapping = match args.mapping {
-        Mapping::RmwZenoh => KeyMapping::RmwZenoh {
-            domain: args.domain,
-        },
-        Mapping::Bridge => KeyMapping::Bridge,
+    let mut motion = Motion::default();
+    motion.safety.speed_fraction = args.speed_fraction;
+    motion.first_reading = wait;
+    let mut report = Report {
+        json: json_out,
+        steps: serde_json::Map::new(),
     };
-    cfg.joint_states = args.joint_states.clone();
-    cfg.command = args.command_topic.clone();
-    cfg.camera = args.camera.clone();
-    cfg.safety.speed_fraction = args.speed_fraction;
-    cfg.connect_timeout = wait;
-    let mut report = serde_json::Map::new();
-    let mut say = |step: &str, line: String, value: serde_json::Value| -> anyhow::Result<()> {
-        if !json_out {
+    let started = Instant::now();
+    match args.backend {
+        Backend::Fci => {
+            let Some(address) = args.robot.clone() else {
+                bail!("--backend fci needs --robot ADDRESS (the control box's FCI address)");
+            };
+            if args.camera.is_some() {
+                bail!(
+                    "--camera is a ROS 2 image topic; an FCI lab's camera (a V4L2 device) is \
+                     not built yet"
+                );
+            }
+            let mut cfg = FciConfig::new(address.clone());
+            cfg.realtime = !args.no_realtime;
+            cfg.motion = motion;
+            let mut backend = FciBackend::connect(cfg).context("step connect")?;
+            let version = format!("{:?}", backend.version());
+            report.say(
+                "connect",
+                format!(
+                    "{address} (FCI {version}, {:?}) in {} ms",
+                    backend.motion().safety.arm,
+                    started.elapsed().as_millis()
+                ),
+                json!({"robot": address, "fci_version": version,
+                       "ms": started.elapsed().as_millis() as u64}),
+            )?;
+            steps(&mut backend, &args, wait, &mut report)?;
+        }
+        Backend::Ros2 => {
+            if args.connect.is_empty() {
+                bail!("--backend ros2 needs --connect ENDPOINT (the rmw_zenohd or bridge router)");
+            }
+            let mut cfg = Ros2Config::fr3(args.connect.clone());
+            cfg.mapping = match args.mapping {
+                Mapping::RmwZenoh => KeyMapping::RmwZenoh {
+                    domain: args.domain,
+                },
+                Mapping::Bridge => KeyMapping::Bridge,
+            };
+            cfg.joint_states = args.joint_states.clone();
+            cfg.command = args.command_topic.clone();
+            cfg.camera = args.camera.clone();
+            cfg.connect_timeout = wait;
+            cfg.motion = motion;
+            let mut backend = Ros2Backend::connect(cfg).context("step connect")?;
+            let mapping = match args.mapping {
+                Mapping::RmwZenoh => format!("rmw_zenoh, domain {}", args.domain),
+                Mapping::Bridge => "zenoh-bridge-ros2dds".to_string(),
+            };
+            report.say(
+                "connect",
+                format!(
+                    "{} ({mapping}) in {} ms",
+                    args.connect.join(", "),
+                    started.elapsed().as_millis()
+                ),
+                json!({"endpoints": args.connect, "mapping": mapping,
+                       "ms": started.elapsed().as_millis() as u64}),
+            )?;
+            steps(&mut backend, &args, wait, &mut report)?;
+            camera_step(&backend, &args, wait, &mut report)?;
+            let (dropped, last) = backend.dropped();
+            report.steps.insert(
+                "dropped_samples".into(),
+                json!({"count": dropped, "last": last}),
+            );
+            if !json_out && dropped > 0 {
+                outln!(
+                    "note: {dropped} sample(s) from the robot did not check out and were \
+                     dropped; the last: {}",
+                    last.unwrap_or_default()
+                );
+            }
+        }
+    }
+    if json_out {
+        super::print_json(&report.steps)?;
+    }
+    Ok(())
+}
+
+/// The steps' report: a line per step as it passes, or one JSON object at the end.
+struct Report {
+    json: bool,
+    steps: serde_json::Map<String, serde_json::Value>,
+}
+
+impl Report {
+    fn say(&mut self, step: &str, line: String, value: serde_json::Value) -> anyhow::Result<()> {
+        if !self.json {
             outln!("ok  {step:<12} {line}");
         }
-        report.insert(step.to_string(), value);
+        self.steps.insert(step.to_string(), value);
         Ok(())
-    };
+    }
+}
 
-    let started = Instant::now();
-    let mut backend = Ros2Backend::connect(cfg).context("step connect")?;
-    let mapping = match args.mapping {
-        Mapping::RmwZenoh => format!("rmw_zenoh, domain {}", args.domain),
-        Mapping::Bridge => "zenoh-bridge-ros2dds".to_string(),
-    };
-    say(
-        "connect",
-        format!(
-            "{} ({mapping}) in {} ms",
-            args.connect.join(", "),
-            started.elapsed().as_millis()
-        ),
-        json!({"endpoints": args.connect, "mapping": mapping,
-               "ms": started.elapsed().as_millis() as u64}),
-    )?;
-
+/// Joints, limits and the home move: the same for every backend.
+fn steps<L: Link>(
+    backend: &mut Driver<L>,
+    args: &CheckArgs,
+    wait: Duration,
+    report: &mut Report,
+) -> anyhow::Result<()> {
+    let source = backend.link().source_name();
     let state = backend
         .wait_for_state(wait)
         .context("step joints: no joint reading")?;
-    say(
+    report.say(
         "joints",
-        format!("{} q = {} rad", args.joint_states, fmt_q(&state.positions)),
-        json!({"topic": args.joint_states, "positions": state.positions,
+        format!("{source}: q = {} rad", fmt_q(&state.positions)),
+        json!({"source": source, "positions": state.positions,
                "velocities": state.velocities}),
     )?;
 
-    let safety = backend.config().safety.clone();
+    let safety = backend.motion().safety.clone();
     safety.check_pose(&state.positions).context(
         "step limits: the robot stands outside the safe range; move it by hand (guiding mode) \
          before any policy runs",
     )?;
     let tcp = franka::fk_tcp(&state.positions).translation.vector;
-    let hz = backend.config().control_hz;
+    let hz = backend.motion().control_hz;
     let steps: Vec<f64> = (0..DOF).map(|j| safety.max_step(j, hz)).collect();
-    say(
+    report.say(
         "limits",
         format!(
             "every joint ≥ {} rad from its end stops; TCP at ({:.3}, {:.3}, {:.3}) m inside the \
@@ -171,7 +245,7 @@ fn check(args: CheckArgs, json_out: bool) -> anyhow::Result<()> {
     )?;
 
     if args.no_move {
-        say(
+        report.say(
             "home",
             "skipped (--no-move)".into(),
             json!({"moved": false}),
@@ -188,7 +262,7 @@ fn check(args: CheckArgs, json_out: bool) -> anyhow::Result<()> {
             .zip(&franka::HOME)
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
-        say(
+        report.say(
             "home",
             format!(
                 "at the ready pose in {:.1} s (largest joint error {off:.4} rad)",
@@ -198,8 +272,18 @@ fn check(args: CheckArgs, json_out: bool) -> anyhow::Result<()> {
         )?;
     }
 
+    Ok(())
+}
+
+/// One camera frame saved as PNG (ROS 2: the configured image topic).
+fn camera_step(
+    backend: &Ros2Backend,
+    args: &CheckArgs,
+    wait: Duration,
+    report: &mut Report,
+) -> anyhow::Result<()> {
     match &args.camera {
-        None => say(
+        None => report.say(
             "camera",
             "skipped (no --camera topic)".into(),
             serde_json::Value::Null,
@@ -209,7 +293,7 @@ fn check(args: CheckArgs, json_out: bool) -> anyhow::Result<()> {
             let image = loop {
                 match backend.latest_image() {
                     Ok(image) => break image,
-                    Err(Ros2Error::NoReading { .. }) if Instant::now() < until => {
+                    Err(BackendError::NoReading { .. }) if Instant::now() < until => {
                         std::thread::sleep(Duration::from_millis(20));
                     }
                     Err(e) => return Err(e).context("step camera"),
@@ -220,7 +304,7 @@ fn check(args: CheckArgs, json_out: bool) -> anyhow::Result<()> {
             let png = full.to_png().context("step camera: PNG")?;
             std::fs::write(&args.frame, png)
                 .with_context(|| format!("step camera: writing {}", args.frame.display()))?;
-            say(
+            report.say(
                 "camera",
                 format!(
                     "{topic}: {}×{} {} → {} (policies see it at {DEFAULT_WIDTH}×{DEFAULT_HEIGHT})",
@@ -233,20 +317,6 @@ fn check(args: CheckArgs, json_out: bool) -> anyhow::Result<()> {
                        "encoding": image.encoding, "png": args.frame}),
             )?;
         }
-    }
-    let (dropped, last) = backend.dropped();
-    report.insert(
-        "dropped_samples".into(),
-        json!({"count": dropped, "last": last}),
-    );
-    if json_out {
-        super::print_json(&report)?;
-    } else if dropped > 0 {
-        outln!(
-            "note: {dropped} sample(s) from the robot did not check out and were dropped; the \
-             last: {}",
-            last.unwrap_or_default()
-        );
     }
     Ok(())
 }

@@ -5,7 +5,10 @@
 //! the robot's PC. Its "driver" publishes franka_ros2's merged `/joint_states` (the seven arm
 //! joints and a finger) every 10 ms, with rmw_zenoh's attachment when asked, and moves its
 //! joints to the single point of each `JointTrajectory` it hears, keeping every received
-//! sample (key, attachment, message) for the test to inspect.
+//! sample (key, attachment, message) for the test to inspect. [`fci_sim`] runs PyPI's
+//! `franka-sim` as the robot of an FCI backend test.
+
+pub mod fci_sim;
 
 use std::net::TcpListener;
 use std::sync::atomic::{AtomicBool, Ordering};
