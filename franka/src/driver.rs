@@ -3,9 +3,12 @@
 //! [`Safety`], sent, and paced to the control period; a slow move to a pose for `reset`;
 //! and a stop — the measured position sent as the last target, so the robot holds there,
 //! and nothing more until the next `reset` — on an unsafe target, a joint reading older than
-//! `state_timeout`, a period overrun by more than a period, and when the driver is dropped.
-//! A driver that never commanded the robot sends nothing when it stops.
+//! `state_timeout`, a period overrun by more than a period, a halt (the binary's Ctrl-C
+//! handler sets [`Driver::halt_handle`]), and when the driver is dropped. A driver that never
+//! commanded the robot sends nothing when it stops.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use rb2_protocol::task::TaskInstance;
@@ -87,6 +90,7 @@ pub struct Driver<L: Link> {
     last_target: Option<[f64; DOF]>,
     next_tick: Option<Instant>,
     stopped: Option<String>,
+    halt: Arc<AtomicBool>,
 }
 
 impl<L: Link> Driver<L> {
@@ -98,7 +102,14 @@ impl<L: Link> Driver<L> {
             last_target: None,
             next_tick: None,
             stopped: None,
+            halt: Arc::new(AtomicBool::new(false)),
         })
+    }
+
+    /// Setting this flag (from a signal handler, another thread) stops the driver at its next
+    /// target, holding the measured position; it stays set, so nothing moves again.
+    pub fn halt_handle(&self) -> Arc<AtomicBool> {
+        self.halt.clone()
     }
 
     pub fn link(&self) -> &L {
@@ -169,6 +180,9 @@ impl<L: Link> Driver<L> {
 
     /// One control period's target, checked, sent, then paced to the period.
     pub fn track(&mut self, target: &[f64; DOF]) -> Result<(), BackendError> {
+        if self.halt.load(Ordering::SeqCst) {
+            return Err(self.fail(BackendError::Halted));
+        }
         if let Some(why) = &self.stopped {
             return Err(BackendError::Stopped(why.clone()));
         }
@@ -208,6 +222,9 @@ impl<L: Link> Driver<L> {
     /// A slow move to `goal` within the safety budget, until every joint is within the
     /// tolerance (or the time limit stops it).
     pub fn move_to(&mut self, goal: &[f64; DOF]) -> Result<(), BackendError> {
+        if self.halt.load(Ordering::SeqCst) {
+            return Err(BackendError::Halted);
+        }
         self.motion.safety.check_pose(goal)?;
         let start =
             self.wait_for_state(self.motion.state_timeout.max(self.motion.first_reading))?;

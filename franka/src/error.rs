@@ -36,6 +36,8 @@ pub enum BackendError {
     Deadline { late_ms: u128, period_ms: u128 },
     #[error("the move to the start pose did not arrive within {0:?} (joint {1} is {2:.4} rad off)")]
     HomeTimeout(Duration, usize, f64),
+    #[error("interrupted (Ctrl-C): holding the measured position")]
+    Halted,
     #[error("the backend stopped ({0}); reset to go on")]
     Stopped(String),
     #[error("this backend has no camera configured")]

@@ -361,3 +361,36 @@ fn the_camera_topic_becomes_a_120x160_observation() {
     assert_eq!(image.pixel(159, 119), Some([15, 16, 17]));
     assert_eq!(image.pixel(80, 30), Some([3, 4, 5]));
 }
+
+#[test]
+fn a_halt_stops_the_episode_and_holds_the_measured_position() {
+    let (state_key, command_key) = rmw_keys();
+    let robot = fake(state_key, command_key, true, HOME);
+    let mut backend =
+        Ros2Backend::connect(Ros2Config::fr3(vec![robot.endpoint.clone()])).expect("connects");
+    backend.wait_for_state(Duration::from_secs(5)).unwrap();
+    let mut target = HOME;
+    for _ in 0..5 {
+        target[6] += 0.01;
+        backend.apply(&target).unwrap();
+    }
+    std::thread::sleep(Duration::from_millis(60));
+    let halt = backend.halt_handle();
+    halt.store(true, std::sync::atomic::Ordering::SeqCst);
+    let sent = robot.received().len();
+    target[6] += 0.01;
+    let err = backend.apply(&target).unwrap_err().to_string();
+    assert!(err.contains("interrupted"), "{err}");
+    std::thread::sleep(Duration::from_millis(60));
+    let got = robot.received();
+    assert_eq!(got.len(), sent + 1, "only the hold");
+    let hold = &got.last().unwrap().2.as_ref().unwrap().points[0].positions;
+    assert!((hold[6] - (HOME[6] + 0.05)).abs() < 1e-9, "{hold:?}");
+    // Sticky: even a reset does not move the robot again.
+    let again = backend.reset(&instance(), 0).unwrap_err().to_string();
+    assert!(again.contains("interrupted"), "{again}");
+    assert!(backend.apply(&HOME).is_err());
+    std::thread::sleep(Duration::from_millis(60));
+    let after = robot.received();
+    assert_eq!(after.len(), got.len(), "nothing moved after the halt");
+}

@@ -209,3 +209,52 @@ fn day_one_check_over_fci_homes_the_simulated_fr3() {
     assert!(report["home"]["max_error_rad"].as_f64().unwrap() <= 0.01);
     assert!(report["camera"].is_null());
 }
+
+#[test]
+fn ctrl_c_during_the_home_move_holds_the_arm_where_it_is() {
+    // Far from home: the slow move takes about two seconds.
+    let mut start = HOME;
+    start[0] -= 1.0;
+    let robot = fake(start);
+    let child = Command::new(env!("CARGO_BIN_EXE_rb2"))
+        .args([
+            "robot",
+            "check",
+            "--backend",
+            "ros2",
+            "--connect",
+            &robot.endpoint,
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Once the move is under way, Ctrl-C.
+    let until = std::time::Instant::now() + Duration::from_secs(10);
+    while robot.received().len() < 10 && std::time::Instant::now() < until {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("step home") && err.contains("interrupted"),
+        "{err}"
+    );
+    std::thread::sleep(Duration::from_millis(100));
+    let q = robot.joints();
+    assert!((q[0] - HOME[0]).abs() > 0.1, "it went on home: {q:?}");
+    let sent = robot.received().len();
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(
+        robot.received().len(),
+        sent,
+        "it kept sending after the hold"
+    );
+    assert_eq!(robot.joints(), q);
+}

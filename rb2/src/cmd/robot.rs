@@ -211,6 +211,15 @@ fn steps<L: Link>(
     report: &mut Report,
 ) -> anyhow::Result<()> {
     let source = backend.link().source_name();
+    // Ctrl-C stops the robot where it is (the driver holds the measured position at its
+    // next target); a second Ctrl-C leaves at once.
+    let halt = backend.halt_handle();
+    ctrlc::set_handler(move || {
+        if halt.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+    })
+    .context("installing the Ctrl-C handler")?;
     let state = backend
         .wait_for_state(wait)
         .context("step joints: no joint reading")?;
