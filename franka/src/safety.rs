@@ -186,3 +186,56 @@ impl Safety {
         next
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_arm_is_held_to_its_own_joint_ranges_and_speeds() {
+        let fr3 = Safety::default();
+        let panda = Safety {
+            arm: Arm::Panda,
+            ..Safety::default()
+        };
+        // Joint 6 at 0.3 rad: inside a Panda's range (from -0.0175), below an FR3's (0.5445).
+        let mut q = franka::HOME;
+        q[5] = 0.3;
+        assert!(panda.check_pose(&q).is_ok());
+        assert!(matches!(
+            fr3.check_pose(&q),
+            Err(SafetyError::JointLimit { joint: 5, .. })
+        ));
+        // Joint 5 may turn faster on an FR3 (5.26 rad/s) than on a Panda (2.61 rad/s).
+        assert!((fr3.max_step(4, 30) - 5.26 * 0.25 / 30.0).abs() < 1e-12);
+        assert!((panda.max_step(4, 30) - 2.61 * 0.25 / 30.0).abs() < 1e-12);
+        assert!(fr3.check_pose(&franka::HOME).is_ok() && panda.check_pose(&franka::HOME).is_ok());
+    }
+
+    #[test]
+    fn settings_that_would_disable_a_check_are_refused() {
+        for bad in [
+            Safety {
+                speed_fraction: 0.0,
+                ..Safety::default()
+            },
+            Safety {
+                speed_fraction: 1.5,
+                ..Safety::default()
+            },
+            Safety {
+                joint_margin_rad: f64::NAN,
+                ..Safety::default()
+            },
+            Safety {
+                workspace: [[0.5, -0.5], [-1.0, 1.0], [0.0, 1.0]],
+                ..Safety::default()
+            },
+        ] {
+            assert!(
+                matches!(bad.validate(), Err(SafetyError::Settings(_))),
+                "{bad:?}"
+            );
+        }
+    }
+}

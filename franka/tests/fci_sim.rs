@@ -98,6 +98,27 @@ fn limits_are_enforced_before_the_robot_sees_a_target() {
 }
 
 #[test]
+#[cfg_attr(
+    rb2_no_franka_sim,
+    ignore = "franka-sim is not installed (scripts/franka-sim-venv.sh)"
+)]
+fn a_robot_of_another_fci_version_is_refused_by_name() {
+    // The simulator speaks FCI v10 only (an FR3); asking for a Panda's v5 must fail clearly.
+    let sim = sim();
+    let mut cfg = FciConfig::new(sim.address.clone());
+    cfg.realtime = false;
+    cfg.version = Some(franka::FciVersion::V5);
+    let err = FciBackend::connect(cfg)
+        .err()
+        .expect("a version mismatch")
+        .to_string();
+    assert!(
+        err.contains("cannot connect") && err.contains("server version: 10, library version: 5"),
+        "{err}"
+    );
+}
+
+#[test]
 fn no_robot_is_a_clear_error() {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .unwrap()
