@@ -7,7 +7,10 @@
 //! re-running or double-counting a trial; [`results`] turns each finished method into the
 //! results file `rb2 submit` signs (trials in instance order, so the same campaign always
 //! gives the same EvalRun, which the board counts once however often it is submitted).
+//! [`attended::run_attended`] is the same loop on a real robot, with an operator placing
+//! each object and reading off each metric.
 
+pub mod attended;
 pub mod journal;
 pub mod plan;
 
@@ -62,20 +65,7 @@ pub fn run(
     profile: &LabProfile,
     progress: &mut dyn FnMut(usize, usize, &JournalEntry),
 ) -> Result<Status, CampaignError> {
-    if policies.len() != plan.methods.len() {
-        return Err(CampaignError::Settings(format!(
-            "{} policies for {} planned methods",
-            policies.len(),
-            plan.methods.len()
-        )));
-    }
-    for (p, m) in policies.iter().zip(&plan.methods) {
-        if p.identity() != m.identity {
-            return Err(CampaignError::IdentityChanged {
-                method: m.name.clone(),
-            });
-        }
-    }
+    check_policies(plan, policies)?;
     let instances = plan.test_instances();
     let (width, height) = plan.image;
     let mut env = SimEnv::sim(
@@ -113,6 +103,25 @@ pub fn run(
         progress(journal.done().len(), total, &entry);
     }
     Ok(status(plan, journal.done()))
+}
+
+/// One policy per planned method, each still what was planned (same identity hashes).
+fn check_policies(plan: &CampaignPlan, policies: &[Box<dyn Policy>]) -> Result<(), CampaignError> {
+    if policies.len() != plan.methods.len() {
+        return Err(CampaignError::Settings(format!(
+            "{} policies for {} planned methods",
+            policies.len(),
+            plan.methods.len()
+        )));
+    }
+    for (p, m) in policies.iter().zip(&plan.methods) {
+        if p.identity() != m.identity {
+            return Err(CampaignError::IdentityChanged {
+                method: m.name.clone(),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The results file of every method whose trials have all finished, in plan order.
