@@ -12,6 +12,7 @@
 pub fn main() {
     lerobot();
     franka_sim();
+    tmux();
     println!("cargo:rerun-if-env-changed=DEP_TCH_LIBTORCH_LIB");
     if let Ok(lib) = std::env::var("DEP_TCH_LIBTORCH_LIB") {
         println!("cargo:rustc-link-arg=-Wl,-rpath={lib}");
@@ -36,6 +37,18 @@ pub fn franka_sim() {
         ".venv-franka-sim",
         "rb2_no_franka_sim",
     );
+}
+
+/// `tmux`, in which `tests/cli_operator.rs` runs a campaign as an operator would (scripts/test
+/// installs Debian's where it is missing); without it, the cfg `rb2_no_tmux`.
+pub fn tmux() {
+    println!("cargo::rustc-check-cfg=cfg(rb2_no_tmux)");
+    println!("cargo:rerun-if-env-changed=PATH");
+    let found = std::env::var_os("PATH")
+        .is_some_and(|path| std::env::split_paths(&path).any(|d| d.join("tmux").is_file()));
+    if !found {
+        println!("cargo:rustc-cfg=rb2_no_tmux");
+    }
 }
 
 /// A project venv's Python for the tests that need it: `$VAR`, else the workspace's `VENV`

@@ -15,7 +15,7 @@ use rb2_protocol::task::TaskInstance;
 use rb2_robot::backend::{JointState as Reading, RobotBackend};
 use rb2_robot::error::RobotError;
 use rb2_robot::franka::DOF;
-use rb2_robot::render::{DEFAULT_HEIGHT, DEFAULT_WIDTH, Image};
+use rb2_robot::render::Image;
 use rb2_robot::scene::PrivilegedState;
 
 use crate::error::BackendError;
@@ -33,8 +33,8 @@ pub trait Link {
     fn begin(&mut self) -> Result<(), BackendError> {
         Ok(())
     }
-    /// The latest camera frame as an observation of `width`×`height`.
-    fn frame(&self, _width: u32, _height: u32) -> Result<Image, BackendError> {
+    /// The latest camera frame as the policy's observation (the link's configured size).
+    fn frame(&self) -> Result<Image, BackendError> {
         Err(BackendError::NoCamera)
     }
 }
@@ -299,7 +299,7 @@ impl<L: Link> RobotBackend for Driver<L> {
     }
 
     fn capture(&mut self) -> Result<Image, RobotError> {
-        Ok(self.link.frame(DEFAULT_WIDTH, DEFAULT_HEIGHT)?)
+        Ok(self.link.frame()?)
     }
 
     fn metric(&self) -> Result<f64, RobotError> {

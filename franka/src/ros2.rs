@@ -22,7 +22,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use rb2_robot::backend::JointState as Reading;
 use rb2_robot::franka::DOF;
-use rb2_robot::render::Image;
+use rb2_robot::render::{DEFAULT_HEIGHT, DEFAULT_WIDTH, Image};
 use rb2_robot::ros2::msg::{self, Duration as RosDuration, Header};
 use rb2_robot::ros2::rmw::{Attachment, GID_LEN, IMAGE, JOINT_STATE, JOINT_TRAJECTORY, KeyMapping};
 use rb2_robot::ros2::{JointTrajectory, JointTrajectoryPoint, camera};
@@ -48,6 +48,9 @@ pub struct Ros2Config {
     pub joint_names: [String; DOF],
     /// A camera frame older than this is not handed to a policy.
     pub image_timeout: Duration,
+    /// The observation's size (width, height) the frames are area-averaged to: 160×120 as
+    /// RB2's, or what the campaign's policies were trained at.
+    pub observation: (u32, u32),
     /// How long opening the session may wait for the router.
     pub connect_timeout: Duration,
     /// Control rate, timeouts and safety limits (an FR3's by default).
@@ -68,6 +71,7 @@ impl Ros2Config {
             camera: None,
             joint_names: std::array::from_fn(|i| format!("fr3_joint{}", i + 1)),
             image_timeout: Duration::from_millis(500),
+            observation: (DEFAULT_WIDTH, DEFAULT_HEIGHT),
             connect_timeout: Duration::from_secs(5),
             motion: Motion::default(),
             max_message_bytes: 32 << 20,
@@ -331,7 +335,8 @@ impl Link for Ros2Link {
         put.wait().map_err(zenoh_err("cannot publish the target"))
     }
 
-    fn frame(&self, width: u32, height: u32) -> Result<Image, BackendError> {
+    fn frame(&self) -> Result<Image, BackendError> {
+        let (width, height) = self.cfg.observation;
         Ok(camera::observation(&self.latest_image()?, width, height)?)
     }
 }

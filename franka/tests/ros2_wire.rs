@@ -48,6 +48,7 @@ fn fake(state_key: String, command_key: String, attach: bool, start: [f64; DOF])
         command_key,
         attach,
         start,
+        camera_key: None,
     })
     .expect("the fake robot starts")
 }

@@ -138,6 +138,31 @@ pub struct MetricDef {
     pub success_threshold_ppm: u32,
 }
 
+impl MetricDef {
+    /// How a person at a real robot reads the metric off at the end of a trial (the
+    /// simulator measures the same quantity).
+    pub fn definition(&self) -> &'static str {
+        match self.name {
+            "poured_fraction" => {
+                "the mass poured into the target cup over the mass in the held cup (50 g of almonds), from 0 to 1"
+            }
+            "scooped_fraction" => {
+                "the material scooped over the spoon's maximum, from 0 (empty) to 1 (a full spoon)"
+            }
+            "zipped_fraction" => {
+                "the fraction of the zipper's length zipped at the end, from 0 to 1"
+            }
+            "inserted" => "1 if the block is inserted at the end, else 0",
+            _ => "the task metric, from 0 to 1",
+        }
+    }
+
+    /// The success threshold as a fraction.
+    pub fn success_threshold(&self) -> f64 {
+        f64::from(self.success_threshold_ppm) / f64::from(METRIC_SCALE)
+    }
+}
+
 /// Parts per million of the normalised metric: 1_000_000 is a perfect trial.
 pub const METRIC_SCALE: u32 = 1_000_000;
 

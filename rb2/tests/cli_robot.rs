@@ -23,6 +23,7 @@ fn fake(start: [f64; DOF]) -> FakeFr3 {
             .unwrap(),
         attach: true,
         start,
+        camera_key: None,
     })
     .unwrap()
 }

@@ -5,7 +5,8 @@
 //! the robot's PC. Its "driver" publishes franka_ros2's merged `/joint_states` (the seven arm
 //! joints and a finger) every 10 ms, with rmw_zenoh's attachment when asked, and moves its
 //! joints to the single point of each `JointTrajectory` it hears, keeping every received
-//! sample (key, attachment, message) for the test to inspect. [`fci_sim`] runs PyPI's
+//! sample (key, attachment, message) for the test to inspect; with a camera key it also
+//! publishes a small camera frame every 30 ms. [`fci_sim`] runs PyPI's
 //! `franka-sim` as the robot of an FCI backend test.
 
 pub mod fci_sim;
@@ -16,7 +17,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
 
 use rb2_robot::franka::DOF;
-use rb2_robot::ros2::msg::{self, Header, JointState, JointTrajectory};
+use rb2_robot::ros2::msg::{self, Header, Image, JointState, JointTrajectory};
 use rb2_robot::ros2::rmw::Attachment;
 use zenoh::Wait;
 
@@ -32,6 +33,8 @@ pub struct FakeSetup {
     /// An rmw_zenoh attachment on every joint-state sample.
     pub attach: bool,
     pub start: [f64; DOF],
+    /// A camera on this key: a 32×24 rgb8 `Image` every 30 ms.
+    pub camera_key: Option<String>,
 }
 
 /// A running fake robot; dropping it stops its driver and closes the router.
@@ -98,6 +101,16 @@ impl FakeFr3 {
                 // franka_ros2 merges the gripper's fingers into the arm's message.
                 name.push("fr3_finger_joint1".into());
                 let mut seq = 0i64;
+                let frame = msg::encode(&Image {
+                    header: Header::default(),
+                    height: 24,
+                    width: 32,
+                    encoding: "rgb8".into(),
+                    is_bigendian: 0,
+                    step: 32 * 3,
+                    data: (0..24 * 32 * 3).map(|i| (i % 251) as u8).collect(),
+                })
+                .unwrap_or_default();
                 while !closed.load(Ordering::Relaxed) {
                     std::thread::sleep(Duration::from_millis(10));
                     if !publishing.load(Ordering::Relaxed) {
@@ -128,6 +141,12 @@ impl FakeFr3 {
                         false => put,
                     };
                     if put.wait().is_err() {
+                        return;
+                    }
+                    if let Some(key) = &setup.camera_key
+                        && seq % 3 == 0
+                        && session.put(key, frame.clone()).wait().is_err()
+                    {
                         return;
                     }
                 }

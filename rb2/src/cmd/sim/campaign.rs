@@ -60,9 +60,14 @@ pub struct PlanArgs {
     /// Campaign id (trials of one campaign are ranked together); default: LAB-TASK-SEED.
     #[arg(long)]
     pub campaign: Option<String>,
-    /// Lab profile of the simulator backend: lab-a, lab-b, lab-c, neutral or random:<seed>.
+    /// Lab profile of the simulator backend: lab-a, lab-b, lab-c, neutral or random:<seed>
+    /// (on a real robot: the simulator's pictures of each intended placement).
     #[arg(long, default_value = "lab-a")]
     pub profile: String,
+    /// Where the trials run: `sim` (the bundled simulator), or a real Franka through `ros2`
+    /// (franka_ros2 over Zenoh) with an operator at the robot (`rb2 campaign run --connect`).
+    #[arg(long, default_value = "sim", value_parser = ["sim", "ros2"])]
+    pub backend: String,
     /// Seed of the instance sampler, the episode seeds and the schedule.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -293,6 +298,10 @@ pub struct RunArgs {
     /// there, its page shows the progress, and each method is signed as it finishes.
     #[arg(long)]
     pub on_node: bool,
+    /// How to reach the robot, for a campaign planned with `--backend ros2`.
+    #[cfg(feature = "robot")]
+    #[command(flatten)]
+    pub robot: crate::cmd::robot::RobotArgs,
 }
 
 #[derive(Debug, Args)]
@@ -396,7 +405,16 @@ fn plan(args: PlanArgs, json: bool) -> anyhow::Result<()> {
         .unwrap_or_else(|| format!("{}-{}-{}", cfg.lab_name, args.task, args.seed));
     rb2_protocol::body::check_name(&campaign)
         .map_err(|why| anyhow::anyhow!("campaign {campaign:?}: {why}"))?;
-    let plan = CampaignPlan::new(
+    if args.backend != "sim"
+        && let Some(m) = methods.iter().find(|m| m.policy == "expert")
+    {
+        bail!(
+            "method {}: the scripted expert reads the simulator's ground truth, which a real \
+             robot does not have",
+            m.name
+        );
+    }
+    let mut plan = CampaignPlan::new(
         &genesis.protocol(args.task),
         &campaign,
         &args.profile,
@@ -405,6 +423,7 @@ fn plan(args: PlanArgs, json: bool) -> anyhow::Result<()> {
         methods,
         args.limit,
     )?;
+    plan.backend = args.backend.clone();
     let out = args
         .out
         .unwrap_or_else(|| args.dir.join("campaigns").join(format!("{campaign}.json")));
@@ -525,6 +544,9 @@ fn run_cmd(args: RunArgs, json: bool) -> anyhow::Result<()> {
         }
         return Ok(());
     }
+    if plan.backend != "sim" {
+        return run_on_robot(&args, &plan, json);
+    }
     let before = Journal::read(&journal_path(&args.campaign), &plan)?.len();
     let bar = super::collect::progress_bar(plan.schedule.len(), "campaign");
     bar.set_position(before as u64);
@@ -596,4 +618,116 @@ fn submit(args: SubmitArgs, json: bool) -> anyhow::Result<()> {
         crate::cmd::print_json(&answers)?;
     }
     Ok(())
+}
+
+/// Where a real-robot campaign's operator log is: beside its journal.
+pub fn operator_log_path(campaign: &Path) -> PathBuf {
+    let mut p = campaign.as_os_str().to_owned();
+    p.push(".operator.jsonl");
+    PathBuf::from(p)
+}
+
+/// `rb2 campaign run` of a campaign planned for a real robot: the operator at the terminal
+/// places each object and reads off each metric (`cmd::robot::operator`).
+#[cfg(feature = "robot")]
+fn run_on_robot(args: &RunArgs, plan: &CampaignPlan, json: bool) -> anyhow::Result<()> {
+    use rb2_robot::env::{Env as _, EnvConfig, RecipeEnv, SimEnv};
+    use rb2_robot::lab_campaign::attended::{OperatorLog, run_attended};
+
+    if args.on_node {
+        bail!("a campaign on a real robot runs at the robot, with its operator: drop --on-node");
+    }
+    if plan.backend != "ros2" {
+        bail!("backend {:?} is not available in this build", plan.backend);
+    }
+    let (width, height) = plan.image;
+    let mut policies = plan
+        .methods
+        .iter()
+        .map(|m| {
+            load_spec(&m.policy, plan.task, &args.device, (height, width))
+                .with_context(|| format!("loading method {} ({})", m.name, m.policy))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let mut journal = Journal::open(&journal_path(&args.campaign), plan)?;
+    let mut log = OperatorLog::open(&operator_log_path(&args.campaign))?;
+    // The simulator's picture of each intended placement, under the plan's profile.
+    let pictures = {
+        let mut p = args.campaign.as_os_str().to_owned();
+        p.push(".placements");
+        PathBuf::from(p)
+    };
+    std::fs::create_dir_all(&pictures)?;
+    let mut sim = SimEnv::sim(
+        super::load_profile(&plan.profile)?,
+        EnvConfig {
+            width: 320,
+            height: 240,
+            horizon: Some(1),
+        },
+    )?;
+    let mut picture = |instance: &rb2_protocol::task::TaskInstance| {
+        let obs = sim.reset(instance, 0).ok()?;
+        let path = pictures.join(format!(
+            "object-{}-position-{}.png",
+            instance.object.id, instance.position.id
+        ));
+        std::fs::write(&path, obs.image.to_png().ok()?).ok()?;
+        Some(path)
+    };
+    if args.robot.camera.is_none() {
+        bail!("the policies see the camera: give its image topic with --camera");
+    }
+    let backend = args.robot.ros2((width, height))?;
+    crate::cmd::robot::stop_on_ctrl_c(&backend)?;
+    let mut env = RecipeEnv::new(
+        backend,
+        EnvConfig {
+            width,
+            height,
+            horizon: None,
+        },
+    )?;
+    let mut operator = crate::cmd::robot::operator::TerminalOperator {
+        input: std::io::stdin().lock(),
+        out: std::io::stdout(),
+    };
+    let out = run_attended(
+        plan,
+        &mut journal,
+        &mut log,
+        &mut policies,
+        &mut env,
+        &mut operator,
+        &mut picture,
+        &mut |done, total, e| {
+            println!(
+                "  journaled: {} metric {} ({done} of {total} done)",
+                e.method, e.metric
+            );
+        },
+    )?;
+    if json {
+        crate::cmd::print_json(&out)?;
+    } else {
+        outln!(
+            "{} of {} trials done; {} skipped for a later run{}",
+            out.status.done,
+            out.status.total,
+            out.skipped,
+            out.aborted
+                .as_ref()
+                .map(|r| format!("; aborted: {r}"))
+                .unwrap_or_default()
+        );
+    }
+    Ok(())
+}
+
+#[cfg(not(feature = "robot"))]
+fn run_on_robot(_args: &RunArgs, plan: &CampaignPlan, _json: bool) -> anyhow::Result<()> {
+    bail!(
+        "backend {:?} needs a real-robot build of rb2 (feature `robot`)",
+        plan.backend
+    )
 }

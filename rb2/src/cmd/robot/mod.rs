@@ -5,6 +5,8 @@
 //! `--no-move`), one camera frame saved as PNG — each printed as it passes, and the first that
 //! fails ends the check with its reason and a non-zero exit.
 
+pub mod operator;
+
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -46,6 +48,19 @@ pub enum Mapping {
 pub struct CheckArgs {
     #[arg(long, value_enum)]
     pub backend: Backend,
+    #[command(flatten)]
+    pub link: RobotArgs,
+    /// Where the camera frame is written (PNG, the camera's own size).
+    #[arg(long, default_value = "robot-check.png")]
+    pub frame: PathBuf,
+    /// Read only: skip the home move (nothing is sent to the robot).
+    #[arg(long)]
+    pub no_move: bool,
+}
+
+/// How to reach the robot: `rb2 robot check` and `rb2 campaign run` on a real backend.
+#[derive(Debug, Clone, Args)]
+pub struct RobotArgs {
     /// FCI: the robot's address, HOST or HOST:PORT (the control box's FCI IP, port 1337).
     #[arg(long, value_name = "ADDRESS")]
     pub robot: Option<String>,
@@ -65,21 +80,82 @@ pub struct CheckArgs {
     /// The joint trajectory controller's topic.
     #[arg(long, default_value = "/fr3_arm_controller/joint_trajectory")]
     pub command_topic: String,
-    /// The camera's image topic (sensor_msgs/Image); without it the camera step is skipped.
+    /// The camera's image topic (sensor_msgs/Image).
     #[arg(long)]
     pub camera: Option<String>,
-    /// Where the camera frame is written (PNG, the camera's own size).
-    #[arg(long, default_value = "robot-check.png")]
-    pub frame: PathBuf,
-    /// Read only: skip the home move (nothing is sent to the robot).
-    #[arg(long)]
-    pub no_move: bool,
-    /// The share of each joint's rated speed the home move may use, in (0, 1].
+    /// The share of each joint's rated speed a target may ask for, in (0, 1].
     #[arg(long, default_value_t = 0.25)]
     pub speed_fraction: f64,
-    /// How long to wait for the first joint reading and camera frame (seconds).
+    /// How long to wait for the robot, the first joint reading and camera frame (seconds).
     #[arg(long, default_value_t = 5.0)]
     pub wait_s: f64,
+}
+
+impl RobotArgs {
+    fn wait(&self) -> anyhow::Result<Duration> {
+        if !(self.wait_s.is_finite() && self.wait_s > 0.0 && self.wait_s <= 600.0) {
+            bail!("--wait-s {} is not in (0, 600]", self.wait_s);
+        }
+        Ok(Duration::from_secs_f64(self.wait_s))
+    }
+
+    fn motion(&self) -> anyhow::Result<Motion> {
+        let mut motion = Motion::default();
+        motion.safety.speed_fraction = self.speed_fraction;
+        motion.first_reading = self.wait()?;
+        Ok(motion)
+    }
+
+    /// The FCI backend at `--robot`.
+    pub fn fci(&self) -> anyhow::Result<FciBackend> {
+        let Some(address) = self.robot.clone() else {
+            bail!("the FCI backend needs --robot ADDRESS (the control box's FCI address)");
+        };
+        let mut cfg = FciConfig::new(address);
+        cfg.realtime = !self.no_realtime;
+        cfg.motion = self.motion()?;
+        Ok(FciBackend::connect(cfg)?)
+    }
+
+    /// The ROS 2 backend through `--connect`, its frames resized to `observation`.
+    pub fn ros2(&self, observation: (u32, u32)) -> anyhow::Result<Ros2Backend> {
+        if self.connect.is_empty() {
+            bail!("the ROS 2 backend needs --connect ENDPOINT (the rmw_zenohd or bridge router)");
+        }
+        let mut cfg = Ros2Config::fr3(self.connect.clone());
+        cfg.mapping = match self.mapping {
+            Mapping::RmwZenoh => KeyMapping::RmwZenoh {
+                domain: self.domain,
+            },
+            Mapping::Bridge => KeyMapping::Bridge,
+        };
+        cfg.joint_states = self.joint_states.clone();
+        cfg.command = self.command_topic.clone();
+        cfg.camera = self.camera.clone();
+        cfg.observation = observation;
+        cfg.connect_timeout = self.wait()?;
+        cfg.motion = self.motion()?;
+        Ok(Ros2Backend::connect(cfg)?)
+    }
+
+    fn mapping_name(&self) -> String {
+        match self.mapping {
+            Mapping::RmwZenoh => format!("rmw_zenoh, domain {}", self.domain),
+            Mapping::Bridge => "zenoh-bridge-ros2dds".to_string(),
+        }
+    }
+}
+
+/// Ctrl-C stops the robot where it is (the driver holds the measured position at its next
+/// target); a second Ctrl-C leaves at once.
+pub fn stop_on_ctrl_c<L: Link>(backend: &Driver<L>) -> anyhow::Result<()> {
+    let halt = backend.halt_handle();
+    ctrlc::set_handler(move || {
+        if halt.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+    })
+    .context("installing the Ctrl-C handler")
 }
 
 fn fmt_q(q: &[f64; DOF]) -> String {
@@ -94,13 +170,7 @@ pub fn run(cmd: RobotCommand, json_out: bool) -> anyhow::Result<()> {
 }
 
 fn check(args: CheckArgs, json_out: bool) -> anyhow::Result<()> {
-    if !(args.wait_s.is_finite() && args.wait_s > 0.0 && args.wait_s <= 600.0) {
-        bail!("--wait-s {} is not in (0, 600]", args.wait_s);
-    }
-    let wait = Duration::from_secs_f64(args.wait_s);
-    let mut motion = Motion::default();
-    motion.safety.speed_fraction = args.speed_fraction;
-    motion.first_reading = wait;
+    let wait = args.link.wait()?;
     let mut report = Report {
         json: json_out,
         steps: serde_json::Map::new(),
@@ -108,20 +178,15 @@ fn check(args: CheckArgs, json_out: bool) -> anyhow::Result<()> {
     let started = Instant::now();
     match args.backend {
         Backend::Fci => {
-            let Some(address) = args.robot.clone() else {
-                bail!("--backend fci needs --robot ADDRESS (the control box's FCI address)");
-            };
-            if args.camera.is_some() {
+            if args.link.camera.is_some() {
                 bail!(
                     "--camera is a ROS 2 image topic; an FCI lab's camera (a V4L2 device) is \
                      not built yet"
                 );
             }
-            let mut cfg = FciConfig::new(address.clone());
-            cfg.realtime = !args.no_realtime;
-            cfg.motion = motion;
-            let mut backend = FciBackend::connect(cfg).context("step connect")?;
+            let mut backend = args.link.fci().context("step connect")?;
             let version = format!("{:?}", backend.version());
+            let address = args.link.robot.clone().unwrap_or_default();
             report.say(
                 "connect",
                 format!(
@@ -135,34 +200,19 @@ fn check(args: CheckArgs, json_out: bool) -> anyhow::Result<()> {
             steps(&mut backend, &args, wait, &mut report)?;
         }
         Backend::Ros2 => {
-            if args.connect.is_empty() {
-                bail!("--backend ros2 needs --connect ENDPOINT (the rmw_zenohd or bridge router)");
-            }
-            let mut cfg = Ros2Config::fr3(args.connect.clone());
-            cfg.mapping = match args.mapping {
-                Mapping::RmwZenoh => KeyMapping::RmwZenoh {
-                    domain: args.domain,
-                },
-                Mapping::Bridge => KeyMapping::Bridge,
-            };
-            cfg.joint_states = args.joint_states.clone();
-            cfg.command = args.command_topic.clone();
-            cfg.camera = args.camera.clone();
-            cfg.connect_timeout = wait;
-            cfg.motion = motion;
-            let mut backend = Ros2Backend::connect(cfg).context("step connect")?;
-            let mapping = match args.mapping {
-                Mapping::RmwZenoh => format!("rmw_zenoh, domain {}", args.domain),
-                Mapping::Bridge => "zenoh-bridge-ros2dds".to_string(),
-            };
+            let mut backend = args
+                .link
+                .ros2((DEFAULT_WIDTH, DEFAULT_HEIGHT))
+                .context("step connect")?;
+            let mapping = args.link.mapping_name();
             report.say(
                 "connect",
                 format!(
                     "{} ({mapping}) in {} ms",
-                    args.connect.join(", "),
+                    args.link.connect.join(", "),
                     started.elapsed().as_millis()
                 ),
-                json!({"endpoints": args.connect, "mapping": mapping,
+                json!({"endpoints": args.link.connect, "mapping": mapping,
                        "ms": started.elapsed().as_millis() as u64}),
             )?;
             steps(&mut backend, &args, wait, &mut report)?;
@@ -211,15 +261,7 @@ fn steps<L: Link>(
     report: &mut Report,
 ) -> anyhow::Result<()> {
     let source = backend.link().source_name();
-    // Ctrl-C stops the robot where it is (the driver holds the measured position at its
-    // next target); a second Ctrl-C leaves at once.
-    let halt = backend.halt_handle();
-    ctrlc::set_handler(move || {
-        if halt.swap(true, std::sync::atomic::Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-    })
-    .context("installing the Ctrl-C handler")?;
+    stop_on_ctrl_c(backend)?;
     let state = backend
         .wait_for_state(wait)
         .context("step joints: no joint reading")?;
@@ -291,7 +333,7 @@ fn camera_step(
     wait: Duration,
     report: &mut Report,
 ) -> anyhow::Result<()> {
-    match &args.camera {
+    match &args.link.camera {
         None => report.say(
             "camera",
             "skipped (no --camera topic)".into(),
