@@ -95,7 +95,13 @@ fn frames_that_do_not_add_up_are_typed_errors() {
     short.data.pop();
     let mut empty = good.clone();
     (empty.width, empty.height, empty.step, empty.data) = (0, 0, 0, Vec::new());
-    for (img, what) in [(&yuv, "encoding"), (&short, "data"), (&empty, "size")] {
+    let wide = frame(5000, 1, "mono8", 0, |_, _| vec![0]);
+    for (img, what) in [
+        (&yuv, "encoding"),
+        (&short, "data"),
+        (&empty, "size"),
+        (&wide, "size"),
+    ] {
         let err = observation(img, 160, 120).unwrap_err();
         assert!(
             matches!(&err, CdrError::Image { what: w, .. } if *w == what),

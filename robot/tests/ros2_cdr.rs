@@ -203,3 +203,59 @@ fn damaged_and_hostile_payloads_are_typed_errors() {
         Err(CdrError::Image { what: "step", .. })
     ));
 }
+
+/// Seeded corruptions of rclpy's payloads (bytes flipped, cut, inserted, duplicated) and of
+/// rmw_zenoh attachments: every one decodes or is a typed error, never a panic, and a
+/// decoded image either checks out and converts to an observation or is refused by name.
+#[test]
+fn seeded_corruptions_never_panic_a_decoder() {
+    use rand_chacha::ChaCha8Rng;
+    use rand_chacha::rand_core::{RngCore, SeedableRng};
+    use rb2_robot::ros2::camera::observation;
+    use rb2_robot::ros2::rmw::Attachment;
+
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let seeds = [
+        hex("rclpy_joint_state.hex"),
+        hex("rclpy_image.hex"),
+        hex("rclpy_joint_trajectory.hex"),
+        Attachment {
+            sequence_number: 3,
+            source_timestamp_ns: 4,
+            source_gid: [5; 16],
+        }
+        .encode()
+        .to_vec(),
+    ];
+    let mut decoded = 0;
+    for i in 0..6000 {
+        let mut bytes = seeds[i % seeds.len()].clone();
+        for _ in 0..=(rng.next_u32() % 4) {
+            let at = rng.next_u32() as usize % bytes.len().max(1);
+            match rng.next_u32() % 4 {
+                0 => {
+                    if let Some(b) = bytes.get_mut(at) {
+                        *b ^= 1 << (rng.next_u32() % 8);
+                    }
+                }
+                1 => bytes.truncate(at),
+                2 => bytes.insert(at.min(bytes.len()), rng.next_u32() as u8),
+                _ => {
+                    let tail = bytes.get(at..).unwrap_or_default().to_vec();
+                    bytes.extend(tail);
+                }
+            }
+        }
+        decoded += usize::from(decode::<JointState>(&bytes).is_ok());
+        decoded += usize::from(decode::<JointTrajectory>(&bytes).is_ok());
+        decoded += usize::from(Attachment::decode(&bytes).is_ok());
+        if let Ok(img) = decode::<Image>(&bytes) {
+            decoded += 1;
+            if img.check().is_ok() {
+                let _ = observation(&img, 16, 12);
+            }
+        }
+    }
+    // The corruptions reach past the decoders' first checks.
+    assert!(decoded > 500, "{decoded}");
+}

@@ -19,6 +19,16 @@ pub fn observation(msg: &RosImage, width: u32, height: u32) -> Result<Image, Cdr
             format!("{}x{} has no pixels", msg.width, msg.height),
         );
     }
+    // Bounded work per frame: a larger frame is no camera a policy was trained on.
+    if msg.width > MAX_SIDE || msg.height > MAX_SIDE {
+        return bad(
+            "size",
+            format!(
+                "{}x{} is larger than {MAX_SIDE} on a side",
+                msg.width, msg.height
+            ),
+        );
+    }
     if width == 0 || height == 0 || width > MAX_SIDE || height > MAX_SIDE {
         return bad(
             "output size",
