@@ -14,7 +14,6 @@ use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use rb2_protocol::results::is_success;
 use rb2_protocol::task::{MetricDef, MetricKind, TaskInstance};
 use serde::{Deserialize, Serialize};
 
@@ -145,6 +144,13 @@ impl OperatorLog {
     }
 }
 
+/// How one trial ended.
+enum Outcome {
+    Done(f64),
+    Skipped,
+    Aborted(String),
+}
+
 /// How an attended run ended.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct Attended {
@@ -197,13 +203,7 @@ pub fn run_attended(
         if journal.done().contains_key(&k) {
             continue;
         }
-        let (Some(instance), Some(policy), Some(method)) = (
-            instances.get(slot.instance),
-            policies.get_mut(slot.method),
-            plan.methods.get(slot.method),
-        ) else {
-            return Err(CampaignError::Settings(format!("slot {k} is out of range")));
-        };
+        let (instance, policy, method) = super::slot_parts(plan, &instances, policies, k, slot)?;
         let shown = picture(instance);
         let event = |event: &str, reason: String| OperatorEvent {
             slot: k,
@@ -222,7 +222,7 @@ pub fn run_attended(
             metric: &protocol.metric,
             failure: None,
         };
-        let metric = 'trial: loop {
+        let outcome = 'trial: loop {
             trial.failure = None;
             match operator.before(&trial)? {
                 Before::Go => {}
@@ -234,15 +234,11 @@ pub fn run_attended(
                 }
                 Before::Skip(reason) => {
                     log.append(&event("skip", reason))?;
-                    break 'trial None;
+                    break 'trial Outcome::Skipped;
                 }
                 Before::Abort(reason) => {
                     log.append(&event("abort", reason.clone()))?;
-                    return Ok(Attended {
-                        status: status(plan, journal.done()),
-                        skipped,
-                        aborted: Some(reason),
-                    });
+                    break 'trial Outcome::Aborted(reason);
                 }
             }
             // Every method meets instance i with the same seed (a real robot ignores it).
@@ -254,7 +250,7 @@ pub fn run_attended(
             }
             match operator.after(&trial)? {
                 After::Metric(m) => {
-                    break 'trial Some(
+                    break 'trial Outcome::Done(
                         check_metric(&protocol.metric, m).map_err(CampaignError::Settings)?,
                     );
                 }
@@ -263,30 +259,29 @@ pub fn run_attended(
                 }
                 After::Skip(reason) => {
                     log.append(&event("skip", reason))?;
-                    break 'trial None;
+                    break 'trial Outcome::Skipped;
                 }
                 After::Abort(reason) => {
                     log.append(&event("abort", reason.clone()))?;
-                    return Ok(Attended {
-                        status: status(plan, journal.done()),
-                        skipped,
-                        aborted: Some(reason),
-                    });
+                    break 'trial Outcome::Aborted(reason);
                 }
             }
         };
-        let Some(metric) = metric else {
-            skipped += 1;
-            continue;
+        let metric = match outcome {
+            Outcome::Done(metric) => metric,
+            Outcome::Skipped => {
+                skipped += 1;
+                continue;
+            }
+            Outcome::Aborted(reason) => {
+                return Ok(Attended {
+                    status: status(plan, journal.done()),
+                    skipped,
+                    aborted: Some(reason),
+                });
+            }
         };
-        let entry = JournalEntry {
-            slot: k,
-            method: method.name.clone(),
-            object: instance.object.id,
-            position: instance.position.id,
-            metric,
-            success: is_success(plan.task, metric),
-        };
+        let entry = super::entry(plan, k, &method.name, instance, metric);
         journal.append(entry.clone())?;
         progress(journal.done().len(), total, &entry);
     }
@@ -304,7 +299,6 @@ mod tests {
 
     use super::*;
     use crate::env::{EnvConfig, SimEnv};
-    use crate::lab_campaign::plan::PlannedMethod;
     use crate::policy::ExpertPolicy;
     use crate::profile::LabProfile;
     use rb2_protocol::task::Task;
@@ -337,22 +331,7 @@ mod tests {
     }
 
     fn plan() -> CampaignPlan {
-        let m = |name: &str| PlannedMethod {
-            name: name.into(),
-            version: "1".into(),
-            policy: "expert".into(),
-            identity: ExpertPolicy::new().identity(),
-        };
-        CampaignPlan::new(
-            &Task::Insertion.protocol(),
-            "attended",
-            "lab-a",
-            5,
-            (8, 6),
-            vec![m("a"), m("b")],
-            Some(2),
-        )
-        .unwrap()
+        crate::lab_campaign::tests::expert_plan(Task::Insertion, &["a", "b"], 5, 2)
     }
 
     fn dir(name: &str) -> PathBuf {

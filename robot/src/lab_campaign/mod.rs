@@ -81,28 +81,58 @@ pub fn run(
         if journal.done().contains_key(&k) {
             continue;
         }
-        let (Some(instance), Some(policy), Some(method)) = (
-            instances.get(slot.instance),
-            policies.get_mut(slot.method),
-            plan.methods.get(slot.method),
-        ) else {
-            return Err(CampaignError::Settings(format!("slot {k} is out of range")));
-        };
+        let (instance, policy, method) = slot_parts(plan, &instances, policies, k, slot)?;
         // Every method meets instance i with the same simulator seed.
         let seed = episode_seed(plan.seed, slot.instance);
         let metric = run_trial(&mut env, &mut **policy, instance, seed)?;
-        let entry = JournalEntry {
-            slot: k,
-            method: method.name.clone(),
-            object: instance.object.id,
-            position: instance.position.id,
-            metric,
-            success: is_success(plan.task, metric),
-        };
+        let entry = entry(plan, k, &method.name, instance, metric);
         journal.append(entry.clone())?;
         progress(journal.done().len(), total, &entry);
     }
     Ok(status(plan, journal.done()))
+}
+
+/// Slot `k`'s instance, policy and planned method.
+fn slot_parts<'a, 'p>(
+    plan: &'a CampaignPlan,
+    instances: &'a [rb2_protocol::task::TaskInstance],
+    policies: &'p mut [Box<dyn Policy>],
+    k: usize,
+    slot: &plan::Slot,
+) -> Result<
+    (
+        &'a rb2_protocol::task::TaskInstance,
+        &'p mut Box<dyn Policy>,
+        &'a plan::PlannedMethod,
+    ),
+    CampaignError,
+> {
+    match (
+        instances.get(slot.instance),
+        policies.get_mut(slot.method),
+        plan.methods.get(slot.method),
+    ) {
+        (Some(i), Some(p), Some(m)) => Ok((i, p, m)),
+        _ => Err(CampaignError::Settings(format!("slot {k} is out of range"))),
+    }
+}
+
+/// The journal entry of slot `k`, finished with `metric`.
+fn entry(
+    plan: &CampaignPlan,
+    k: usize,
+    method: &str,
+    instance: &rb2_protocol::task::TaskInstance,
+    metric: f64,
+) -> JournalEntry {
+    JournalEntry {
+        slot: k,
+        method: method.to_string(),
+        object: instance.object.id,
+        position: instance.position.id,
+        metric,
+        success: is_success(plan.task, metric),
+    }
 }
 
 /// One policy per planned method, each still what was planned (same identity hashes).
@@ -174,19 +204,29 @@ mod tests {
     use rb2_protocol::task::Task;
 
     fn plan(instances: usize) -> CampaignPlan {
-        let m = |name: &str| PlannedMethod {
-            name: name.into(),
+        expert_plan(Task::Zipping, &["expert-a", "expert-b"], 3, instances)
+    }
+
+    /// A plan of scripted experts named `names` on `task`'s first `instances` instances.
+    pub(crate) fn expert_plan(
+        task: Task,
+        names: &[&str],
+        seed: u64,
+        instances: usize,
+    ) -> CampaignPlan {
+        let m = |name: &&str| PlannedMethod {
+            name: (*name).into(),
             version: "1".into(),
             policy: "expert".into(),
             identity: ExpertPolicy::new().identity(),
         };
         CampaignPlan::new(
-            &Task::Zipping.protocol(),
+            &task.protocol(),
             "c1",
             "lab-a",
-            3,
+            seed,
             (8, 6),
-            vec![m("expert-a"), m("expert-b")],
+            names.iter().map(m).collect(),
             Some(instances),
         )
         .unwrap()
