@@ -18,11 +18,7 @@ use common::{dev_lab, journal_lines, ok, rb2, s};
 /// instances at 16×12 (8 trials). Returns the campaign file and the `plan` arguments.
 fn planned_campaign(dir: &Path, lab: &Path) -> (PathBuf, Vec<String>) {
     let small = ["--width", "16", "--height", "12"];
-    let demos = dir.join("demos");
-    let mut collect = vec!["collect", "--task", "zipping", "--limit", "1"];
-    collect.extend(["--out", s(&demos)]);
-    collect.extend(small);
-    ok(&collect);
+    let demos = common::zipping_demo(dir);
     let campaign = dir.join("c.json");
     let methods = format!("expert,Replay=replay:{}", demos.display());
     let mut plan = vec!["campaign", "plan", "--dir", s(lab), "--task", "zipping"];

@@ -90,11 +90,7 @@ fn an_operator_runs_a_campaign_on_the_robot_from_a_terminal() {
     let dir = tmp.path();
     let lab = dev_lab(dir);
     let small = ["--width", "16", "--height", "12"];
-    let demos = dir.join("demos");
-    let mut collect = vec!["collect", "--task", "zipping", "--limit", "1"];
-    collect.extend(["--out", s(&demos)]);
-    collect.extend(small);
-    ok(&collect);
+    let demos = common::zipping_demo(dir);
     let campaign = dir.join("c.json");
     let methods = format!("Replay=replay:{}", demos.display());
     let mut plan = vec!["campaign", "plan", "--dir", s(&lab), "--task", "zipping"];

@@ -60,3 +60,22 @@ pub fn journal_lines(p: &Path) -> usize {
         .map(|b| b.iter().filter(|&&c| c == b'\n').count())
         .unwrap_or(0)
 }
+
+/// One zipping expert demo at 16×12 under `dir/demos` (`rb2 collect`), for a `replay:` method.
+pub fn zipping_demo(dir: &Path) -> PathBuf {
+    let demos = dir.join("demos");
+    ok(&[
+        "collect",
+        "--task",
+        "zipping",
+        "--limit",
+        "1",
+        "--out",
+        s(&demos),
+        "--width",
+        "16",
+        "--height",
+        "12",
+    ]);
+    demos
+}
