@@ -40,14 +40,20 @@ pub fn franka_sim() {
 }
 
 /// `tmux`, in which `tests/cli_operator.rs` runs a campaign as an operator would (scripts/test
-/// installs Debian's where it is missing); without it, the cfg `rb2_no_tmux`.
+/// installs Debian's where it is missing): `$RB2_TMUX`, else the usual install places, passed
+/// on as `RB2_TMUX`; without it, the cfg `rb2_no_tmux`. Not a `PATH` search: watching `PATH`
+/// would rerun this script, and rebuild the crate, whenever a shell's `PATH` differs.
 pub fn tmux() {
     println!("cargo::rustc-check-cfg=cfg(rb2_no_tmux)");
-    println!("cargo:rerun-if-env-changed=PATH");
-    let found = std::env::var_os("PATH")
-        .is_some_and(|path| std::env::split_paths(&path).any(|d| d.join("tmux").is_file()));
-    if !found {
-        println!("cargo:rustc-cfg=rb2_no_tmux");
+    println!("cargo:rerun-if-env-changed=RB2_TMUX");
+    let found = std::env::var_os("RB2_TMUX")
+        .map(std::path::PathBuf::from)
+        .into_iter()
+        .chain(["/usr/bin/tmux", "/usr/local/bin/tmux", "/bin/tmux"].map(Into::into))
+        .find(|p| p.is_file());
+    match found {
+        Some(p) => println!("cargo:rustc-env=RB2_TMUX={}", p.display()),
+        None => println!("cargo:rustc-cfg=rb2_no_tmux"),
     }
 }
 

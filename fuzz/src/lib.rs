@@ -144,7 +144,10 @@ pub fn trials_csv(data: &[u8]) {
         for (method, metrics) in methods {
             assert!(!method.is_empty(), "a method without a name");
             assert!(!metrics.is_empty(), "a method without trials");
-            assert!(metrics.iter().all(|m| m.is_finite()), "a metric that is not finite");
+            assert!(
+                metrics.iter().all(|m| m.is_finite()),
+                "a metric that is not finite"
+            );
         }
     }
 }

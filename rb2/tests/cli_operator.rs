@@ -15,11 +15,16 @@ use rb2_robot::ros2::rmw::{IMAGE, JOINT_STATE, JOINT_TRAJECTORY, KeyMapping};
 mod common;
 use common::{dev_lab, ok, s};
 
+/// The tmux `rb2/build.rs` found (the test is compiled ignored without one).
+fn tmux() -> &'static str {
+    option_env!("RB2_TMUX").unwrap_or("tmux")
+}
+
 struct Tmux(String);
 
 impl Tmux {
     fn start(name: String, command: &str) -> Tmux {
-        let status = Command::new("tmux")
+        let status = Command::new(tmux())
             .args([
                 "new-session",
                 "-d",
@@ -39,7 +44,7 @@ impl Tmux {
 
     /// The whole pane, its scrollback included.
     fn screen(&self) -> String {
-        let out = Command::new("tmux")
+        let out = Command::new(tmux())
             .args(["capture-pane", "-p", "-J", "-S", "-1000", "-t", &self.0])
             .output()
             .unwrap();
@@ -67,17 +72,17 @@ impl Tmux {
         let mut args = vec!["send-keys", "-t", &self.0];
         if !keys.is_empty() {
             args.extend(["-l", keys]);
-            assert!(Command::new("tmux").args(&args).status().unwrap().success());
+            assert!(Command::new(tmux()).args(&args).status().unwrap().success());
             args.truncate(3);
         }
         args.push("Enter");
-        assert!(Command::new("tmux").args(&args).status().unwrap().success());
+        assert!(Command::new(tmux()).args(&args).status().unwrap().success());
     }
 }
 
 impl Drop for Tmux {
     fn drop(&mut self) {
-        let _ = Command::new("tmux")
+        let _ = Command::new(tmux())
             .args(["kill-session", "-t", &self.0])
             .status();
     }
