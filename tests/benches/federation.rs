@@ -5,9 +5,11 @@
 //!   same records, both with `Ledger::ingest` per chunk and with `Ledger::ingest_chunks`
 //!   (commit of chunk n overlapped with chunk n+1); run under `taskset -c 0` for one core;
 //! - catch-up: time for a fresh node to pull 100,000 records from a peer over Zenoh;
-//! - propagation: submit-to-visible latency at each of 5 loopback peers (median, p99).
+//! - propagation: submit-to-visible latency at each of the other loopback nodes (median, p99).
 //!
-//! `cargo bench -p rb2-tests --bench federation` (set RB2_BENCH_CATCHUP to change 100000).
+//! `cargo bench -p rb2-tests --bench federation` (set RB2_BENCH_CATCHUP to change 100000,
+//! RB2_BENCH_NODES to change the 5 nodes of the propagation run, RB2_BENCH_PROPAGATION_ONLY
+//! to run that alone).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests and benches may panic on a broken fixture
 
@@ -164,15 +166,18 @@ async fn bench_catchup(n: u64) {
     b.shutdown().await;
 }
 
-async fn bench_propagation() {
+async fn bench_propagation(count: u16) {
     let tmp = tempfile::tempdir().unwrap();
-    let labs = rb2_tests_like::federation(tmp.path(), 5);
+    let labs = rb2_tests_like::federation(tmp.path(), count);
     let mut nodes = Vec::new();
     for l in &labs {
         nodes.push(rb2_tests_like::start(l).await);
     }
     // Let the mesh form and the certificates spread.
-    while nodes.iter().any(|n| n.shared.store.len().unwrap() < 5) {
+    while nodes
+        .iter()
+        .any(|n| n.shared.store.len().unwrap() < u64::from(count))
+    {
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     tokio::time::sleep(Duration::from_secs(1)).await;
@@ -207,7 +212,8 @@ async fn bench_propagation() {
     lat.sort();
     let p = |q: f64| lat[((lat.len() as f64 - 1.0) * q) as usize].as_secs_f64() * 1e3;
     println!(
-        "propagation: submit → visible at each of 4 peers (5 nodes), {} samples",
+        "propagation: submit → visible at each of {} peers ({count} nodes), {} samples",
+        count - 1,
         lat.len()
     );
     println!(
@@ -243,7 +249,10 @@ fn main() {
     if std::env::args().any(|a| a == "--list") {
         return;
     }
-    bench_ingest();
+    let propagation_only = std::env::var_os("RB2_BENCH_PROPAGATION_ONLY").is_some();
+    if !propagation_only {
+        bench_ingest();
+    }
     if std::env::var_os("RB2_BENCH_INGEST_ONLY").is_some() {
         return;
     }
@@ -256,6 +265,13 @@ fn main() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(100_000);
-    rt.block_on(bench_catchup(n));
-    rt.block_on(bench_propagation());
+    if !propagation_only {
+        rt.block_on(bench_catchup(n));
+    }
+    let nodes = std::env::var("RB2_BENCH_NODES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|n| *n >= 2)
+        .unwrap_or(5);
+    rt.block_on(bench_propagation(nodes));
 }

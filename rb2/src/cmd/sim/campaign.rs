@@ -23,6 +23,8 @@ use rb2_store::lab::LabDir;
 use super::ImageArgs;
 use super::eval::{load_spec, parse_policy};
 
+// Parsed once per process: the size of its largest variant costs nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Subcommand)]
 pub enum CampaignCommand {
     /// Write a campaign file: the test instances × methods in a seeded interleaved order.
