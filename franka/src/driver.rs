@@ -244,13 +244,7 @@ impl<L: Link> Driver<L> {
         let until = Instant::now() + self.motion.home_timeout;
         loop {
             let now = self.fresh_state().map_err(|e| self.fail(e))?;
-            let off = now
-                .positions
-                .iter()
-                .zip(goal)
-                .map(|(q, g)| (q - g).abs())
-                .enumerate()
-                .fold((0, 0.0), |m, (j, d)| if d > m.1 { (j, d) } else { m });
+            let off = Safety::farthest_joint(&now.positions, goal);
             if off.1 <= self.motion.home_tolerance_rad {
                 self.next_tick = None;
                 return Ok(());

@@ -146,7 +146,8 @@ pub struct Ros2Link {
     inbox: Arc<Mutex<Inbox>>,
     gid: [u8; GID_LEN],
     seq: i64,
-    session: zenoh::Session,
+    /// Held so the session outlives its publisher and subscribers.
+    _session: zenoh::Session,
 }
 
 impl Driver<Ros2Link> {
@@ -249,7 +250,7 @@ impl Ros2Link {
             inbox,
             gid,
             seq: 0,
-            session,
+            _session: session,
         })
     }
 
@@ -259,6 +260,15 @@ impl Ros2Link {
     }
 
     fn latest_image(&self) -> Result<msg::Image, BackendError> {
+        self.with_latest_image(|image| Ok(image.clone()))
+    }
+
+    /// `f` of the latest camera frame (checked, at most `image_timeout` old), under the
+    /// inbox lock, so a frame is converted without being copied first.
+    fn with_latest_image<T>(
+        &self,
+        f: impl FnOnce(&msg::Image) -> Result<T, BackendError>,
+    ) -> Result<T, BackendError> {
         let Some(topic) = &self.cfg.camera else {
             return Err(BackendError::NoCamera);
         };
@@ -276,12 +286,7 @@ impl Ros2Link {
                 limit_ms: self.cfg.image_timeout.as_millis(),
             });
         }
-        Ok(image.clone())
-    }
-
-    /// The Zenoh session (its id names this backend's publisher).
-    pub fn session(&self) -> &zenoh::Session {
-        &self.session
+        f(image)
     }
 }
 
@@ -337,7 +342,7 @@ impl Link for Ros2Link {
 
     fn frame(&self) -> Result<Image, BackendError> {
         let (width, height) = self.cfg.observation;
-        Ok(camera::observation(&self.latest_image()?, width, height)?)
+        self.with_latest_image(|image| Ok(camera::observation(image, width, height)?))
     }
 }
 

@@ -175,6 +175,15 @@ impl Safety {
         Ok(())
     }
 
+    /// The joint of `a` farthest from `b`, and how far (rad).
+    pub fn farthest_joint(a: &[f64; DOF], b: &[f64; DOF]) -> (usize, f64) {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .enumerate()
+            .fold((0, 0.0), |m, (j, d)| if d > m.1 { (j, d) } else { m })
+    }
+
     /// The next point of a slow move from `from` to `goal`: every joint as far toward its
     /// goal as one period's step allows.
     pub fn toward(&self, from: &[f64; DOF], goal: &[f64; DOF], hz: u32) -> [f64; DOF] {

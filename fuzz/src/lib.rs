@@ -132,10 +132,7 @@ pub fn admission_request(data: &[u8]) {
 /// holds only finite test-split metrics under non-empty lab, task, campaign and method
 /// names, and no empty group.
 pub fn trials_csv(data: &[u8]) {
-    let Ok(text) = std::str::from_utf8(data) else {
-        return;
-    };
-    let Ok(trials) = rb2_store::trials_csv::parse(text) else {
+    let Some(trials) = parsed_trials(data) else {
         return;
     };
     for ((lab, task, campaign), methods) in &trials {
@@ -152,14 +149,16 @@ pub fn trials_csv(data: &[u8]) {
     }
 }
 
+/// `data` as a trials CSV, if it is UTF-8 and parses.
+fn parsed_trials(data: &[u8]) -> Option<rb2_store::trials_csv::Trials> {
+    rb2_store::trials_csv::parse(std::str::from_utf8(data).ok()?).ok()
+}
+
 /// The trials CSV through every local ranking, as `rb2 rank local` does (a deep target:
 /// each input that parses is ranked with Tukey HSD, whose studentized-range integrals make
 /// it hundreds of times slower per input than the decoder).
 pub fn trials_rank(data: &[u8]) {
-    let Ok(text) = std::str::from_utf8(data) else {
-        return;
-    };
-    let Ok(trials) = rb2_store::trials_csv::parse(text) else {
+    let Some(trials) = parsed_trials(data) else {
         return;
     };
     for ((lab, task, campaign), methods) in &trials {

@@ -66,21 +66,13 @@ pub struct FciSim {
     child: Child,
     /// `127.0.0.1:PORT`, the FCI command address.
     pub address: String,
-    _dir: TempDir,
+    /// The model file and the server's log; removed on drop.
+    dir: tempfile::TempDir,
 }
 
 /// The simulator venv's Python this build found (`franka/build.rs`), if any.
 pub fn python() -> Option<PathBuf> {
     option_env!("RB2_FRANKA_SIM_PYTHON").map(PathBuf::from)
-}
-
-/// A directory removed on drop (the model file lives there).
-struct TempDir(PathBuf);
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
 }
 
 /// The server, bound to 127.0.0.1 (the CLI binds every interface), without its gripper.
@@ -97,12 +89,13 @@ impl FciSim {
             .and_then(|l| l.local_addr())
             .map_err(|e| format!("no free port: {e}"))?
             .port();
-        let dir = std::env::temp_dir().join(format!("rb2-fci-sim-{}-{port}", std::process::id()));
-        std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let dir = TempDir(dir);
-        let model = dir.0.join("fr3.xml");
+        let dir = tempfile::Builder::new()
+            .prefix("rb2-fci-sim-")
+            .tempdir()
+            .map_err(|e| format!("a temporary directory: {e}"))?;
+        let model = dir.path().join("fr3.xml");
         std::fs::write(&model, mjcf()).map_err(|e| format!("{}: {e}", model.display()))?;
-        let log = std::fs::File::create(dir.0.join("sim.log")).map_err(|e| e.to_string())?;
+        let log = std::fs::File::create(dir.path().join("sim.log")).map_err(|e| e.to_string())?;
         let err = log.try_clone().map_err(|e| e.to_string())?;
         let child = Command::new(python)
             .args(["-c", SERVE, &port.to_string()])
@@ -119,7 +112,7 @@ impl FciSim {
         let mut sim = FciSim {
             child,
             address: format!("127.0.0.1:{port}"),
-            _dir: dir,
+            dir,
         };
         let until = Instant::now() + Duration::from_secs(60);
         loop {
@@ -141,7 +134,7 @@ impl FciSim {
 
     /// What the server printed so far.
     pub fn log(&self) -> String {
-        std::fs::read_to_string(self._dir.0.join("sim.log")).unwrap_or_default()
+        std::fs::read_to_string(self.dir.path().join("sim.log")).unwrap_or_default()
     }
 }
 

@@ -38,15 +38,24 @@ pub fn observation(msg: &RosImage, width: u32, height: u32) -> Result<Image, Cdr
     let cols = weights(msg.width, width);
     let rows = weights(msg.height, height);
     let step = msg.step as usize;
+    // The pixel format is read once per frame, not per pixel.
+    let to_rgb: fn(&[u8]) -> [f64; 3] = match msg.encoding.as_str() {
+        "bgr8" => |p| match p {
+            [b, g, r] => [f64::from(*r), f64::from(*g), f64::from(*b)],
+            _ => [0.0; 3],
+        },
+        "mono8" => |p| match p {
+            [v] => [f64::from(*v); 3],
+            _ => [0.0; 3],
+        },
+        _ => |p| match p {
+            [r, g, b] => [f64::from(*r), f64::from(*g), f64::from(*b)],
+            _ => [0.0; 3],
+        },
+    };
     let rgb_of = |x: usize, y: usize| -> [f64; 3] {
         let at = y * step + x * channels;
-        let px = msg.data.get(at..at + channels).unwrap_or(&[0, 0, 0]);
-        match (msg.encoding.as_str(), px) {
-            ("bgr8", [b, g, r]) => [f64::from(*r), f64::from(*g), f64::from(*b)],
-            (_, [r, g, b]) => [f64::from(*r), f64::from(*g), f64::from(*b)],
-            (_, [v]) => [f64::from(*v); 3],
-            _ => [0.0; 3],
-        }
+        msg.data.get(at..at + channels).map_or([0.0; 3], to_rgb)
     };
     let mut rgb = Vec::with_capacity(width as usize * height as usize * 3);
     for row in &rows {

@@ -307,12 +307,7 @@ fn steps<L: Link>(
             .move_to(&franka::HOME)
             .context("step home: the slow move to the ready pose")?;
         let now = backend.wait_for_state(wait).context("step home")?;
-        let off = now
-            .positions
-            .iter()
-            .zip(&franka::HOME)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+        let (_, off) = rb2_franka::Safety::farthest_joint(&now.positions, &franka::HOME);
         report.say(
             "home",
             format!(
