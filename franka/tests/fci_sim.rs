@@ -16,7 +16,7 @@ use rb2_robot::franka::{DOF, HOME};
 
 fn sim() -> FciSim {
     let python = python().expect("franka/build.rs found the simulator's Python");
-    FciSim::start(&python, true).expect("franka-sim starts")
+    FciSim::start(&python, false).expect("franka-sim starts")
 }
 
 fn connect(sim: &FciSim) -> FciBackend {

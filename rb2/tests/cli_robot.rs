@@ -191,7 +191,7 @@ fn read_only_check_sends_nothing_and_failures_name_their_step() {
     ignore = "franka-sim is not installed (scripts/franka-sim-venv.sh)"
 )]
 fn day_one_check_over_fci_homes_the_simulated_fr3() {
-    let sim = FciSim::start(&python().unwrap(), true).unwrap();
+    let sim = FciSim::start(&python().unwrap(), false).unwrap();
     let (ok, out, err) = rb2(&[
         "--json",
         "robot",

@@ -83,7 +83,10 @@ try:\n    server.start()\nfinally:\n    server.stop()\n";
 
 impl FciSim {
     /// Starts the simulator with `python` (see [`python`]); `enforce_motion_limits` makes it
-    /// abort motions that break the robot's own limits, as the real controller does.
+    /// abort motions that break the robot's own limits, as the real controller does. The
+    /// tests leave that off: on a loaded host without a realtime kernel the 1 kHz loop misses
+    /// cycles, and the simulator's jerk check then aborts a motion that is within every limit
+    /// (seen: 5,025 rad/s³ against 5,000 during a slow home move while the suite ran).
     pub fn start(python: &Path, enforce_motion_limits: bool) -> Result<FciSim, String> {
         let port = TcpListener::bind("127.0.0.1:0")
             .and_then(|l| l.local_addr())
