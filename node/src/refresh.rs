@@ -1,12 +1,13 @@
 //! Keeping the node's board current: re-derived (debounced) after every change.
 //!
-//! A store read error leaves the last board in place and is logged: a node never serves an
-//! empty board with a valid digest because a read failed.
+//! The records are kept in memory (`RecordMirror`): each derivation reads only what the
+//! store gained since the last one. A store read error leaves the last board in place and is
+//! logged: a node never serves an empty board with a valid digest because a read failed.
 
 use std::sync::Arc;
 use std::time::Duration;
 
-use rb2_store::board::{board_input, derive_input};
+use rb2_store::board::{board_refs, derive_refs};
 use tokio::sync::watch;
 
 use crate::daemon::Shared;
@@ -16,18 +17,17 @@ pub async fn refresh(shared: &Arc<Shared>) {
     let s = shared.clone();
     let started = std::time::Instant::now();
     let derived = tokio::task::spawn_blocking(move || {
-        // Records first, then the lock only to read the ledger's view of them; the
-        // derivation itself runs without blocking ingest.
-        let records = match s.store.all_records() {
-            Ok(r) => r,
-            Err(e) => {
-                tracing::error!(error = %e, "cannot read the store; keeping the last board");
-                return None;
-            }
-        };
-        let input = board_input(&s.state.lock().ok()?.ledger, records);
+        // The records first (only what the store gained since the last derivation), then the
+        // lock only to read the ledger's view of them; the derivation itself runs without
+        // blocking ingest.
+        let mut mirror = s.board_records.lock().ok()?;
+        if let Err(e) = mirror.catch_up(&s.store) {
+            tracing::error!(error = %e, "cannot read the store; keeping the last board");
+            return None;
+        }
+        let input = board_refs(&s.state.lock().ok()?.ledger, mirror.records());
         let mut cache = s.board_cache.lock().ok()?;
-        Some(derive_input(&input, &mut cache))
+        Some(derive_refs(&input, &mut cache))
     })
     .await;
     if let Ok(Some(d)) = derived

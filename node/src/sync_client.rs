@@ -106,6 +106,7 @@ async fn open(
         board: RwLock::new(Arc::new(DerivedBoard::deriving())),
         influence: RwLock::new(Default::default()),
         board_cache: Mutex::new(Default::default()),
+        board_records: Mutex::new(Default::default()),
         board_dirty: Notify::new(),
         sync_now: Notify::new(),
         demoted: Mutex::new(Default::default()),

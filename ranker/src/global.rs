@@ -248,19 +248,20 @@ pub fn pair_decision(
     if !(alpha > 0.0 && alpha < 1.0) {
         return Err(GlobalError::BadAlpha(alpha));
     }
-    let mut sorted: Vec<&LocalRanking> = locals.iter().collect();
-    sorted.sort_by(|x, y| {
-        (x.task.as_str(), x.lab.as_str(), x.campaign.as_str())
-            .cmp(&(y.task.as_str(), y.lab.as_str(), y.campaign.as_str()))
-            .then_with(|| local_to_groups(x).cmp(&local_to_groups(y)))
-    });
-    let scope = make_scope("pair".to_string(), sorted);
+    let sorted = canonical_order(locals);
+    let labs: Vec<String> = sorted
+        .iter()
+        .map(|l| l.lab.clone())
+        .collect::<BTreeSet<String>>()
+        .into_iter()
+        .collect();
+    let scope = make_scope("pair".to_string(), sorted, &labs);
     let fit_err = |source| GlobalError::Fit {
         scope: scope.name.clone(),
         source,
     };
-    let (set, _) = scope_rankings(&scope, &|_| 1.0).map_err(fit_err)?;
-    let f = fit_scope(&set, npseudo, false, version).map_err(fit_err)?;
+    let (set, _) = scope_rankings(&scope, &vec![1.0; labs.len()]).map_err(fit_err)?;
+    let f = fit_scope(&set, npseudo, false, version, 0).map_err(fit_err)?;
     let index = |m: &str| f.items.iter().position(|x| x == m);
     let (Some(ia), Some(ib)) = (index(a), index(b)) else {
         return Ok(None);
@@ -284,16 +285,55 @@ pub fn pair_decision(
     }))
 }
 
-fn make_scope<'a>(name: String, ls: Vec<&'a LocalRanking>) -> Scope<'a> {
-    let methods: BTreeSet<String> = ls
+/// `locals` in canonical order (task, lab, campaign, then PL groups), so the caller's
+/// listing order does not matter.
+fn canonical_order(locals: &[LocalRanking]) -> Vec<&LocalRanking> {
+    let mut keyed: Vec<(&LocalRanking, Vec<Vec<String>>)> =
+        locals.iter().map(|l| (l, local_to_groups(l))).collect();
+    keyed.sort_by(|(a, ga), (b, gb)| {
+        (a.task.as_str(), a.lab.as_str(), a.campaign.as_str())
+            .cmp(&(b.task.as_str(), b.lab.as_str(), b.campaign.as_str()))
+            .then_with(|| ga.cmp(gb))
+    });
+    keyed.into_iter().map(|(l, _)| l).collect()
+}
+
+/// A scope over `ls`, whose labs are indices into `all_labs` (every lab of the ranking, in
+/// name order).
+fn make_scope<'a>(name: String, ls: Vec<&'a LocalRanking>, all_labs: &[String]) -> Scope<'a> {
+    let methods: Vec<String> = ls
         .iter()
         .flat_map(|l| l.entries.iter().map(|e| e.method.clone()))
+        .collect::<BTreeSet<String>>()
+        .into_iter()
         .collect();
     let labs: BTreeSet<String> = ls.iter().map(|l| l.lab.clone()).collect();
+    let method_index: BTreeMap<&str, usize> = methods
+        .iter()
+        .enumerate()
+        .map(|(i, m)| (m.as_str(), i))
+        .collect();
+    let lab_index: BTreeMap<&str, usize> = all_labs
+        .iter()
+        .enumerate()
+        .map(|(i, l)| (l.as_str(), i))
+        .collect();
+    let groups = ls
+        .iter()
+        .map(|l| {
+            local_to_groups(l)
+                .iter()
+                .map(|g| g.iter().map(|m| method_index[m.as_str()]).collect())
+                .collect()
+        })
+        .collect();
+    let lab_of = ls.iter().map(|l| lab_index[l.lab.as_str()]).collect();
     Scope {
         name,
         locals: ls,
-        methods: methods.into_iter().collect(),
+        groups,
+        lab_of,
+        methods,
         labs: labs.into_iter().collect(),
     }
 }
@@ -301,49 +341,48 @@ fn make_scope<'a>(name: String, ls: Vec<&'a LocalRanking>) -> Scope<'a> {
 struct Scope<'a> {
     name: String,
     locals: Vec<&'a LocalRanking>,
+    /// Each local ranking's PL groups (`local_to_groups`) as indices into `methods`, worked
+    /// out once for the fit and every bootstrap replicate.
+    groups: Vec<Vec<Vec<usize>>>,
+    /// Each local ranking's lab, as an index into the ranking's labs.
+    lab_of: Vec<usize>,
     methods: Vec<String>,
     labs: Vec<String>,
 }
 
-/// The PL rankings of a scope with each lab's local rankings weighted by `lab_weight`
-/// (bootstrap multiplicity), over the methods that occur with positive weight; also returns
-/// the scope-method index of each PL item.
-fn scope_rankings(
-    scope: &Scope,
-    lab_weight: &dyn Fn(&str) -> f64,
-) -> Result<(Rankings, Vec<usize>), PlError> {
+/// The PL rankings of a scope with each lab's local rankings weighted by `lab_weight` (by
+/// lab index: the bootstrap multiplicity), over the methods that occur with positive weight;
+/// also returns the scope-method index of each PL item.
+fn scope_rankings(scope: &Scope, lab_weight: &[f64]) -> Result<(Rankings, Vec<usize>), PlError> {
+    let weight = |i: usize| lab_weight.get(scope.lab_of[i]).copied().unwrap_or(0.0);
     let mut present = vec![false; scope.methods.len()];
-    let scope_index: BTreeMap<&str, usize> = scope
-        .methods
-        .iter()
-        .enumerate()
-        .map(|(i, m)| (m.as_str(), i))
-        .collect();
-    for local in &scope.locals {
-        if lab_weight(&local.lab) > 0.0 {
-            for e in &local.entries {
-                present[scope_index[e.method.as_str()]] = true;
+    for (i, groups) in scope.groups.iter().enumerate() {
+        if weight(i) > 0.0 {
+            for m in groups.iter().flatten() {
+                present[*m] = true;
             }
         }
     }
     let members: Vec<usize> = (0..scope.methods.len()).filter(|&i| present[i]).collect();
+    let mut item_of = vec![usize::MAX; scope.methods.len()];
+    for (k, &m) in members.iter().enumerate() {
+        item_of[m] = k;
+    }
     let names: Vec<String> = members.iter().map(|&i| scope.methods[i].clone()).collect();
-    let index: BTreeMap<&str, usize> = names
-        .iter()
-        .enumerate()
-        .map(|(i, m)| (m.as_str(), i))
-        .collect();
-    let mut set = Rankings::new(names.clone())?;
-    for local in &scope.locals {
-        let w = lab_weight(&local.lab);
+    let mut set = Rankings::new(names)?;
+    let mut mapped: Vec<Vec<usize>> = Vec::new();
+    for (i, groups) in scope.groups.iter().enumerate() {
+        let w = weight(i);
         if w == 0.0 {
             continue;
         }
-        let groups: Vec<Vec<usize>> = local_to_groups(local)
-            .iter()
-            .map(|g| g.iter().map(|m| index[m.as_str()]).collect())
-            .collect();
-        set.push(&groups, w)?;
+        mapped.clear();
+        mapped.extend(
+            groups
+                .iter()
+                .map(|g| g.iter().map(|m| item_of[*m]).collect::<Vec<usize>>()),
+        );
+        set.push(&mapped, w)?;
     }
     Ok((set, members))
 }
@@ -353,12 +392,14 @@ fn fit_scope(
     npseudo: Npseudo,
     quasi: bool,
     version: RankingVersion,
+    threads: usize,
 ) -> Result<PlFit, PlError> {
     let fit = |set: &Rankings, opts: &PlOptions| version.fit_plackett_luce(set, opts);
-    let base = PlOptions {
+    let mut base = PlOptions {
         quasi,
         ..PlOptions::default()
     };
+    base.solver.threads = threads;
     match npseudo {
         Npseudo::Fixed(x) => fit(set, &PlOptions { npseudo: x, ..base }),
         Npseudo::Auto => match fit(
@@ -378,6 +419,77 @@ fn fit_scope(
             other => other,
         },
     }
+}
+
+/// One bootstrap replicate of every scope: per scope, the ranks and positions of the
+/// methods present (by scope-method index), or `None` where its fit failed.
+type Replicate = Vec<Option<Vec<(usize, u32, u32)>>>;
+
+fn replicate(
+    scopes: &[Scope],
+    counts: &[f64],
+    opts: &GlobalOptions,
+    version: RankingVersion,
+) -> Replicate {
+    scopes
+        .iter()
+        .map(|scope| {
+            let (set, members) = scope_rankings(scope, counts).ok()?;
+            // One thread per fit: the replicates themselves are spread over the cores.
+            let f = fit_scope(&set, opts.npseudo, false, version, 1).ok()?;
+            // Ranks and positions among the methods present in this replicate.
+            let ranks = significance_ranks(&f, opts.alpha);
+            let positions = worth_positions(&f);
+            Some(
+                members
+                    .iter()
+                    .zip(ranks.iter().zip(&positions))
+                    .map(|(m, (r, p))| (*m, *r, *p))
+                    .collect(),
+            )
+        })
+        .collect()
+}
+
+/// Every replicate of `draws` (lab counts), in draw order, fitted on up to the available
+/// cores: each is a pure function of its draw, so the thread count changes no result.
+fn replicates(
+    scopes: &[Scope],
+    draws: &[Vec<f64>],
+    opts: &GlobalOptions,
+    version: RankingVersion,
+) -> Vec<Replicate> {
+    let threads = if draws.len() < 2 {
+        1
+    } else {
+        std::thread::available_parallelism()
+            .map_or(1, |t| t.get())
+            .min(draws.len())
+    };
+    if threads <= 1 {
+        return draws
+            .iter()
+            .map(|d| replicate(scopes, d, opts, version))
+            .collect();
+    }
+    let per = draws.len().div_ceil(threads);
+    std::thread::scope(|s| {
+        let handles: Vec<_> = draws
+            .chunks(per)
+            .map(|chunk| {
+                s.spawn(move || {
+                    chunk
+                        .iter()
+                        .map(|d| replicate(scopes, d, opts, version))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    })
 }
 
 /// Global rankings per task and over all tasks, with a lab-cluster bootstrap drawn from `rng`.
@@ -403,33 +515,35 @@ pub fn global_rankings_with<R: Rng + ?Sized>(
     if !(opts.alpha > 0.0 && opts.alpha < 1.0) {
         return Err(GlobalError::BadAlpha(opts.alpha));
     }
-    // Canonical order of the input, so the caller's listing order does not matter.
-    let mut sorted: Vec<&LocalRanking> = locals.iter().collect();
-    sorted.sort_by(|a, b| {
-        (a.task.as_str(), a.lab.as_str(), a.campaign.as_str())
-            .cmp(&(b.task.as_str(), b.lab.as_str(), b.campaign.as_str()))
-            .then_with(|| local_to_groups(a).cmp(&local_to_groups(b)))
-    });
+    let sorted = canonical_order(locals);
     let tasks: BTreeSet<&str> = sorted.iter().map(|l| l.task.as_str()).collect();
+    let all_labs: Vec<String> = sorted
+        .iter()
+        .map(|l| l.lab.clone())
+        .collect::<BTreeSet<String>>()
+        .into_iter()
+        .collect();
     let mut scopes: Vec<Scope> = tasks
         .iter()
         .map(|t| {
             make_scope(
                 t.to_string(),
                 sorted.iter().copied().filter(|l| l.task == *t).collect(),
+                &all_labs,
             )
         })
         .collect();
-    scopes.push(make_scope("all".to_string(), sorted.clone()));
+    scopes.push(make_scope("all".to_string(), sorted.clone(), &all_labs));
 
+    let every_lab = vec![1.0; all_labs.len()];
     let mut results = Vec::with_capacity(scopes.len());
     for scope in &scopes {
-        let (set, _) = scope_rankings(scope, &|_| 1.0).map_err(|source| GlobalError::Fit {
+        let (set, _) = scope_rankings(scope, &every_lab).map_err(|source| GlobalError::Fit {
             scope: scope.name.clone(),
             source,
         })?;
         let f =
-            fit_scope(&set, opts.npseudo, true, version).map_err(|source| GlobalError::Fit {
+            fit_scope(&set, opts.npseudo, true, version, 0).map_err(|source| GlobalError::Fit {
                 scope: scope.name.clone(),
                 source,
             })?;
@@ -443,34 +557,26 @@ pub fn global_rankings_with<R: Rng + ?Sized>(
         ));
     }
 
-    // Lab-cluster bootstrap over all labs; every scope is refitted on the same draw.
-    let all_labs = &scopes.last().map(|s| s.labs.clone()).unwrap_or_default();
-    for _ in 0..opts.bootstrap {
-        let mut count: BTreeMap<&str, f64> = BTreeMap::new();
-        for _ in 0..all_labs.len() {
-            let k = rng.gen_range(0..all_labs.len());
-            *count.entry(all_labs[k].as_str()).or_insert(0.0) += 1.0;
-        }
-        for (scope, res) in scopes.iter().zip(results.iter_mut()) {
-            let weight = |lab: &str| count.get(lab).copied().unwrap_or(0.0);
-            let replicate = scope_rankings(scope, &weight)
-                .ok()
-                .and_then(|(set, members)| {
-                    fit_scope(&set, opts.npseudo, false, version)
-                        .ok()
-                        .map(|f| (f, members))
-                });
-            let Some((f, members)) = replicate else {
+    // Lab-cluster bootstrap over all labs; every scope is refitted on the same draw. The
+    // draws come from `rng` first, in replicate order, then the replicates are fitted.
+    let draws: Vec<Vec<f64>> = (0..opts.bootstrap)
+        .map(|_| {
+            let mut count = vec![0.0; all_labs.len()];
+            for _ in 0..all_labs.len() {
+                count[rng.gen_range(0..all_labs.len())] += 1.0;
+            }
+            count
+        })
+        .collect();
+    for rep in replicates(&scopes, &draws, opts, version) {
+        for (scope_rep, res) in rep.into_iter().zip(results.iter_mut()) {
+            let Some(entries) = scope_rep else {
                 res.4 += 1;
                 continue;
             };
-            // Ranks and positions among the methods present in this replicate.
-            let ranks = significance_ranks(&f, opts.alpha);
-            for (k, r) in ranks.iter().enumerate() {
-                res.2[members[k]].push(*r);
-            }
-            for (k, p) in worth_positions(&f).iter().enumerate() {
-                res.3[members[k]].push(*p);
+            for (m, rank, position) in entries {
+                res.2[m].push(rank);
+                res.3[m].push(position);
             }
         }
     }

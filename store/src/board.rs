@@ -13,7 +13,9 @@ use crate::ledger::Ledger;
 use rb2_protocol::body::Head;
 use rb2_protocol::ids::{LabId, RecordId};
 use rb2_protocol::record::SignedRecord;
-use rb2_ranker::board::{Board, BoardInput, LocalCache, Samples};
+use rb2_ranker::board::{Board, BoardInput, BoardRefs, LocalCache, Samples};
+
+use crate::db::{Store, StoreError};
 
 /// A derived board with its canonical bytes and digest.
 #[derive(Debug, Clone)]
@@ -77,31 +79,84 @@ pub fn board_input(ledger: &Ledger, records: Vec<SignedRecord>) -> BoardInput {
     // Evidence (records after a revoked key's effective point) is neither ranked nor in the
     // cut: a node that refused it derives the same board.
     let records = ledger.counted(records);
+    BoardInput {
+        federation: ledger.federation(),
+        genesis: ledger.genesis().clone(),
+        cut: cut_of(ledger, &records),
+        records,
+        equivocators: ledger.equivocators(),
+    }
+}
+
+/// `board_input` over borrowed records (`RecordMirror`): the same input without copying them.
+pub fn board_refs<'a>(ledger: &Ledger, records: &'a [SignedRecord]) -> BoardRefs<'a> {
+    let records = ledger.counted_refs(records);
+    BoardRefs {
+        federation: ledger.federation(),
+        genesis: ledger.genesis().clone(),
+        cut: cut_of(ledger, records.iter().copied()),
+        records,
+        equivocators: ledger.equivocators(),
+    }
+}
+
+/// The highest counted record of each feed (the genesis as its root's head).
+fn cut_of<'a>(ledger: &Ledger, records: impl IntoIterator<Item = &'a SignedRecord>) -> Vec<Head> {
     let mut heads: BTreeMap<LabId, (u64, RecordId)> = BTreeMap::new();
     let g = ledger.genesis_record();
     heads.insert(g.header().lab, (0, g.id()));
-    for r in &records {
+    for r in records {
         let h = r.header();
         let e = heads.entry(h.lab).or_insert((h.seq, r.id()));
         if h.seq >= e.0 {
             *e = (h.seq, r.id());
         }
     }
-    BoardInput {
-        federation: ledger.federation(),
-        genesis: ledger.genesis().clone(),
-        records,
-        equivocators: ledger.equivocators(),
-        cut: heads
-            .into_iter()
-            .map(|(lab, (seq, id))| Head { lab, seq, id })
-            .collect(),
+    heads
+        .into_iter()
+        .map(|(lab, (seq, id))| Head { lab, seq, id })
+        .collect()
+}
+
+/// The store's feed records held in memory, so that a node re-derives its board without
+/// re-reading and decoding every record from the store each time: read whole once, then per
+/// feed only what was appended since. Exact because the store's records only grow: a feed is
+/// extended in order and never rewritten (a salvage writes a new file).
+#[derive(Debug, Default)]
+pub struct RecordMirror {
+    /// Per feed, the seq after the last record read.
+    next: BTreeMap<LabId, u64>,
+    records: Vec<SignedRecord>,
+}
+
+impl RecordMirror {
+    /// Reads what the store gained since the last call; returns how many records that was.
+    pub fn catch_up(&mut self, store: &Store) -> Result<usize, StoreError> {
+        let new = store.records_from(&self.next)?;
+        for r in &new {
+            let h = r.header();
+            let next = self.next.entry(h.lab).or_insert(0);
+            *next = (*next).max(h.seq.saturating_add(1));
+        }
+        let n = new.len();
+        self.records.extend(new);
+        Ok(n)
+    }
+
+    /// Every record read so far.
+    pub fn records(&self) -> &[SignedRecord] {
+        &self.records
     }
 }
 
 /// Derives the board, reusing the local rankings memoised in `cache` (same bytes either way).
 pub fn derive_input(input: &BoardInput, cache: &mut LocalCache) -> DerivedBoard {
-    match rb2_ranker::board::derive_with_samples(input, cache) {
+    derive_refs(&input.refs(), cache)
+}
+
+/// `derive_input` over borrowed records.
+pub fn derive_refs(input: &BoardRefs, cache: &mut LocalCache) -> DerivedBoard {
+    match rb2_ranker::board::derive_refs_with_samples(input, cache) {
         Ok((board, samples)) => {
             let bytes = board.canonical_bytes();
             let digest = board.digest();
@@ -117,5 +172,70 @@ pub fn derive_input(input: &BoardInput, cache: &mut LocalCache) -> DerivedBoard 
             error: Some(e.to_string()),
             ..DerivedBoard::empty()
         },
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::indexing_slicing)]
+mod tests {
+    use rb2_protocol::body::Body;
+    use rb2_protocol::sample::{SampleFederation, T0, eval_run, method};
+
+    use super::*;
+
+    #[test]
+    fn the_mirror_holds_what_the_store_holds_and_derives_the_same_board() {
+        let fed = SampleFederation::new();
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(&dir.path().join("s.redb")).unwrap();
+        store.init_genesis(&fed.genesis_record).unwrap();
+        let mut ledger = Ledger::new(&fed.genesis_record).unwrap();
+        let m = method("mirrored");
+        let mut labs: Vec<_> = (0..3)
+            .map(|l| fed.lab(20 + l, &format!("org-{l}")))
+            .collect();
+        let mut mirror = RecordMirror::default();
+        assert_eq!(mirror.catch_up(&store).unwrap(), 0);
+        // Rounds of records from every lab, some labs joining late, the mirror caught up
+        // between rounds (as a node re-derives between chunks).
+        for round in 0..4u64 {
+            let mut raw = Vec::new();
+            for (l, (author, cert)) in labs.iter_mut().enumerate() {
+                if round == l as u64 {
+                    raw.push(cert.bytes().to_vec());
+                }
+                if round < l as u64 {
+                    continue;
+                }
+                if round == 0 && l == 0 {
+                    let reg = Body::MethodRegister(m.clone());
+                    raw.push(author.append(reg, T0 + 2_000).unwrap().bytes().to_vec());
+                }
+                for i in 0..5 {
+                    let t = T0 + 10_000 + round * 100 + i;
+                    let run = Body::EvalRun(eval_run(&m.method, round * 10 + i));
+                    raw.push(author.append(run, t).unwrap().bytes().to_vec());
+                }
+            }
+            let report = ledger.ingest(&store, raw).unwrap();
+            assert!(report.rejected.is_empty(), "{:?}", report.rejected);
+            let gained = mirror.catch_up(&store).unwrap();
+            assert_eq!(gained, report.appended.len());
+            let bytes = |rs: &[SignedRecord]| {
+                let mut b: Vec<Vec<u8>> = rs.iter().map(|r| r.bytes().to_vec()).collect();
+                b.sort();
+                b
+            };
+            let all = store.all_records().unwrap();
+            assert_eq!(bytes(mirror.records()), bytes(&all), "round {round}");
+            let from_refs = derive_refs(
+                &board_refs(&ledger, mirror.records()),
+                &mut LocalCache::default(),
+            );
+            let from_store = derive_from(&ledger, all);
+            assert!(from_store.error.is_none(), "{:?}", from_store.error);
+            assert_eq!(from_refs.bytes, from_store.bytes, "round {round}");
+        }
+        assert_eq!(mirror.catch_up(&store).unwrap(), 0);
     }
 }

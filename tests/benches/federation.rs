@@ -9,7 +9,8 @@
 //!
 //! `cargo bench -p rb2-tests --bench federation` (set RB2_BENCH_CATCHUP to change 100000,
 //! RB2_BENCH_NODES to change the 5 nodes of the propagation run, RB2_BENCH_PROPAGATION_ONLY
-//! to run that alone).
+//! to run that alone; RB2_BENCH_REDERIVE=N runs only the re-derivation after one new record
+//! on a store of N records, the node's in-memory records against re-reading the store).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests and benches may panic on a broken fixture
 
@@ -126,6 +127,74 @@ fn fresh_store(fed: &SampleFederation) -> (tempfile::TempDir, Store, Ledger) {
     store.init_genesis(&fed.genesis_record).unwrap();
     let ledger = Ledger::new(&fed.genesis_record).unwrap();
     (dir, store, ledger)
+}
+
+/// A board change after one new record, the node's way (`RecordMirror`: only the new record
+/// read from the store) against re-reading every record (the previous way), on a store of
+/// `n` records of 8 labs; the local-ranking cache warm either way.
+fn bench_rederive(n: u64) {
+    use rb2_ranker::board::LocalCache;
+    use rb2_store::board::{RecordMirror, board_input, board_refs, derive_input, derive_refs};
+    let fed = SampleFederation::new();
+    let mut recs = records(&fed, 8, n / 8);
+    let (_dir, store, mut ledger) = fresh_store(&fed);
+    let chunks: Vec<Vec<Vec<u8>>> = recs
+        .chunks(256)
+        .map(|c| c.iter().map(|r| r.bytes().to_vec()).collect())
+        .collect();
+    ledger.ingest_chunks(&store, chunks, |_| {}).unwrap();
+    // One more author to extend a feed: lab 0's, continued past its last record.
+    let m = method("bench").method;
+    let key = rb2_protocol::author::key_from_seed(40);
+    let lab = PublicKey::from(&key).lab_id();
+    let head = recs
+        .iter()
+        .filter(|r| r.header().lab == lab)
+        .map(|r| (r.header().seq, r.id()))
+        .max_by_key(|(seq, _)| *seq);
+    let mut lab0 = Author::resume(fed.genesis_record.federation(), lab, key, head);
+    let (mut mirror, mut cache_new, mut cache_old) = (
+        RecordMirror::default(),
+        LocalCache::default(),
+        LocalCache::default(),
+    );
+    let t = Instant::now();
+    mirror.catch_up(&store).unwrap();
+    let first = derive_refs(&board_refs(&ledger, mirror.records()), &mut cache_new);
+    println!(
+        "re-derivation, {} records: first derivation (the whole store read) {:.3} s",
+        store.len().unwrap(),
+        t.elapsed().as_secs_f64()
+    );
+    derive_input(
+        &board_input(&ledger, store.all_records().unwrap()),
+        &mut cache_old,
+    );
+    for i in 0..3 {
+        let rec = lab0
+            .append(Body::EvalRun(eval_run(&m, 7 + i)), T0 + 20_000_000 + i)
+            .unwrap();
+        ledger.ingest(&store, vec![rec.bytes().to_vec()]).unwrap();
+        recs.push(rec);
+        let t = Instant::now();
+        mirror.catch_up(&store).unwrap();
+        let new = derive_refs(&board_refs(&ledger, mirror.records()), &mut cache_new);
+        let t_new = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let old = derive_input(
+            &board_input(&ledger, store.all_records().unwrap()),
+            &mut cache_old,
+        );
+        let t_old = t.elapsed().as_secs_f64();
+        assert_eq!(new.digest, old.digest);
+        assert_ne!(new.digest, first.digest);
+        println!(
+            "after one new record: {:.1} ms (mirror) vs {:.1} ms (whole store re-read), {:.1}x",
+            t_new * 1e3,
+            t_old * 1e3,
+            t_old / t_new
+        );
+    }
 }
 
 async fn bench_catchup(n: u64) {
@@ -247,6 +316,13 @@ mod rb2_tests_like {
 
 fn main() {
     if std::env::args().any(|a| a == "--list") {
+        return;
+    }
+    if let Some(n) = std::env::var("RB2_BENCH_REDERIVE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        bench_rederive(n);
         return;
     }
     let propagation_only = std::env::var_os("RB2_BENCH_PROPAGATION_ONLY").is_some();

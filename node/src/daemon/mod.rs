@@ -50,6 +50,8 @@ pub struct Shared<T = Zenoh> {
     pub influence: RwLock<crate::influence::InfluenceState>,
     /// Local rankings memoised across re-derivations.
     pub board_cache: Mutex<rb2_ranker::board::LocalCache>,
+    /// The store's records in memory, caught up before each re-derivation.
+    pub board_records: Mutex<rb2_store::board::RecordMirror>,
     pub board_dirty: Notify,
     pub sync_now: Notify,
     /// Peers that did not serve a head they claimed, passed over by pull rounds until then.
@@ -269,6 +271,7 @@ impl NodeHandle {
             board: RwLock::new(Arc::new(DerivedBoard::deriving())),
             influence: RwLock::new(Default::default()),
             board_cache: Mutex::new(rb2_ranker::board::LocalCache::default()),
+            board_records: Mutex::new(Default::default()),
             board_dirty: Notify::new(),
             sync_now: Notify::new(),
             demoted: Mutex::new(Default::default()),

@@ -174,6 +174,7 @@ fn open_node(
         board: RwLock::new(Arc::new(DerivedBoard::deriving())),
         influence: RwLock::new(Default::default()),
         board_cache: Mutex::new(Default::default()),
+        board_records: Mutex::new(Default::default()),
         board_dirty: Notify::new(),
         sync_now: Notify::new(),
         demoted: Mutex::new(Default::default()),

@@ -18,7 +18,7 @@ use rb2_protocol::schedule::KeySchedule;
 use rb2_protocol::task::{Task, TaskProtocol};
 
 use super::types::{Counts, Cut, CutEquivocation, CutHead};
-use super::{BoardError, BoardInput};
+use super::{BoardError, BoardRefs};
 use crate::version::RankingVersion;
 
 /// A certificate that verified, and where it sits in the lab's feed.
@@ -178,13 +178,13 @@ fn cut_digest(heads: &[CutHead], equivocations: &[CutEquivocation]) -> String {
 }
 
 /// Reads every record into a ledger.
-pub(crate) fn ledger(input: &BoardInput) -> Result<TrustFacts, BoardError> {
+pub(crate) fn ledger(input: &BoardRefs) -> Result<TrustFacts, BoardError> {
     let fed = input.federation;
     let genesis = &input.genesis;
     let mut counts = Counts::default();
 
     // Fixed iteration order: by record id, duplicates of one id once.
-    let mut records: Vec<&SignedRecord> = input.records.iter().collect();
+    let mut records: Vec<&SignedRecord> = input.records.clone();
     records.sort_by_key(|r| r.id());
     records.dedup_by_key(|r| r.id());
     counts.records = records.len() as u64;
@@ -253,7 +253,7 @@ fn mark_equivocation(labs: &mut BTreeMap<LabId, LabFacts>, lab: LabId, seq: u64)
 
 /// Equivocations named by the caller, two records in one slot, and valid proofs.
 fn find_equivocations(
-    input: &BoardInput,
+    input: &BoardRefs,
     records: &[&SignedRecord],
     labs: &mut BTreeMap<LabId, LabFacts>,
     fed: &FederationId,

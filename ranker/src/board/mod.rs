@@ -77,6 +77,30 @@ pub struct BoardInput {
     pub cut: Vec<Head>,
 }
 
+/// A `BoardInput` over borrowed records: a node derives from the records it keeps in memory
+/// without copying them. The board is the same whichever form it is derived from.
+#[derive(Debug, Clone)]
+pub struct BoardRefs<'a> {
+    pub federation: FederationId,
+    pub genesis: Genesis,
+    pub records: Vec<&'a SignedRecord>,
+    pub equivocators: Vec<(LabId, u64)>,
+    pub cut: Vec<Head>,
+}
+
+impl BoardInput {
+    /// This input over borrowed records.
+    pub fn refs(&self) -> BoardRefs<'_> {
+        BoardRefs {
+            federation: self.federation,
+            genesis: self.genesis.clone(),
+            records: self.records.iter().collect(),
+            equivocators: self.equivocators.clone(),
+            cut: self.cut.clone(),
+        }
+    }
+}
+
 /// Why no board could be derived.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum BoardError {
@@ -117,7 +141,7 @@ pub fn check_genesis(genesis: &Genesis) -> Result<RankingVersion, BoardError> {
 /// analyses that re-rank the board's own data (`rb2 plan`).
 pub fn counted_trials(input: &BoardInput) -> Result<Vec<SampleGroup>, BoardError> {
     check_genesis(&input.genesis)?;
-    let ledger = facts::ledger(input)?;
+    let ledger = facts::ledger(&input.refs())?;
     Ok(samples::samples(&ledger).groups)
 }
 
@@ -132,7 +156,7 @@ pub fn derive_with_cache(input: &BoardInput, cache: &mut LocalCache) -> Result<B
     let genesis = &input.genesis;
     let version = check_genesis(genesis)?;
     let alpha = genesis.alpha();
-    let ledger = facts::ledger(input)?;
+    let ledger = facts::ledger(&input.refs())?;
     let ctx = Context::new(&ledger, version, alpha, cache);
     Ok(ctx.board(genesis))
 }
@@ -142,6 +166,14 @@ pub fn derive_with_cache(input: &BoardInput, cache: &mut LocalCache) -> Result<B
 /// board, so they are exactly the trials it ranked. The board is the same bytes.
 pub fn derive_with_samples(
     input: &BoardInput,
+    cache: &mut LocalCache,
+) -> Result<(Board, Samples), BoardError> {
+    derive_refs_with_samples(&input.refs(), cache)
+}
+
+/// `derive_with_samples` over borrowed records.
+pub fn derive_refs_with_samples(
+    input: &BoardRefs,
     cache: &mut LocalCache,
 ) -> Result<(Board, Samples), BoardError> {
     let genesis = &input.genesis;

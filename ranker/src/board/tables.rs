@@ -14,7 +14,8 @@ use rb2_protocol::task::Task;
 
 use super::facts::TrustFacts;
 use crate::global::{ChaCha8Rng, GlobalOptions, GlobalRanking, Npseudo, global_rankings_with};
-use crate::local::{LocalRanking, MethodTrials, local_ranking_with};
+use crate::hsd::CriticalCache;
+use crate::local::{LocalRanking, MethodTrials, local_ranking_cached};
 use crate::version::RankingVersion;
 
 /// Lab-cluster bootstrap replicates of the ranked board (part of the algorithm version).
@@ -38,6 +39,9 @@ pub(crate) struct LocalResult {
 #[derive(Debug, Clone, Default)]
 pub struct LocalCache {
     map: BTreeMap<[u8; 32], Result<LocalRanking, String>>,
+    /// Studentized range distributions and critical values by group shape: most groups of a
+    /// federation share a few (k, df), and preparing one costs milliseconds.
+    critical: CriticalCache,
 }
 
 impl LocalCache {
@@ -96,13 +100,14 @@ pub(crate) fn local_results(
                         .into_iter()
                         .map(|(m, v)| MethodTrials::new(m.to_hex(), v))
                         .collect();
-                    local_ranking_with(
+                    local_ranking_cached(
                         &lab.to_hex(),
                         task.name(),
                         campaign,
                         &trials,
                         alpha,
                         version,
+                        &mut cache.critical,
                     )
                     .map_err(|e| e.to_string())
                 }

@@ -243,8 +243,17 @@ impl Evaluator {
         I: IntoIterator<Item = (&'a [u32], &'a [Event])>,
     {
         let mut sc = small::Scratch::new();
+        // The last ranking the fast path took: its contributions are still in `sc`. Canonical
+        // order puts identical rankings (same groups, same weight) next to each other, and a
+        // federation's many local rankings repeat a few orders, so a repeat is scattered again
+        // without being recomputed: the same values, added in the same order.
+        let mut last: Option<(&[u32], &[Event])> = None;
         for (members, events) in rankings {
-            if !self.ranking_small(&mut sc, members, events, mode, acc) {
+            let repeat = last.is_some_and(|l| same_ranking(l, (members, events)));
+            if self.ranking_small(&mut sc, members, events, mode, repeat, acc) {
+                last = Some((members, events));
+            } else {
+                last = None;
                 self.ranking_general(members, events, mode, acc);
             }
         }
@@ -594,6 +603,22 @@ impl Evaluator {
         }
         self.q2[l] = v;
     }
+}
+
+/// Whether two rankings have the same members and the same choice events (positions taken
+/// from each one's own base, weights bit for bit): what the fast path computes from.
+fn same_ranking(a: (&[u32], &[Event]), b: (&[u32], &[Event])) -> bool {
+    let (Some(fa), Some(fb)) = (a.1.first(), b.1.first()) else {
+        return false;
+    };
+    a.0 == b.0
+        && a.1.len() == b.1.len()
+        && a.1.iter().zip(b.1).all(|(x, y)| {
+            x.start.wrapping_sub(fa.start) == y.start.wrapping_sub(fb.start)
+                && x.end.wrapping_sub(fa.start) == y.end.wrapping_sub(fb.start)
+                && x.chosen == y.chosen
+                && x.weight.to_bits() == y.weight.to_bits()
+        })
 }
 
 /// Zero `v` and size it to `len`.

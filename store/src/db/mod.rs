@@ -109,6 +109,16 @@ fn split_slot(k: &[u8]) -> Option<(LabId, u64)> {
     Some((LabId(lab), u64::from_be_bytes(seq)))
 }
 
+/// A stored record decoded, or the store named corrupt at its slot.
+fn decode_stored(slot: &[u8], bytes: &[u8]) -> Result<SignedRecord, StoreError> {
+    SignedRecord::decode(bytes).map_err(|e| StoreError::Corrupt {
+        what: split_slot(slot).map_or("records/?".into(), |(l, s)| {
+            format!("records/{}/{s}", l.short())
+        }),
+        why: e.to_string(),
+    })
+}
+
 fn head_value(seq: u64, id: &RecordId) -> [u8; 40] {
     let mut v = [0u8; 40];
     v[..8].copy_from_slice(&seq.to_be_bytes());
@@ -344,13 +354,34 @@ impl Store {
         let mut out = Vec::with_capacity(t.len()? as usize);
         for row in t.iter()? {
             let (k, v) = row?;
-            let rec = SignedRecord::decode(v.value()).map_err(|e| StoreError::Corrupt {
-                what: split_slot(k.value()).map_or("records/?".into(), |(l, s)| {
-                    format!("records/{}/{s}", l.short())
-                }),
-                why: e.to_string(),
-            })?;
-            out.push(rec);
+            out.push(decode_stored(k.value(), v.value())?);
+        }
+        Ok(out)
+    }
+
+    /// The stored feed records of each lab from seq `next[lab]` on (every record of a lab
+    /// not in `next`), sorted by (lab, seq): what was appended since a reader last read up to
+    /// `next` (feeds only grow; `crate::board::RecordMirror`).
+    pub fn records_from(
+        &self,
+        next: &BTreeMap<LabId, u64>,
+    ) -> Result<Vec<SignedRecord>, StoreError> {
+        let txn = self.db.begin_read()?;
+        let heads = txn.open_table(HEADS)?;
+        let t = txn.open_table(RECORDS)?;
+        let mut out = Vec::new();
+        for row in heads.iter()? {
+            let (k, _) = row?;
+            let lab = LabId(k.value().try_into().map_err(|_| StoreError::Corrupt {
+                what: "heads".into(),
+                why: "malformed row".into(),
+            })?);
+            let from = next.get(&lab).copied().unwrap_or(0);
+            let (lo, hi) = (slot_key(&lab, from), slot_key(&lab, u64::MAX));
+            for row in t.range(&lo[..]..=&hi[..])? {
+                let (k, v) = row?;
+                out.push(decode_stored(k.value(), v.value())?);
+            }
         }
         Ok(out)
     }

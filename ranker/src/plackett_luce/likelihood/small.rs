@@ -64,15 +64,18 @@ impl Evaluator {
     /// Accumulate one ranking (its members and choice events, as in
     /// [`Evaluator::add_rankings`]) into `acc` and return true, or return false having done
     /// nothing when it is not of the kind this path takes (the general path then evaluates it).
+    /// `repeat`: `sc` holds the contributions of a ranking identical to this one, which this
+    /// path took last in the same pass; they are added again instead of recomputed.
     pub(super) fn ranking_small(
         &self,
         sc: &mut Scratch,
         members: &[u32],
         events: &[Event],
         mode: Mode,
+        repeat: bool,
         acc: &mut Accum,
     ) -> bool {
-        if !self.compute_small(sc, members, events, mode) {
+        if !repeat && !self.compute_small(sc, members, events, mode) {
             return false;
         }
         let (m, nt, ne) = (members.len(), self.orders.len() - 1, events.len());
@@ -500,7 +503,7 @@ mod tests {
                     let (members, events) = canon.ranking(r);
                     let mut fast = Accum::empty(eval.n_params(), mode);
                     let mut general = Accum::empty(eval.n_params(), mode);
-                    if eval.ranking_small(&mut sc, members, events, mode, &mut fast) {
+                    if eval.ranking_small(&mut sc, members, events, mode, false, &mut fast) {
                         fast_rankings += 1;
                     } else {
                         general_rankings += 1;
@@ -540,18 +543,57 @@ mod tests {
         for r in 0..canon.n_rankings() {
             let (members, events) = canon.ranking(r);
             let mut acc = Accum::empty(eval.n_params(), Mode::Full);
-            assert!(!eval.ranking_small(&mut sc, members, events, Mode::Full, &mut acc));
-            assert!(!eval.ranking_small(&mut sc, members, events, Mode::Loglik, &mut acc));
+            assert!(!eval.ranking_small(&mut sc, members, events, Mode::Full, false, &mut acc));
+            assert!(!eval.ranking_small(&mut sc, members, events, Mode::Loglik, false, &mut acc));
             assert_eq!(acc.loglik, 0.0);
             let last = events.last().unwrap();
             let tail = &members[(last.start - events[0].start) as usize..];
             let mut acc = Accum::empty(far.n_params(), Mode::Full);
             if tail.iter().all(|&i| i >= 3) {
-                assert!(!far.ranking_small(&mut sc, members, events, Mode::Full, &mut acc));
+                assert!(!far.ranking_small(&mut sc, members, events, Mode::Full, false, &mut acc));
                 assert!(acc.grad.iter().all(|&g| g == 0.0));
                 far_rankings += 1;
             }
         }
         assert!(far_rankings > 0);
+    }
+
+    #[test]
+    fn repeated_rankings_add_the_bits_of_each_one_computed_alone() {
+        // Every ranking three times over, in canonical order (so the repeats are adjacent):
+        // one pass, which scatters a repeat without recomputing it, against the same
+        // rankings added one call at a time (each computed afresh), into one accumulator.
+        let n = 12;
+        for (seed, orders) in [(11, vec![1]), (12, vec![1, 2]), (13, vec![1, 2, 3])] {
+            let once = rankings(seed, n, &orders);
+            let mut set = Rankings::new(once.items().to_vec()).unwrap();
+            for r in 0..once.n_rankings() {
+                let groups: Vec<Vec<usize>> = once
+                    .groups(r)
+                    .map(|g| g.iter().map(|&i| i as usize).collect())
+                    .collect();
+                for _ in 0..3 {
+                    set.push(&groups, once.weight(r)).unwrap();
+                }
+            }
+            let canon = Canonical::build(&set).unwrap();
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let mut eval = Evaluator::new(n, orders.clone());
+            let theta: Vec<f64> = (0..n).map(|_| rng.gen_range(-3.0..3.0)).collect();
+            let ld: Vec<f64> = (1..orders.len())
+                .map(|_| rng.gen_range(-1.0..1.0))
+                .collect();
+            eval.set_point(&theta, &ld);
+            let all: Vec<_> = (0..canon.n_rankings()).map(|r| canon.ranking(r)).collect();
+            for mode in [Mode::Grad, Mode::Full] {
+                let mut pass = Accum::empty(eval.n_params(), mode);
+                eval.add_rankings(all.iter().copied(), mode, &mut pass);
+                let mut alone = Accum::empty(eval.n_params(), mode);
+                for r in &all {
+                    eval.add_rankings([*r], mode, &mut alone);
+                }
+                assert_eq!(bits(&pass), bits(&alone), "orders {orders:?}, {mode:?}");
+            }
+        }
     }
 }
