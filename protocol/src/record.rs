@@ -182,6 +182,12 @@ impl SignedRecord {
     pub fn signature(&self) -> &Signature {
         &self.record.signature
     }
+    /// The body's canonical encoding as it sits in the record (`Canonical::to_bytes` of the
+    /// body, read in place rather than encoded again).
+    pub fn body_bytes(&self) -> &[u8] {
+        let end = self.bytes.len().saturating_sub(SIGNATURE_LEN);
+        self.bytes.get(HEADER_LEN..end).unwrap_or_default()
+    }
     /// The bytes the signature covers.
     pub fn signed_bytes(&self) -> &[u8] {
         // A decoded or built record always ends with its signature.

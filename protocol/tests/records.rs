@@ -228,6 +228,10 @@ proptest! {
         prop_assert_eq!(again.bytes(), rec.bytes());
         prop_assert_eq!(again.id(), rec.id());
         prop_assert!(again.verify_strict(&PublicKey::from(&key_from_seed(10))).is_ok());
+        // The body's bytes read in place are its canonical encoding.
+        let mut w = rb2_protocol::codec::Writer::with_capacity(64);
+        body.encode(&mut w);
+        prop_assert_eq!(again.body_bytes(), &w.into_bytes()[..]);
     }
 
     #[test]

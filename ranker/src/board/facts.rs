@@ -10,7 +10,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use rb2_protocol::body::{Body, Canonical, Genesis, LabCert, MethodDescriptor};
+use rb2_protocol::body::{Body, Genesis, LabCert, MethodDescriptor};
 use rb2_protocol::ids::{FederationId, LabId, MethodId, RecordId};
 use rb2_protocol::keys::PublicKey;
 use rb2_protocol::record::SignedRecord;
@@ -496,7 +496,7 @@ fn read_runs(
             );
             continue;
         }
-        if !counted.insert((lab, *blake3::hash(&run.to_bytes()).as_bytes())) {
+        if !counted.insert((lab, *blake3::hash(r.body_bytes()).as_bytes())) {
             exclude(counts, "EvalRun identical to one its lab already signed");
             continue;
         }

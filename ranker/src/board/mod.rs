@@ -157,7 +157,8 @@ pub fn derive_with_cache(input: &BoardInput, cache: &mut LocalCache) -> Result<B
     let version = check_genesis(genesis)?;
     let alpha = genesis.alpha();
     let ledger = facts::ledger(&input.refs())?;
-    let ctx = Context::new(&ledger, version, alpha, cache);
+    let samples = samples::samples(&ledger);
+    let ctx = Context::new(&ledger, &samples, version, alpha, cache);
     Ok(ctx.board(genesis))
 }
 
@@ -180,8 +181,9 @@ pub fn derive_refs_with_samples(
     let version = check_genesis(genesis)?;
     let alpha = genesis.alpha();
     let ledger = facts::ledger(input)?;
-    let ctx = Context::new(&ledger, version, alpha, cache);
-    Ok((ctx.board(genesis), samples::samples(&ledger)))
+    let samples = samples::samples(&ledger);
+    let board = Context::new(&ledger, &samples, version, alpha, cache).board(genesis);
+    Ok((board, samples))
 }
 
 /// Everything computed once and shared by the scopes.
@@ -205,6 +207,7 @@ struct Context<'a> {
 impl<'a> Context<'a> {
     fn new(
         ledger: &'a TrustFacts,
+        samples: &Samples,
         version: RankingVersion,
         alpha: f64,
         cache: &mut LocalCache,
@@ -223,7 +226,7 @@ impl<'a> Context<'a> {
                 }
             }
         }
-        let locals = local_results(ledger, version, alpha, cache);
+        let locals = local_results(samples, version, alpha, cache);
         let seed = *blake3::hash(
             format!(
                 "RB2BOARD-BOOTSTRAP\0{BOOTSTRAP_SEED_VERSION}\0{}",

@@ -43,9 +43,7 @@ impl Samples {
 
 /// The counted runs' test values grouped by (task, lab, campaign) and method, in record-id
 /// order within a method: exactly what `tables::local_results` ranks.
-pub(crate) fn grouped(
-    ledger: &TrustFacts,
-) -> BTreeMap<(Task, LabId, &str), BTreeMap<MethodId, Vec<f64>>> {
+fn grouped(ledger: &TrustFacts) -> BTreeMap<(Task, LabId, &str), BTreeMap<MethodId, Vec<f64>>> {
     let mut groups: BTreeMap<(Task, LabId, &str), BTreeMap<MethodId, Vec<f64>>> = BTreeMap::new();
     for r in &ledger.runs {
         groups

@@ -12,7 +12,7 @@ use rand::SeedableRng;
 use rb2_protocol::ids::{LabId, MethodId};
 use rb2_protocol::task::Task;
 
-use super::facts::TrustFacts;
+use super::samples::Samples;
 use crate::global::{ChaCha8Rng, GlobalOptions, GlobalRanking, Npseudo, global_rankings_with};
 use crate::hsd::CriticalCache;
 use crate::local::{LocalRanking, MethodTrials, local_ranking_cached};
@@ -79,31 +79,32 @@ fn group_key(
     *h.finalize().as_bytes()
 }
 
-/// Local rankings of every (task, lab, campaign) group of counted runs, in that order; the
-/// cache keeps exactly the groups of this derivation afterwards.
+/// Local rankings of every (task, lab, campaign) group of counted runs (`samples`, in that
+/// order); the cache keeps exactly the groups of this derivation afterwards.
 pub(crate) fn local_results(
-    ledger: &TrustFacts,
+    samples: &Samples,
     version: RankingVersion,
     alpha: f64,
     cache: &mut LocalCache,
 ) -> Vec<LocalResult> {
-    let groups = super::samples::grouped(ledger);
     let mut used = BTreeMap::new();
-    let out = groups
-        .into_iter()
-        .map(|((task, lab, campaign), methods)| {
-            let key = group_key(version, alpha, task, &lab, campaign, &methods);
+    let out = samples
+        .groups
+        .iter()
+        .map(|g| {
+            let key = group_key(version, alpha, g.task, &g.lab, &g.campaign, &g.methods);
             let ranking = match cache.map.get(&key) {
                 Some(r) => r.clone(),
                 None => {
-                    let trials: Vec<MethodTrials> = methods
-                        .into_iter()
-                        .map(|(m, v)| MethodTrials::new(m.to_hex(), v))
+                    let trials: Vec<MethodTrials> = g
+                        .methods
+                        .iter()
+                        .map(|(m, v)| MethodTrials::new(m.to_hex(), v.clone()))
                         .collect();
                     local_ranking_cached(
-                        &lab.to_hex(),
-                        task.name(),
-                        campaign,
+                        &g.lab.to_hex(),
+                        g.task.name(),
+                        &g.campaign,
                         &trials,
                         alpha,
                         version,
@@ -114,9 +115,9 @@ pub(crate) fn local_results(
             };
             used.insert(key, ranking.clone());
             LocalResult {
-                task,
-                lab,
-                campaign: campaign.to_string(),
+                task: g.task,
+                lab: g.lab,
+                campaign: g.campaign.clone(),
                 ranking,
             }
         })
