@@ -249,12 +249,7 @@ pub fn pair_decision(
         return Err(GlobalError::BadAlpha(alpha));
     }
     let sorted = canonical_order(locals);
-    let labs: Vec<String> = sorted
-        .iter()
-        .map(|l| l.lab.clone())
-        .collect::<BTreeSet<String>>()
-        .into_iter()
-        .collect();
+    let labs = lab_names(&sorted);
     let scope = make_scope("pair".to_string(), sorted, &labs);
     let fit_err = |source| GlobalError::Fit {
         scope: scope.name.clone(),
@@ -296,6 +291,12 @@ fn canonical_order(locals: &[LocalRanking]) -> Vec<&LocalRanking> {
             .then_with(|| ga.cmp(gb))
     });
     keyed.into_iter().map(|(l, _)| l).collect()
+}
+
+/// The labs of `locals`, each once, in name order.
+fn lab_names(locals: &[&LocalRanking]) -> Vec<String> {
+    let labs: BTreeSet<&str> = locals.iter().map(|l| l.lab.as_str()).collect();
+    labs.into_iter().map(str::to_string).collect()
 }
 
 /// A scope over `ls`, whose labs are indices into `all_labs` (every lab of the ranking, in
@@ -517,12 +518,7 @@ pub fn global_rankings_with<R: Rng + ?Sized>(
     }
     let sorted = canonical_order(locals);
     let tasks: BTreeSet<&str> = sorted.iter().map(|l| l.task.as_str()).collect();
-    let all_labs: Vec<String> = sorted
-        .iter()
-        .map(|l| l.lab.clone())
-        .collect::<BTreeSet<String>>()
-        .into_iter()
-        .collect();
+    let all_labs = lab_names(&sorted);
     let mut scopes: Vec<Scope> = tasks
         .iter()
         .map(|t| {

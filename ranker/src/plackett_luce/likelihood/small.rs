@@ -470,6 +470,19 @@ mod tests {
         set
     }
 
+    /// An evaluator for `n` items and tie `orders`, set at log-worths in [-3, 3) and tie
+    /// parameters in [-1, 1) drawn from `seed`.
+    fn evaluator_at_random_point(n: usize, orders: &[usize], seed: u64) -> Evaluator {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut eval = Evaluator::new(n, orders.to_vec());
+        let theta: Vec<f64> = (0..n).map(|_| rng.gen_range(-3.0..3.0)).collect();
+        let ld: Vec<f64> = (1..orders.len())
+            .map(|_| rng.gen_range(-1.0..1.0))
+            .collect();
+        eval.set_point(&theta, &ld);
+        eval
+    }
+
     fn bits(a: &Accum) -> (u64, Vec<u64>, Vec<u64>) {
         (
             a.loglik.to_bits(),
@@ -489,13 +502,7 @@ mod tests {
         ] {
             let set = rankings(seed, n, &orders);
             let canon = Canonical::build(&set).unwrap();
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed + 100);
-            let mut eval = Evaluator::new(n, orders.clone());
-            let theta: Vec<f64> = (0..n).map(|_| rng.gen_range(-3.0..3.0)).collect();
-            let ld: Vec<f64> = (1..orders.len())
-                .map(|_| rng.gen_range(-1.0..1.0))
-                .collect();
-            eval.set_point(&theta, &ld);
+            let mut eval = evaluator_at_random_point(n, &orders, seed + 100);
             let mut sc = super::Scratch::new();
             let (mut fast_rankings, mut general_rankings) = (0, 0);
             for mode in [Mode::Grad, Mode::Full] {
@@ -577,13 +584,7 @@ mod tests {
                 }
             }
             let canon = Canonical::build(&set).unwrap();
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            let mut eval = Evaluator::new(n, orders.clone());
-            let theta: Vec<f64> = (0..n).map(|_| rng.gen_range(-3.0..3.0)).collect();
-            let ld: Vec<f64> = (1..orders.len())
-                .map(|_| rng.gen_range(-1.0..1.0))
-                .collect();
-            eval.set_point(&theta, &ld);
+            let mut eval = evaluator_at_random_point(n, &orders, seed);
             let all: Vec<_> = (0..canon.n_rankings()).map(|r| canon.ranking(r)).collect();
             for mode in [Mode::Grad, Mode::Full] {
                 let mut pass = Accum::empty(eval.n_params(), mode);
