@@ -258,8 +258,8 @@ async fn export(State(shared): State<Arc<Shared>>) -> Result<Vec<u8>, (StatusCod
     export_bytes(&shared).await
 }
 
-/// The export: records read under the state lock, the board derived after it is released
-/// (a derivation takes far longer than the reads, and ingest waits on that lock).
+/// The export: a store snapshot and the ledger's view taken under the state lock, the
+/// records read and the board derived after it is released (ingest waits on that lock).
 pub(crate) async fn export_bytes(shared: &Arc<Shared>) -> Result<Vec<u8>, (StatusCode, String)> {
     let failed = |e: String| (StatusCode::INTERNAL_SERVER_ERROR, e);
     let pending = crate::daemon::with_state(shared, |st, store| {
@@ -267,7 +267,8 @@ pub(crate) async fn export_bytes(shared: &Arc<Shared>) -> Result<Vec<u8>, (Statu
     })
     .await
     .map_err(|e| failed(format!("{e:#}")))?;
-    tokio::task::spawn_blocking(move || pending.finish().to_bytes())
+    tokio::task::spawn_blocking(move || pending.finish().map(|e| e.to_bytes()))
         .await
+        .map_err(|e| failed(e.to_string()))?
         .map_err(|e| failed(e.to_string()))
 }

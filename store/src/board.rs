@@ -9,7 +9,7 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
-use crate::ledger::Ledger;
+use crate::ledger::{CountedHeads, Ledger};
 use rb2_protocol::body::Head;
 use rb2_protocol::ids::{LabId, RecordId};
 use rb2_protocol::record::SignedRecord;
@@ -73,49 +73,91 @@ pub fn derive_from(ledger: &Ledger, records: Vec<SignedRecord>) -> DerivedBoard 
     derive_input(&input, &mut LocalCache::default())
 }
 
-/// The ranker's input for `records` as `ledger` sees them. The cut is computed from the
-/// records themselves, so it always matches what is ranked.
-pub fn board_input(ledger: &Ledger, records: Vec<SignedRecord>) -> BoardInput {
-    // Evidence (records after a revoked key's effective point) is neither ranked nor in the
-    // cut: a node that refused it derives the same board.
-    let records = ledger.counted(records);
-    BoardInput {
-        federation: ledger.federation(),
-        genesis: ledger.genesis().clone(),
-        cut: cut_of(ledger, &records),
-        records,
-        equivocators: ledger.equivocators(),
-    }
+/// What a board needs of the ledger, taken at one moment: a node takes it under its state
+/// lock together with a store snapshot of the same moment, and builds the board's input
+/// after releasing the lock.
+#[derive(Debug, Clone)]
+pub struct LedgerView {
+    federation: rb2_protocol::ids::FederationId,
+    genesis: rb2_protocol::body::Genesis,
+    genesis_record: SignedRecord,
+    counted: CountedHeads,
+    equivocators: Vec<(LabId, u64)>,
 }
 
-/// `board_input` over borrowed records (`RecordMirror`): the same input without copying them.
-pub fn board_refs<'a>(ledger: &Ledger, records: &'a [SignedRecord]) -> BoardRefs<'a> {
-    let records = ledger.counted_refs(records);
-    BoardRefs {
-        federation: ledger.federation(),
-        genesis: ledger.genesis().clone(),
-        cut: cut_of(ledger, records.iter().copied()),
-        records,
-        equivocators: ledger.equivocators(),
-    }
-}
-
-/// The highest counted record of each feed (the genesis as its root's head).
-fn cut_of<'a>(ledger: &Ledger, records: impl IntoIterator<Item = &'a SignedRecord>) -> Vec<Head> {
-    let mut heads: BTreeMap<LabId, (u64, RecordId)> = BTreeMap::new();
-    let g = ledger.genesis_record();
-    heads.insert(g.header().lab, (0, g.id()));
-    for r in records {
-        let h = r.header();
-        let e = heads.entry(h.lab).or_insert((h.seq, r.id()));
-        if h.seq >= e.0 {
-            *e = (h.seq, r.id());
+impl LedgerView {
+    pub fn of(ledger: &Ledger) -> LedgerView {
+        LedgerView {
+            federation: ledger.federation(),
+            genesis: ledger.genesis().clone(),
+            genesis_record: ledger.genesis_record().clone(),
+            counted: ledger.counted_heads(),
+            equivocators: ledger.equivocators(),
         }
     }
-    heads
-        .into_iter()
-        .map(|(lab, (seq, id))| Head { lab, seq, id })
-        .collect()
+
+    pub fn genesis_record(&self) -> &SignedRecord {
+        &self.genesis_record
+    }
+
+    /// The ranker's input for `records` as the ledger saw them. The cut is computed from the
+    /// records themselves, so it always matches what is ranked.
+    pub fn input(&self, records: Vec<SignedRecord>) -> BoardInput {
+        // Evidence (records after a revoked key's effective point) is neither ranked nor in
+        // the cut: a node that refused it derives the same board.
+        let records: Vec<SignedRecord> = records
+            .into_iter()
+            .filter(|r| self.counted.counts(r))
+            .collect();
+        BoardInput {
+            federation: self.federation,
+            genesis: self.genesis.clone(),
+            cut: self.cut_of(&records),
+            records,
+            equivocators: self.equivocators.clone(),
+        }
+    }
+
+    /// `input` over borrowed records (`RecordMirror`): the same input without copying them.
+    pub fn refs<'a>(&self, records: &'a [SignedRecord]) -> BoardRefs<'a> {
+        let records: Vec<&SignedRecord> =
+            records.iter().filter(|r| self.counted.counts(r)).collect();
+        BoardRefs {
+            federation: self.federation,
+            genesis: self.genesis.clone(),
+            cut: self.cut_of(records.iter().copied()),
+            records,
+            equivocators: self.equivocators.clone(),
+        }
+    }
+
+    /// The highest counted record of each feed (the genesis as its root's head).
+    fn cut_of<'a>(&self, records: impl IntoIterator<Item = &'a SignedRecord>) -> Vec<Head> {
+        let mut heads: BTreeMap<LabId, (u64, RecordId)> = BTreeMap::new();
+        let g = &self.genesis_record;
+        heads.insert(g.header().lab, (0, g.id()));
+        for r in records {
+            let h = r.header();
+            let e = heads.entry(h.lab).or_insert((h.seq, r.id()));
+            if h.seq >= e.0 {
+                *e = (h.seq, r.id());
+            }
+        }
+        heads
+            .into_iter()
+            .map(|(lab, (seq, id))| Head { lab, seq, id })
+            .collect()
+    }
+}
+
+/// The ranker's input for `records` as `ledger` sees them (`LedgerView::input`).
+pub fn board_input(ledger: &Ledger, records: Vec<SignedRecord>) -> BoardInput {
+    LedgerView::of(ledger).input(records)
+}
+
+/// `board_input` over borrowed records (`LedgerView::refs`).
+pub fn board_refs<'a>(ledger: &Ledger, records: &'a [SignedRecord]) -> BoardRefs<'a> {
+    LedgerView::of(ledger).refs(records)
 }
 
 /// The store's feed records held in memory, so that a node re-derives its board without

@@ -5,8 +5,8 @@
 use rb2_protocol::export::Export;
 use rb2_protocol::record::SignedRecord;
 
-use crate::board::{DerivedBoard, board_input, derive_from, derive_input};
-use crate::db::{Store, StoreError};
+use crate::board::{DerivedBoard, LedgerView, derive_from, derive_input};
+use crate::db::{Snapshot, Store, StoreError};
 use crate::ledger::{Ledger, LedgerError};
 
 /// Why an export could not be made or replayed.
@@ -27,41 +27,40 @@ pub enum ReproduceError {
 
 /// The export of a store as `ledger` (loaded from it) sees it, with the board digest.
 pub fn snapshot(store: &Store, ledger: &Ledger) -> Result<Export, ReproduceError> {
-    Ok(begin_snapshot(store, ledger)?.finish())
+    begin_snapshot(store, ledger)?.finish()
 }
 
-/// An export read from the store with what the board needs of the ledger, its board not
-/// derived yet. A node takes this under its state lock (the reads are quick) and derives the
-/// board — the slow part — with [`PendingExport::finish`] after releasing it, so exports
-/// never hold up ingest.
+/// An export of a store at one moment, not read yet: a store snapshot and the ledger's view of
+/// that moment. A node takes this under its state lock (both are quick to take) and reads the
+/// records and derives the board — the slow parts — with [`PendingExport::finish`] after
+/// releasing it, so exports never hold up ingest.
 pub struct PendingExport {
-    genesis: SignedRecord,
-    records: Vec<SignedRecord>,
-    proofs: Vec<rb2_protocol::body::EquivocationProof>,
-    input: rb2_ranker::board::BoardInput,
+    snapshot: Snapshot,
+    view: LedgerView,
 }
 
-/// The reads of [`snapshot`], without the derivation.
+/// The store snapshot and ledger view of [`snapshot`], nothing read yet.
 pub fn begin_snapshot(store: &Store, ledger: &Ledger) -> Result<PendingExport, ReproduceError> {
-    let records = store.all_records()?;
     Ok(PendingExport {
-        genesis: ledger.genesis_record().clone(),
-        input: board_input(ledger, records.clone()),
-        records,
-        proofs: store.proofs()?,
+        snapshot: store.snapshot()?,
+        view: LedgerView::of(ledger),
     })
 }
 
 impl PendingExport {
-    /// Derives the board and completes the export; needs neither the store nor the ledger.
-    pub fn finish(self) -> Export {
-        let board = derive_input(&self.input, &mut rb2_ranker::board::LocalCache::default());
-        Export {
-            genesis: self.genesis,
-            records: self.records,
-            proofs: self.proofs,
+    /// Reads the snapshot, derives the board and completes the export; needs neither the
+    /// store nor the ledger.
+    pub fn finish(self) -> Result<Export, ReproduceError> {
+        let records = self.snapshot.all_records()?;
+        let proofs = self.snapshot.proofs()?;
+        let input = self.view.input(records.clone());
+        let board = derive_input(&input, &mut rb2_ranker::board::LocalCache::default());
+        Ok(Export {
+            genesis: self.view.genesis_record().clone(),
+            records,
+            proofs,
             digest: board.digest,
-        }
+        })
     }
 }
 

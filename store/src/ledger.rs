@@ -850,29 +850,33 @@ impl Ledger {
     /// The records that count for the board: each feed up to its counted head (the records
     /// from the first one signed with a revoked key on are evidence, not log).
     pub fn counted(&self, records: Vec<SignedRecord>) -> Vec<SignedRecord> {
-        let counts = self.counts();
-        records.into_iter().filter(|r| counts(r)).collect()
+        let heads = self.counted_heads();
+        records.into_iter().filter(|r| heads.counts(r)).collect()
     }
 
-    /// `counted` over borrowed records.
-    pub fn counted_refs<'a>(&self, records: &'a [SignedRecord]) -> Vec<&'a SignedRecord> {
-        let counts = self.counts();
-        records.iter().filter(|r| counts(r)).collect()
+    /// Each feed's counted head now: `counted`'s rule, kept to apply to records read later
+    /// (from a store snapshot of the same moment).
+    pub fn counted_heads(&self) -> CountedHeads {
+        CountedHeads(
+            self.feeds
+                .iter()
+                .map(|(lab, f)| (*lab, f.counted_head().map(|(seq, _)| seq)))
+                .collect(),
+        )
     }
+}
 
-    /// Whether a record counts (is not beyond its feed's counted head).
-    fn counts(&self) -> impl Fn(&SignedRecord) -> bool {
-        // Each feed's counted head once, not once per record.
-        let heads: BTreeMap<LabId, Option<u64>> = self
-            .feeds
-            .iter()
-            .map(|(lab, f)| (*lab, f.counted_head().map(|(seq, _)| seq)))
-            .collect();
-        move |r| {
-            heads
-                .get(&r.header().lab)
-                .is_none_or(|head| head.is_some_and(|h| r.header().seq <= h))
-        }
+/// Each feed's counted head at one moment (`Ledger::counted_heads`).
+#[derive(Debug, Clone)]
+pub struct CountedHeads(BTreeMap<LabId, Option<u64>>);
+
+impl CountedHeads {
+    /// Whether `r` counts: not beyond its feed's counted head (a feed the ledger does not
+    /// know has no such head).
+    pub fn counts(&self, r: &SignedRecord) -> bool {
+        self.0
+            .get(&r.header().lab)
+            .is_none_or(|head| head.is_some_and(|h| r.header().seq <= h))
     }
 }
 

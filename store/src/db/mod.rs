@@ -109,6 +109,40 @@ fn split_slot(k: &[u8]) -> Option<(LabId, u64)> {
     Some((LabId(lab), u64::from_be_bytes(seq)))
 }
 
+/// A consistent read-only view of the store at one moment (`Store::snapshot`).
+pub struct Snapshot {
+    txn: redb::ReadTransaction,
+}
+
+impl Snapshot {
+    /// Every feed record of the snapshot, sorted by (lab, seq).
+    pub fn all_records(&self) -> Result<Vec<SignedRecord>, StoreError> {
+        let t = self.txn.open_table(RECORDS)?;
+        let mut out = Vec::with_capacity(t.len()? as usize);
+        for row in t.iter()? {
+            let (k, v) = row?;
+            out.push(decode_stored(k.value(), v.value())?);
+        }
+        Ok(out)
+    }
+
+    /// The equivocation proofs of the snapshot (one per lab, its lowest).
+    pub fn proofs(&self) -> Result<Vec<EquivocationProof>, StoreError> {
+        let t = self.txn.open_table(PROOFS)?;
+        let mut out = Vec::new();
+        for row in t.iter()? {
+            let (_, v) = row?;
+            let mut r = Reader::new(v.value());
+            let p = EquivocationProof::decode(&mut r).map_err(|e| StoreError::Corrupt {
+                what: "proofs".into(),
+                why: e.to_string(),
+            })?;
+            out.push(p);
+        }
+        Ok(out)
+    }
+}
+
 /// A stored record decoded, or the store named corrupt at its slot.
 fn decode_stored(slot: &[u8], bytes: &[u8]) -> Result<SignedRecord, StoreError> {
     SignedRecord::decode(bytes).map_err(|e| StoreError::Corrupt {
@@ -349,14 +383,16 @@ impl Store {
 
     /// Every stored feed record, sorted by (lab, seq).
     pub fn all_records(&self) -> Result<Vec<SignedRecord>, StoreError> {
-        let txn = self.db.begin_read()?;
-        let t = txn.open_table(RECORDS)?;
-        let mut out = Vec::with_capacity(t.len()? as usize);
-        for row in t.iter()? {
-            let (k, v) = row?;
-            out.push(decode_stored(k.value(), v.value())?);
-        }
-        Ok(out)
+        self.snapshot()?.all_records()
+    }
+
+    /// The store as it is now, to be read later: a node takes it under its state lock (so it
+    /// matches the ledger of that moment) and reads it after releasing the lock, while
+    /// ingest commits go on.
+    pub fn snapshot(&self) -> Result<Snapshot, StoreError> {
+        Ok(Snapshot {
+            txn: self.db.begin_read()?,
+        })
     }
 
     /// The stored feed records of each lab from seq `next[lab]` on (every record of a lab
@@ -411,19 +447,7 @@ impl Store {
 
     /// The equivocation proofs held, one per frozen lab (the lowest seq known).
     pub fn proofs(&self) -> Result<Vec<EquivocationProof>, StoreError> {
-        let txn = self.db.begin_read()?;
-        let t = txn.open_table(PROOFS)?;
-        let mut out = Vec::new();
-        for row in t.iter()? {
-            let (_, v) = row?;
-            let mut r = Reader::new(v.value());
-            let p = EquivocationProof::decode(&mut r).map_err(|e| StoreError::Corrupt {
-                what: "proofs".into(),
-                why: e.to_string(),
-            })?;
-            out.push(p);
-        }
-        Ok(out)
+        self.snapshot()?.proofs()
     }
 
     /// Finds a record by id: one scan of `records`, hashing each envelope (for tools and

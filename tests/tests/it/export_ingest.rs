@@ -93,9 +93,10 @@ async fn exports_leave_the_state_lock_free_for_ingest() {
         free + held
     );
     assert!(
-        // Old code: free in 3 of 1,491 samples; now about half (the record reads stay under
-        // the lock, the derivation does not).
-        share > 0.25,
+        // Free in 3 of 1,491 samples when the derivation ran under the lock; about half
+        // when only the record reads did; now nearly always (a store snapshot and the
+        // ledger's view are taken under the lock, the records read after it).
+        share > 0.5,
         "the state lock was free in only {:.0}% of samples while exports ran",
         share * 100.0
     );
