@@ -165,9 +165,10 @@ fn converge(star: &Star, labs: &[Lab], which: &[usize], records: u64, what: &str
     }
 }
 
-/// Lab `i`'s record count, waiting for it to answer.
+/// Lab `i`'s record count, waiting for it to answer (as long as `converge` and `start_node`
+/// wait: in a full suite on two cores a node can be slow to answer for a while).
 fn records(star: &Star, i: usize, lab: &Lab) -> u64 {
-    let end = Instant::now() + Duration::from_secs(20);
+    let end = Instant::now() + Duration::from_secs(60);
     loop {
         if let Some((n, _)) = state(star, i, lab) {
             return n;
