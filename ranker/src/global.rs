@@ -250,7 +250,7 @@ pub fn pair_decision(
     }
     let sorted = canonical_order(locals);
     let labs = lab_names(&sorted);
-    let scope = make_scope("pair".to_string(), sorted, &labs);
+    let scope = make_scope("pair".to_string(), sorted.iter().collect(), &labs);
     let fit_err = |source| GlobalError::Fit {
         scope: scope.name.clone(),
         source,
@@ -280,35 +280,37 @@ pub fn pair_decision(
     }))
 }
 
+/// A local ranking with its PL groups (`local_to_groups`), worked out once.
+type Grouped<'a> = (&'a LocalRanking, Vec<Vec<String>>);
+
 /// `locals` in canonical order (task, lab, campaign, then PL groups), so the caller's
 /// listing order does not matter.
-fn canonical_order(locals: &[LocalRanking]) -> Vec<&LocalRanking> {
-    let mut keyed: Vec<(&LocalRanking, Vec<Vec<String>>)> =
-        locals.iter().map(|l| (l, local_to_groups(l))).collect();
+fn canonical_order(locals: &[LocalRanking]) -> Vec<Grouped<'_>> {
+    let mut keyed: Vec<Grouped<'_>> = locals.iter().map(|l| (l, local_to_groups(l))).collect();
     keyed.sort_by(|(a, ga), (b, gb)| {
         (a.task.as_str(), a.lab.as_str(), a.campaign.as_str())
             .cmp(&(b.task.as_str(), b.lab.as_str(), b.campaign.as_str()))
             .then_with(|| ga.cmp(gb))
     });
-    keyed.into_iter().map(|(l, _)| l).collect()
+    keyed
 }
 
 /// The labs of `locals`, each once, in name order.
-fn lab_names(locals: &[&LocalRanking]) -> Vec<String> {
-    let labs: BTreeSet<&str> = locals.iter().map(|l| l.lab.as_str()).collect();
+fn lab_names(locals: &[Grouped<'_>]) -> Vec<String> {
+    let labs: BTreeSet<&str> = locals.iter().map(|(l, _)| l.lab.as_str()).collect();
     labs.into_iter().map(str::to_string).collect()
 }
 
 /// A scope over `ls`, whose labs are indices into `all_labs` (every lab of the ranking, in
 /// name order).
-fn make_scope<'a>(name: String, ls: Vec<&'a LocalRanking>, all_labs: &[String]) -> Scope<'a> {
+fn make_scope<'a>(name: String, ls: Vec<&Grouped<'a>>, all_labs: &[String]) -> Scope<'a> {
     let methods: Vec<String> = ls
         .iter()
-        .flat_map(|l| l.entries.iter().map(|e| e.method.clone()))
+        .flat_map(|(l, _)| l.entries.iter().map(|e| e.method.clone()))
         .collect::<BTreeSet<String>>()
         .into_iter()
         .collect();
-    let labs: BTreeSet<String> = ls.iter().map(|l| l.lab.clone()).collect();
+    let labs: BTreeSet<String> = ls.iter().map(|(l, _)| l.lab.clone()).collect();
     let method_index: BTreeMap<&str, usize> = methods
         .iter()
         .enumerate()
@@ -321,17 +323,17 @@ fn make_scope<'a>(name: String, ls: Vec<&'a LocalRanking>, all_labs: &[String]) 
         .collect();
     let groups = ls
         .iter()
-        .map(|l| {
-            local_to_groups(l)
+        .map(|(_, groups)| {
+            groups
                 .iter()
                 .map(|g| g.iter().map(|m| method_index[m.as_str()]).collect())
                 .collect()
         })
         .collect();
-    let lab_of = ls.iter().map(|l| lab_index[l.lab.as_str()]).collect();
+    let lab_of = ls.iter().map(|(l, _)| lab_index[l.lab.as_str()]).collect();
     Scope {
         name,
-        locals: ls,
+        locals: ls.iter().map(|(l, _)| *l).collect(),
         groups,
         lab_of,
         methods,
@@ -517,19 +519,23 @@ pub fn global_rankings_with<R: Rng + ?Sized>(
         return Err(GlobalError::BadAlpha(opts.alpha));
     }
     let sorted = canonical_order(locals);
-    let tasks: BTreeSet<&str> = sorted.iter().map(|l| l.task.as_str()).collect();
+    let tasks: BTreeSet<&str> = sorted.iter().map(|(l, _)| l.task.as_str()).collect();
     let all_labs = lab_names(&sorted);
     let mut scopes: Vec<Scope> = tasks
         .iter()
         .map(|t| {
             make_scope(
                 t.to_string(),
-                sorted.iter().copied().filter(|l| l.task == *t).collect(),
+                sorted.iter().filter(|(l, _)| l.task == *t).collect(),
                 &all_labs,
             )
         })
         .collect();
-    scopes.push(make_scope("all".to_string(), sorted.clone(), &all_labs));
+    scopes.push(make_scope(
+        "all".to_string(),
+        sorted.iter().collect(),
+        &all_labs,
+    ));
 
     let every_lab = vec![1.0; all_labs.len()];
     let mut results = Vec::with_capacity(scopes.len());

@@ -68,9 +68,8 @@ impl DerivedBoard {
 }
 
 /// Derives the board from `records` (stored feed records) as `ledger` sees them.
-pub fn derive_from(ledger: &Ledger, records: Vec<SignedRecord>) -> DerivedBoard {
-    let input = board_input(ledger, records);
-    derive_input(&input, &mut LocalCache::default())
+pub fn derive_from(ledger: &Ledger, records: &[SignedRecord]) -> DerivedBoard {
+    derive_refs(&board_refs(ledger, records), &mut LocalCache::default())
 }
 
 /// What a board needs of the ledger, taken at one moment: a node takes it under its state
@@ -274,7 +273,7 @@ mod tests {
                 &board_refs(&ledger, mirror.records()),
                 &mut LocalCache::default(),
             );
-            let from_store = derive_from(&ledger, all);
+            let from_store = derive_from(&ledger, &all);
             assert!(from_store.error.is_none(), "{:?}", from_store.error);
             assert_eq!(from_refs.bytes, from_store.bytes, "round {round}");
         }

@@ -5,7 +5,7 @@
 use rb2_protocol::export::Export;
 use rb2_protocol::record::SignedRecord;
 
-use crate::board::{DerivedBoard, LedgerView, derive_from, derive_input};
+use crate::board::{DerivedBoard, LedgerView, derive_from, derive_refs};
 use crate::db::{Snapshot, Store, StoreError};
 use crate::ledger::{Ledger, LedgerError};
 
@@ -53,8 +53,8 @@ impl PendingExport {
     pub fn finish(self) -> Result<Export, ReproduceError> {
         let records = self.snapshot.all_records()?;
         let proofs = self.snapshot.proofs()?;
-        let input = self.view.input(records.clone());
-        let board = derive_input(&input, &mut rb2_ranker::board::LocalCache::default());
+        let input = self.view.refs(&records);
+        let board = derive_refs(&input, &mut rb2_ranker::board::LocalCache::default());
         Ok(Export {
             genesis: self.view.genesis_record().clone(),
             records,
@@ -86,6 +86,6 @@ pub fn reproduce(export: &Export) -> Result<(Ledger, DerivedBoard), ReproduceErr
     for p in &export.proofs {
         ledger.bind_proof(p.clone());
     }
-    let board = derive_from(&ledger, export.records.clone());
+    let board = derive_from(&ledger, &export.records);
     Ok((ledger, board))
 }

@@ -847,15 +847,10 @@ impl Ledger {
         }
     }
 
-    /// The records that count for the board: each feed up to its counted head (the records
-    /// from the first one signed with a revoked key on are evidence, not log).
-    pub fn counted(&self, records: Vec<SignedRecord>) -> Vec<SignedRecord> {
-        let heads = self.counted_heads();
-        records.into_iter().filter(|r| heads.counts(r)).collect()
-    }
-
-    /// Each feed's counted head now: `counted`'s rule, kept to apply to records read later
-    /// (from a store snapshot of the same moment).
+    /// Each feed's counted head now, to tell which records count for the board: each feed up
+    /// to its counted head (the records from the first one signed with a revoked key on are
+    /// evidence, not log). Kept to apply to records read later (a store snapshot of the same
+    /// moment).
     pub fn counted_heads(&self) -> CountedHeads {
         CountedHeads(
             self.feeds

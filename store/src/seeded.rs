@@ -182,6 +182,6 @@ pub fn federation(spec: &SeededSpec) -> Result<Export, SeededError> {
         proofs: Vec::new(),
         digest: String::new(),
     };
-    export.digest = crate::board::derive_from(&ledger, export.records.clone()).digest;
+    export.digest = crate::board::derive_from(&ledger, &export.records).digest;
     Ok(export)
 }

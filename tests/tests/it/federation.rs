@@ -84,7 +84,7 @@ async fn results_submitted_anywhere_reach_every_node_and_boards_agree() {
     let records = store.all_records().unwrap();
     let ex = rb2_protocol::export::Export {
         genesis: genesis.clone(),
-        digest: rb2_store::board::derive_from(&ledger, records.clone()).digest,
+        digest: rb2_store::board::derive_from(&ledger, &records).digest,
         records,
         proofs: store.proofs().unwrap(),
     };
